@@ -1,0 +1,262 @@
+"""The component contract: ports, parameters, lifecycle, grids, errors.
+
+A component is a class registered under a *kind* (``terrain``, ``stream``, ...) and an *implementation
+name* (``sph``, ``replay``, ...). It declares its ports and parameters as class-level data that tools
+read without running it, and follows an FMI-like lifecycle driven by the scheduler::
+
+    comp = Cls(params, name)          # params: an instance of Cls.Parameters
+    comp.setup(context)               # context.inputs holds the *geometry* inputs (static)
+    comp.get_outputs()                # initial outputs, before any step
+    loop over windows:
+        comp.set_inputs({...})        # read-only arrays, already converted to the declared units
+        comp.do_step(t, dt)           # once per substep; dt = window / n, n from max_dt()
+        comp.get_outputs()            # fresh read-only arrays: never mutated later by the component
+        comp.diagnostics()            # per-window scalars (residuals, iterations, counts)
+    comp.terminate()
+
+``get_state()`` / ``set_state(state)`` return and restore everything needed to repeat a step
+bit-identically (rollback for implicit coupling, checkpoints for resume), the random generator included.
+
+Conventions: SI units written CF/UDUNITS style (``"m s-1"``, ``"kg m-3"``, ``"1"`` for dimensionless);
+z up, gravity (0, 0, -9.81); the wall behind the fall at low x. Dimension names: ``"xyz"`` is a vector
+component of size 3; ``"particle"`` is a particle index (its size varies); ``"x", "y", "z"`` are the
+axes of a :class:`Grid` (cell centred).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+from collections.abc import Mapping
+from typing import Any, ClassVar, Protocol, runtime_checkable
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+GRAVITY = np.array([0.0, 0.0, -9.81])  # m s-2, standard gravity along -z
+
+
+class KegonError(Exception):
+    """Base of kegon's own errors: their message is meant for the user, never a traceback."""
+
+
+class ScenarioError(KegonError):
+    """Bad input: a scenario, a parameter, a connection. Carries every problem found."""
+
+    def __init__(self, problems: list[str] | str):
+        self.problems = [problems] if isinstance(problems, str) else list(problems)
+        super().__init__("\n".join(self.problems))
+
+
+class SimulationError(KegonError):
+    """A failure during a run: names the component, the step and what to change."""
+
+
+class DataKind(str, enum.Enum):
+    """What a port carries."""
+
+    SCALAR = "scalar"          # a 0-d array (or a small fixed-size 1-d array)
+    GRID_FIELD = "grid-field"  # an array on a Grid: dims ("x", "y", "z"[, "xyz"])
+    PARTICLES = "particles"    # a per-particle array: dims ("particle"[, "xyz"])
+    GEOMETRY = "geometry"      # a static Python object (SolidGeometry, Grid): available at setup
+
+
+@dataclasses.dataclass(frozen=True)
+class Port:
+    """A declared input or output.
+
+    ``group`` (particles only) names the particle set the array belongs to: arrays of one group share
+    the ``particle`` dimension and are written together as one ragged snapshot.
+    ``lag`` (inputs only) makes the input read the value the producer published at the end of the
+    previous coupling window: this breaks a feedback loop (the paper's B6: the air velocity for the
+    next time step). Before the producer's first window the value is ``initial`` if stated, else the
+    producer's output right after its setup.
+    ``view`` is a hint for viewers: ``"points"`` (positions), ``"volume"`` (a density on a grid),
+    ``"scalar"`` (a time series) or ``None``; ``color_by`` names a port of the same group.
+    """
+
+    name: str
+    kind: DataKind
+    units: str = "1"
+    dtype: str = "float64"
+    dims: tuple[str, ...] = ()
+    description: str = ""
+    required: bool = True
+    lag: bool = False
+    initial: float | None = None
+    group: str | None = None
+    long_name: str | None = None
+    standard_name: str | None = None
+    view: str | None = None
+    color_by: str | None = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "kind", DataKind(self.kind))
+        object.__setattr__(self, "dims", tuple(self.dims))
+
+    @property
+    def is_static(self) -> bool:
+        return self.kind is DataKind.GEOMETRY
+
+
+def scalar(name: str, units: str = "1", **kw) -> Port:
+    return Port(name, DataKind.SCALAR, units, **kw)
+
+
+def grid_field(name: str, units: str = "1", *, vector: bool = False, dtype: str = "float32", **kw) -> Port:
+    dims = ("x", "y", "z", "xyz") if vector else ("x", "y", "z")
+    return Port(name, DataKind.GRID_FIELD, units, dtype=dtype, dims=dims, **kw)
+
+
+def particles(name: str, units: str = "1", *, group: str, vector: bool = False, dtype: str = "float64",
+              **kw) -> Port:
+    dims = ("particle", "xyz") if vector else ("particle",)
+    return Port(name, DataKind.PARTICLES, units, dtype=dtype, dims=dims, group=group, **kw)
+
+
+def geometry(name: str, description: str = "", **kw) -> Port:
+    return Port(name, DataKind.GEOMETRY, "1", dtype="object", description=description, **kw)
+
+
+class Parameters(BaseModel):
+    """Base of every component's parameters: frozen, unknown keys rejected.
+
+    Declare fields with :func:`param` so that the units sit in the JSON schema.
+    """
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+def param(default: Any = ..., *, units: str = "1", description: str = "", **constraints) -> Any:
+    """A parameter field with its SI units in the schema, e.g. ``param(0.79, units="1", gt=0, lt=1)``."""
+    return Field(default, description=description, json_schema_extra={"units": units}, **constraints)
+
+
+@dataclasses.dataclass(frozen=True)
+class Grid:
+    """A cell-centred box grid: ``shape`` cells of size ``spacing`` [m] starting at corner ``lo`` [m]."""
+
+    shape: tuple[int, int, int]
+    lo: tuple[float, float, float]
+    spacing: tuple[float, float, float]
+
+    @classmethod
+    def over_box(cls, lo, hi, shape) -> Grid:
+        lo = np.asarray(lo, float)
+        hi = np.asarray(hi, float)
+        shape = tuple(int(n) for n in shape)
+        spacing = (hi - lo) / np.asarray(shape, float)
+        return cls(shape, tuple(lo.tolist()), tuple(spacing.tolist()))
+
+    @property
+    def hi(self) -> np.ndarray:
+        return np.asarray(self.lo) + np.asarray(self.spacing) * np.asarray(self.shape)
+
+    def centers(self, axis: int) -> np.ndarray:
+        """Cell-centre coordinates along ``axis`` [m]."""
+        return self.lo[axis] + (np.arange(self.shape[axis]) + 0.5) * self.spacing[axis]
+
+    def coordinates(self) -> dict[str, np.ndarray]:
+        return {"x": self.centers(0), "y": self.centers(1), "z": self.centers(2)}
+
+    @property
+    def cell_volume(self) -> float:
+        return float(np.prod(self.spacing))
+
+
+@runtime_checkable
+class SolidGeometry(Protocol):
+    """What a terrain publishes on its geometry port (static, available at setup).
+
+    Signed distance ``d`` [m] is negative inside solid and positive in the air; the normal is the
+    unit gradient of ``d`` (it points out of the solid).
+    """
+
+    lo: np.ndarray        # (3,) domain corner [m]
+    hi: np.ndarray        # (3,) opposite corner [m]
+    lip: np.ndarray       # (3,) centre of the lip edge, where the water leaves the wall [m]
+    pool_level: float     # z of the pool surface in the basin [m]
+
+    def signed_distance(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(n,3) points [m] -> distances (n,) [m] and outward unit normals (n,3)."""
+
+    def occupancy(self, grid: Grid) -> np.ndarray:
+        """bool (nx,ny,nz): True where the cell centre lies in solid."""
+
+    def sdf_on(self, grid: Grid) -> np.ndarray:
+        """float (nx,ny,nz) signed distance at cell centres [m]."""
+
+    def mesh(self) -> tuple[np.ndarray, np.ndarray]:
+        """(vertices (nv,3) [m], triangles (nt,3) int) for viewing."""
+
+
+@dataclasses.dataclass
+class Context:
+    """What the scheduler hands a component at setup."""
+
+    name: str                                  # the component's name in the scenario
+    rng: np.random.Generator                   # seeded from the scenario seed and the name
+    window: float                              # coupling window [s]
+    t_start: float = 0.0                       # [s]
+    t_end: float = 0.0                         # [s]
+    inputs: Mapping[str, Any] = dataclasses.field(default_factory=dict)  # static (geometry) inputs
+
+
+def readonly(array: Any, copy: bool = True) -> np.ndarray:
+    """An array consumers cannot write to. ``copy=False`` freezes a fresh array in place."""
+    out = np.array(array, copy=True) if copy else np.asarray(array)
+    out.flags.writeable = False
+    return out
+
+
+class Component:
+    """Base class of every component. Subclasses set the class attributes and override the lifecycle.
+
+    A subclass whose ports depend on its parameters overrides :meth:`ports`.
+    """
+
+    kind: ClassVar[str] = ""
+    impl: ClassVar[str] = ""
+    Parameters: ClassVar[type[Parameters]] = Parameters
+    inputs: ClassVar[tuple[Port, ...]] = ()
+    outputs: ClassVar[tuple[Port, ...]] = ()
+
+    def __init__(self, params: Parameters | None = None, name: str | None = None):
+        self.params = params if params is not None else self.Parameters()
+        self.name = name or self.kind
+        self.input_values: dict[str, Any] = {}
+
+    @classmethod
+    def ports(cls, params: Parameters) -> tuple[tuple[Port, ...], tuple[Port, ...]]:
+        """(inputs, outputs) for these parameters."""
+        return tuple(cls.inputs), tuple(cls.outputs)
+
+    # -- lifecycle ---------------------------------------------------------------------------------
+    def setup(self, context: Context) -> None:
+        self.context = context
+
+    def set_inputs(self, values: Mapping[str, Any]) -> None:
+        self.input_values.update(values)
+
+    def do_step(self, t: float, dt: float) -> None:
+        raise NotImplementedError
+
+    def get_outputs(self) -> dict[str, Any]:
+        return {}
+
+    def get_state(self) -> dict[str, Any]:
+        return {}
+
+    def set_state(self, state: Mapping[str, Any]) -> None:
+        pass
+
+    def max_dt(self) -> float | None:
+        """Largest stable step [s] from the current state, or None for unconditionally stable."""
+        return None
+
+    def diagnostics(self) -> dict[str, float]:
+        """Scalars describing the last window (residuals, iterations, counts): recorded per window."""
+        return {}
+
+    def terminate(self) -> None:
+        pass

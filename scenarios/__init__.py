@@ -1,0 +1,1 @@
+"""Scenario files shipped with kegon; kegon-falls.yaml is the default scene."""
