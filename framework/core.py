@@ -52,6 +52,10 @@ class SimulationError(KegonError):
     """A failure during a run: names the component, the step and what to change."""
 
 
+class StateUnavailable(SimulationError):
+    """A component cannot save or restore its state: no rollback, no checkpoint."""
+
+
 class DataKind(str, enum.Enum):
     """What a port carries."""
 

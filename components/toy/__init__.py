@@ -10,6 +10,7 @@ coupling error of each scheme can be measured.
 from __future__ import annotations
 
 import math
+import time
 from typing import Literal
 
 import numpy as np
@@ -33,6 +34,8 @@ class LinearODE(Component):
         x0: float = param(1.0, description="initial value")
         hold: Literal["constant", "linear"] = param("constant", description="input over the window")
         max_step: float | None = param(None, units="s", gt=0, description="largest substep")
+        delay: float = param(0.0, units="s", ge=0, description="wall-clock sleep per step (to test killing a run)")
+        nan_after: float | None = param(None, units="s", description="publish NaN from this time on (tests the guard)")
 
     inputs = (scalar("u", "1", description="the other component's x"),)
     outputs = (scalar("x", "1", view="scalar"),)
@@ -62,6 +65,10 @@ class LinearODE(Component):
             u = self.u_end
         growth = math.exp(a * dt)
         self.x = growth * self.x + (math.expm1(a * dt) / a if a else dt) * b * u
+        if self.params.nan_after is not None and t + dt > self.params.nan_after:
+            self.x = math.nan
+        if self.params.delay:
+            time.sleep(self.params.delay)
 
     def get_outputs(self):
         return {"x": readonly(np.float64(self.x))}

@@ -1,0 +1,369 @@
+"""Scenario files: YAML, versioned, validated by pydantic, every problem reported at once.
+
+A problem names its place in the file (``components.cloud.params.pressure_solver``), the line where the
+YAML gives one, the bad value and the allowed values or range. Component parameters are validated by
+the component's own ``Parameters`` model, found through the registry.
+"""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from . import registry
+from .core import Parameters, ScenarioError
+
+SCHEMA_VERSION = 1
+SCHEMES = ("gauss-seidel", "jacobi", "implicit")
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class TimeConfig(_Model):
+    start: float = Field(0.0, description="simulated start time [s]", json_schema_extra={"units": "s"})
+    end: float = Field(..., gt=0, description="simulated end time [s]", json_schema_extra={"units": "s"})
+    window: float = Field(..., gt=0, description="coupling window [s]: components exchange data once per window",
+                          json_schema_extra={"units": "s"})
+
+    @model_validator(mode="after")
+    def _whole_windows(self):
+        span = self.end - self.start
+        if span <= 0:
+            raise ValueError(f"end ({self.end}) must be after start ({self.start})")
+        if self.window > span:
+            raise ValueError(f"window ({self.window} s) is longer than the run ({span} s); "
+                             f"use a window of at most {span} s")
+        n = span / self.window
+        if abs(n - round(n)) > 1e-6 * max(1.0, n):
+            raise ValueError(f"the run ({span} s) is not a whole number of windows ({self.window} s); "
+                             f"nearest whole: end = {self.start + max(1, round(n)) * self.window:g}")
+        return self
+
+    @property
+    def n_windows(self) -> int:
+        return max(1, round((self.end - self.start) / self.window))
+
+
+class CouplingConfig(_Model):
+    scheme: Literal["gauss-seidel", "jacobi", "implicit"] = Field(
+        "gauss-seidel", description="gauss-seidel: in order, later components see this window's outputs; "
+        "jacobi: everyone reads the previous window; implicit: repeat the window with rollback until the "
+        "exchanged values settle")
+    order: list[str] | None = Field(None, description="explicit stepping order (component names)")
+    tolerance: float = Field(1e-6, gt=0, description="implicit: relative change of exchanged values")
+    max_iterations: int = Field(20, ge=1, le=1000, description="implicit: iterations per window")
+
+
+class OutputConfig(_Model):
+    every: float | None = Field(None, gt=0, description="time between output frames [s] (default: every window)",
+                                json_schema_extra={"units": "s"})
+    netcdf: bool = Field(True, description="write fields.nc and particles.nc")
+    rerun: bool = Field(True, description="write run.rrd for the rerun viewer")
+    record: list[str] = Field(["*"], description="what to record: 'component' or 'component.port' "
+                              "('*' for everything). Components nobody consumes and nothing records are not built.")
+    exchange: bool = Field(False, description="record every exchanged port every window (exchange.nc) for replay")
+    checkpoint: bool = Field(True, description="write a checkpoint with each frame (for --resume)")
+
+
+class ComponentConfig(_Model):
+    kind: str | None = Field(None, description="component kind (default: the component's name)")
+    impl: str = Field(..., description="implementation name, see `kegon components`")
+    path: str | None = Field(None, description="file the implementation reads (fmu, replay)")
+    params: dict[str, Any] = Field(default_factory=dict)
+
+
+class Connection(_Model):
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+    source: str = Field(..., alias="from", description="'component.port' producing the value")
+    to: str = Field(..., description="'component.port' consuming it")
+    lag: bool | None = Field(None, description="read the previous window's value (breaks a feedback loop)")
+    initial: float | None = Field(None, description="value of a lagged edge before the first window")
+
+
+class SweepConfig(_Model):
+    parameters: dict[str, list[Any]] = Field(..., description="dotted path -> values")
+    mode: Literal["grid", "zip"] = Field("grid", description="grid: every combination; zip: element-wise")
+
+
+class Scenario(_Model):
+    schema_version: Literal[1] = Field(..., description="version of this file format")
+    name: str = "scenario"
+    description: str = ""
+    seed: int = Field(0, ge=0)
+    time: TimeConfig
+    coupling: CouplingConfig = CouplingConfig()
+    output: OutputConfig = OutputConfig()
+    components: dict[str, ComponentConfig]
+    connections: list[Connection] = Field(default_factory=list)
+    sweep: SweepConfig | None = None
+
+    def kind_of(self, name: str) -> str:
+        return self.components[name].kind or name
+
+    @property
+    def frame_windows(self) -> int:
+        """Windows between output frames."""
+        if self.output.every is None:
+            return 1
+        return max(1, round(self.output.every / self.time.window))
+
+
+# ---------------------------------------------------------------------------------------------------
+# YAML with line numbers
+
+def _compose(text: str, source: str):
+    try:
+        return yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"{source}:{mark.line + 1}" if mark else source
+        raise ScenarioError(f"{where}: not valid YAML: {getattr(exc, 'problem', exc)}") from None
+
+
+def load_yaml(text: str, source: str = "<string>") -> tuple[Any, dict[tuple, int]]:
+    """Parse YAML; return the data and a map from key paths to 1-based line numbers."""
+    node = _compose(text, source)
+    lines: dict[tuple, int] = {}
+    if node is None:
+        return {}, lines
+    constructor = yaml.SafeLoader("")
+
+    def walk(n, path):
+        lines[path] = n.start_mark.line + 1
+        if isinstance(n, yaml.MappingNode):
+            out = {}
+            for k, v in n.value:
+                key = constructor.construct_object(k)
+                out[key] = walk(v, (*path, key))
+                lines[(*path, key)] = k.start_mark.line + 1
+            return out
+        if isinstance(n, yaml.SequenceNode):
+            return [walk(v, (*path, i)) for i, v in enumerate(n.value)]
+        return constructor.construct_object(n)
+
+    return walk(node, ()), lines
+
+
+# ---------------------------------------------------------------------------------------------------
+# overrides
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    if "=" not in text:
+        raise ScenarioError(f"--set {text!r}: expected dotted.path=value")
+    path, _, raw = text.partition("=")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else None
+    except yaml.YAMLError:
+        value = raw
+    keys = [k for k in path.strip().split(".") if k]
+    if not keys:
+        raise ScenarioError(f"--set {text!r}: empty path")
+    return keys, value
+
+
+def set_dotted(data: dict, keys: list[str], value: Any) -> None:
+    """Set ``data[k0][k1]... = value``, creating mappings on the way; list items by index."""
+    node = data
+    for key in keys[:-1]:
+        if isinstance(node, list):
+            node = node[int(key)]
+            continue
+        if not isinstance(node.get(key), (dict, list)):
+            node[key] = {}
+        node = node[key]
+    if isinstance(node, list):
+        node[int(keys[-1])] = value
+    else:
+        node[keys[-1]] = value
+
+
+def get_dotted(data: dict, keys: list[str]) -> Any:
+    node = data
+    for key in keys:
+        node = node[int(key)] if isinstance(node, list) else node[key]
+    return node
+
+
+# ---------------------------------------------------------------------------------------------------
+# validation
+
+def _fmt_loc(loc) -> str:
+    return ".".join(str(p) for p in loc) if loc else "(top level)"
+
+
+def _problem(prefix: tuple, err: dict, lines: dict, source: str, overridden: set) -> str:
+    loc = tuple(p for p in (*prefix, *err["loc"]) if p not in ("function-after", "literal"))
+    path = _fmt_loc(loc)
+    where = source
+    for n in range(len(loc), -1, -1):
+        if loc[:n] in lines:
+            where = f"{source}:{lines[loc[:n]]}"
+            break
+    if any(path == o or path.startswith(o + ".") for o in overridden):
+        where = "--set"
+    msg = err["msg"].removeprefix("Value error, ")
+    if err["type"] == "extra_forbidden":
+        msg = "unknown key"
+        parent = loc[:-1]
+        if err.get("allowed"):
+            msg += f"; allowed keys: {', '.join(err['allowed'])}"
+        return f"{where}: {path}: {msg}" + ("" if parent else "")
+    if err["type"] == "missing":
+        return f"{where}: {path}: required key is missing"
+    value = err.get("input")
+    shown = "" if isinstance(value, (dict, list)) else f" (got {value!r})"
+    return f"{where}: {path}: {msg}{shown}"
+
+
+def _errors(exc: ValidationError, model: type[BaseModel], prefix, lines, source, overridden) -> list[str]:
+    out = []
+    for err in exc.errors(include_url=False):
+        err = dict(err)
+        if err["type"] == "extra_forbidden":
+            err["allowed"] = _allowed_keys(model, err["loc"][:-1])
+        out.append(_problem(prefix, err, lines, source, overridden))
+    return out
+
+
+def _allowed_keys(model: type[BaseModel], loc) -> list[str]:
+    current: Any = model
+    for part in loc:
+        if isinstance(part, int) or current is None:
+            return []
+        field = getattr(current, "model_fields", {}).get(part)
+        if field is None:
+            return []
+        ann = field.annotation
+        current = ann if isinstance(ann, type) and issubclass(ann, BaseModel) else None
+        if current is None:
+            for arg in getattr(ann, "__args__", ()):
+                if isinstance(arg, type) and issubclass(arg, BaseModel):
+                    current = arg
+    if current is None or not hasattr(current, "model_fields"):
+        return []
+    return sorted((f.alias or name) for name, f in current.model_fields.items())
+
+
+def validate(data: Any, *, lines: dict | None = None, source: str = "<scenario>",
+             overrides: list[str] = ()) -> tuple[Scenario, dict[str, Parameters]]:
+    """Validate raw scenario data; returns the scenario and each component's validated parameters.
+
+    Raises one ScenarioError listing every problem.
+    """
+    lines = lines or {}
+    data = copy.deepcopy(data) if data is not None else {}
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{source}: a scenario is a mapping of keys (schema_version, time, components, ...)")
+    overridden = set()
+    problems: list[str] = []
+    for text in overrides:
+        try:
+            keys, value = parse_override(text)
+            set_dotted(data, keys, value)
+            overridden.add(".".join(keys))
+        except ScenarioError as exc:
+            problems.extend(exc.problems)
+        except (KeyError, IndexError, ValueError, TypeError):
+            problems.append(f"--set {text!r}: the path does not exist in the scenario")
+    if data.get("schema_version") not in (None, SCHEMA_VERSION):
+        problems.append(f"{source}: schema_version: {data['schema_version']!r} is not supported; "
+                        f"this kegon reads schema_version {SCHEMA_VERSION}")
+        raise ScenarioError(problems)
+    try:
+        scenario = Scenario.model_validate(data)
+    except ValidationError as exc:
+        problems.extend(_errors(exc, Scenario, (), lines, source, overridden))
+        # still check what we can of the component parameters
+        scenario = None
+    params: dict[str, Parameters] = {}
+    components = data.get("components") if isinstance(data.get("components"), dict) else {}
+    for name, cfg in components.items():
+        if not isinstance(cfg, dict) or "impl" not in cfg:
+            continue  # reported by the scenario model
+        kind = cfg.get("kind") or name
+        try:
+            cls = registry.lookup(kind, cfg["impl"])
+        except ScenarioError as exc:
+            where = f"{source}:{lines[('components', name, 'impl')]}" if ('components', name, 'impl') in lines else source
+            problems.append(f"{where}: components.{name}.impl: {exc}")
+            continue
+        raw = dict(cfg.get("params") or {})
+        if cfg.get("path") is not None:
+            raw.setdefault("path", cfg["path"])
+        try:
+            params[name] = cls.Parameters.model_validate(raw)
+        except ValidationError as exc:
+            problems.extend(_errors(exc, cls.Parameters, ("components", name, "params"), lines, source, overridden))
+    if scenario is not None:
+        problems.extend(_check_names(scenario, lines, source))
+    if problems:
+        raise ScenarioError(problems)
+    return scenario, params
+
+
+def _check_names(s: Scenario, lines, source) -> list[str]:
+    out = []
+    names = set(s.components)
+    if s.coupling.order is not None:
+        for i, n in enumerate(s.coupling.order):
+            if n not in names:
+                out.append(f"{source}:{lines.get(('coupling', 'order', i), '?')}: coupling.order[{i}]: "
+                           f"no component {n!r}; components: {', '.join(sorted(names))}")
+    for i, c in enumerate(s.connections):
+        for end in ("source", "to"):
+            text = getattr(c, end)
+            comp, _, port = text.partition(".")
+            if comp not in names or not port:
+                key = "from" if end == "source" else end
+                out.append(f"{source}:{lines.get(('connections', i, key), '?')}: connections[{i}].{key}: "
+                           f"{text!r} is not 'component.port' with a component in {sorted(names)}")
+    if s.output.every is not None:
+        n = s.output.every / s.time.window
+        if n < 1 - 1e-9 or abs(n - round(n)) > 1e-6 * n:
+            out.append(f"{source}:{lines.get(('output', 'every'), '?')}: output.every: {s.output.every} s is "
+                       f"not a whole number of windows ({s.time.window} s)")
+    if s.sweep is not None:
+        for path, values in s.sweep.parameters.items():
+            if not values:
+                out.append(f"{source}: sweep.parameters.{path}: give at least one value")
+        if s.sweep.mode == "zip" and len({len(v) for v in s.sweep.parameters.values()}) > 1:
+            out.append(f"{source}: sweep: mode zip needs lists of equal length")
+    return out
+
+
+def load(source: str | Path | dict, overrides: list[str] = ()) -> tuple[Scenario, dict[str, Parameters]]:
+    """Load a scenario from a YAML file path or a dict."""
+    if isinstance(source, dict):
+        return validate(source, source="<dict>", overrides=list(overrides))
+    path = Path(source)
+    if not path.is_file():
+        raise ScenarioError(f"{path}: no such scenario file")
+    data, lines = load_yaml(path.read_text(), str(path))
+    return validate(data, lines=lines, source=str(path), overrides=list(overrides))
+
+
+def default_path() -> Path:
+    """The built-in default scene, shipped inside the package."""
+    from importlib.resources import files
+    return Path(str(files("kegon.scenarios") / "kegon-falls.yaml"))
+
+
+def resolved(scenario: Scenario, params: dict[str, Parameters]) -> dict:
+    """The scenario as plain data with every default filled in (for the run directory)."""
+    data = scenario.model_dump(mode="json", by_alias=True)
+    for name, p in params.items():
+        data["components"][name]["params"] = p.model_dump(mode="json")
+        data["components"][name]["kind"] = scenario.kind_of(name)
+        data["components"][name].pop("path", None)
+    return data
+
+
+def json_schema() -> dict:
+    return Scenario.model_json_schema(by_alias=True)
+

@@ -1,0 +1,301 @@
+"""The coupling scheduler: windows on an integer clock, three coupling schemes, observers.
+
+Time is the integer count ``k`` of completed windows; ``t = start + k * window`` (never ``t += dt``).
+Inside a window a component takes ``n`` equal substeps, ``n = ceil(window / max_dt)``, so its dt is an
+integer divisor of the window. Exchanged arrays are read-only, so keeping the previous window's values
+is a shallow copy of the published dictionaries.
+
+Schemes:
+- ``gauss-seidel``: components step in order; an input reads this window's value if its producer has
+  already stepped, else (and on lagged edges) the previous window's;
+- ``jacobi``: every input reads the previous window's value;
+- ``implicit``: the window is repeated, each component rolled back with ``set_state``, until the
+  exchanged values change by less than the tolerance between two iterations (every edge, lagged ones
+  included, reads the latest iterate).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from .core import Component, Context, DataKind, SimulationError
+from .graph import Edge, Plan
+from .scenario import Scenario
+
+MAX_SUBSTEPS = 100_000
+
+
+@dataclasses.dataclass
+class WindowRecord:
+    """What happened in the last window."""
+
+    k: int = 0
+    wall: dict[str, float] = dataclasses.field(default_factory=dict)       # s, per component
+    substeps: dict[str, int] = dataclasses.field(default_factory=dict)
+    diagnostics: dict[str, dict[str, float]] = dataclasses.field(default_factory=dict)
+    iterations: int = 1
+    residual: float = 0.0
+    overhead: float = 0.0  # s spent by the scheduler itself (gathering, conversions, guards)
+
+
+class Observer:
+    """Watches the scheduler; output and visualisation are observers (components do no I/O)."""
+
+    def start(self, sim: Simulation) -> None: ...
+    def on_window(self, sim: Simulation) -> None: ...
+    def on_frame(self, sim: Simulation, frame: int) -> None: ...
+    def finish(self, sim: Simulation, completed: bool) -> None: ...
+
+
+class Simulation:
+    def __init__(self, scenario: Scenario, plan: Plan, observers: list[Observer] = (), scheme: str | None = None):
+        self.scenario = scenario
+        self.plan = plan
+        self.scheme = scheme or scenario.coupling.scheme
+        self.observers = list(observers)
+        self.window = scenario.time.window
+        self.start = scenario.time.start
+        self.n_windows = scenario.time.n_windows
+        self.frame_windows = scenario.frame_windows
+        self.components: dict[str, Component] = {}
+        self.initial: dict[str, dict[str, Any]] = {}
+        self.published: dict[str, dict[str, Any]] = {}
+        self.previous: dict[str, dict[str, Any]] = {}
+        self.k = 0
+        self.wall_total: dict[str, float] = {}
+        self.overhead_total = 0.0
+        self.record = WindowRecord()
+        self._inputs = {n: plan.inputs_of(n) for n in plan.nodes}
+        self._ready = False
+
+    # -- clock ---------------------------------------------------------------------------------------
+    def time_of(self, k: int) -> float:
+        return self.start + k * self.window
+
+    @property
+    def t(self) -> float:
+        return self.time_of(self.k)
+
+    @property
+    def frame(self) -> int:
+        return self.k // self.frame_windows
+
+    # -- setup ---------------------------------------------------------------------------------------
+    def setup(self) -> None:
+        seeds = np.random.SeedSequence(self.scenario.seed)
+        names = list(self.scenario.components)
+        children = dict(zip(names, seeds.spawn(len(names))))
+        for name in self.plan.setup_order:
+            node = self.plan.nodes[name]
+            comp = node.cls(node.params, name)
+            static = {e.dst_port: self.published[e.src][e.src_port]
+                      for e in self._inputs[name] if e.static}
+            ctx = Context(name=name, rng=np.random.default_rng(children[name]), window=self.window,
+                          t_start=self.start, t_end=self.scenario.time.end, inputs=static)
+            t0 = time.perf_counter()
+            try:
+                comp.setup(ctx)
+                self.published[name] = dict(comp.get_outputs())
+            except SimulationError:
+                raise
+            except Exception as exc:  # a component's own failure: name it
+                raise SimulationError(f"{name} ({node.kind}.{node.impl}) failed in setup: "
+                                      f"{type(exc).__name__}: {exc}") from exc
+            self.wall_total[name] = time.perf_counter() - t0
+            self.components[name] = comp
+        self.initial = {n: dict(v) for n, v in self.published.items()}
+        self.previous = {n: dict(v) for n, v in self.published.items()}
+        self._ready = True
+
+    # -- inputs --------------------------------------------------------------------------------------
+    def _value(self, e: Edge, source: dict[str, dict[str, Any]]):
+        value = source[e.src][e.src_port]
+        if e.initial is not None and e.lag and source is self.previous and self.k == 0:
+            value = np.full_like(np.asarray(value), e.initial)
+            value.flags.writeable = False
+        return e.convert(value)
+
+    def gather(self, name: str, stepped: set[str], iteration: int) -> dict[str, Any]:
+        out = {}
+        for e in self._inputs[name]:
+            if e.static:
+                continue
+            if self.scheme == "jacobi":
+                src = self.previous
+            elif self.scheme == "implicit" and iteration > 0:
+                src = self.published
+            elif e.lag or e.src not in stepped:
+                src = self.previous
+            else:
+                src = self.published
+            out[e.dst_port] = self._value(e, src)
+        return out
+
+    # -- stepping ------------------------------------------------------------------------------------
+    def substeps(self, name: str, comp: Component) -> int:
+        max_dt = comp.max_dt()
+        if max_dt is None:
+            return 1
+        if not (max_dt > 0 and math.isfinite(max_dt)):
+            raise SimulationError(f"{name}: max_dt() returned {max_dt!r} at window {self.k}; "
+                                  f"the component's state is not usable")
+        n = max(1, math.ceil(self.window / max_dt - 1e-9))
+        if n > MAX_SUBSTEPS:
+            raise SimulationError(f"{name}: needs {n} substeps per {self.window} s window "
+                                  f"(stable dt {max_dt:.3g} s); shorten time.window or change its parameters")
+        return n
+
+    def step_component(self, name: str, inputs: dict[str, Any]) -> None:
+        comp = self.components[name]
+        t0 = time.perf_counter()
+        try:
+            comp.set_inputs(inputs)
+            n = self.substeps(name, comp)
+            for j in range(n):
+                # t from the integer clock: start + (k + j/n) * window
+                comp.do_step(self.start + (self.k + j / n) * self.window, self.window / n)
+            outputs = dict(comp.get_outputs())
+        except SimulationError:
+            raise
+        except Exception as exc:
+            node = self.plan.nodes[name]
+            raise SimulationError(f"{name} ({node.kind}.{node.impl}) failed at window {self.k} "
+                                  f"(t = {self.t:g} s): {type(exc).__name__}: {exc}") from exc
+        wall = time.perf_counter() - t0
+        self.record.wall[name] = self.record.wall.get(name, 0.0) + wall
+        self.record.substeps[name] = n
+        self.published[name] = outputs
+
+    def check_finite(self, name: str) -> None:
+        """The run-time guard: no NaN or Inf leaves a component."""
+        for port in self.plan.nodes[name].outputs:
+            if port.kind is DataKind.GEOMETRY:
+                continue
+            value = self.published[name].get(port.name)
+            if isinstance(value, np.ndarray) and value.dtype.kind == "f" and not np.isfinite(value).all():
+                bad = int(np.size(value) - np.count_nonzero(np.isfinite(value)))
+                raise SimulationError(f"{name}.{port.name}: {bad} non-finite values after window {self.k} "
+                                      f"(t = {self.t:g} to {self.time_of(self.k + 1):g} s); the last good "
+                                      f"frame and checkpoint are kept. Shorten time.window or check "
+                                      f"{name}'s parameters")
+
+    def _sweep(self, iteration: int) -> None:
+        stepped: set[str] = set()
+        for name in self.plan.step_order:
+            g0 = time.perf_counter()
+            inputs = self.gather(name, stepped, iteration)
+            self.record.overhead += time.perf_counter() - g0
+            self.step_component(name, inputs)
+            g0 = time.perf_counter()
+            self.check_finite(name)
+            self.record.overhead += time.perf_counter() - g0
+            stepped.add(name)
+
+    def _exchanged(self) -> list[tuple[Edge, np.ndarray]]:
+        return [(e, self.published[e.src][e.src_port]) for e in self.plan.edges if not e.static]
+
+    def step_window(self) -> WindowRecord:
+        if not self._ready:
+            raise SimulationError("call setup() before stepping")
+        self.record = WindowRecord(k=self.k)
+        if self.scheme == "implicit":
+            self._implicit_window()
+        else:
+            self._sweep(0)
+        for name in self.plan.step_order:
+            self.record.diagnostics[name] = dict(self.components[name].diagnostics())
+            self.wall_total[name] = self.wall_total.get(name, 0.0) + self.record.wall.get(name, 0.0)
+        self.overhead_total += self.record.overhead
+        self.previous = {n: dict(v) for n, v in self.published.items()}
+        self.k += 1
+        return self.record
+
+    def _implicit_window(self) -> None:
+        cfg = self.scenario.coupling
+        saved = {n: copy.deepcopy(self.components[n].get_state()) for n in self.plan.step_order}
+        last = None
+        residual = math.inf
+        for it in range(cfg.max_iterations):
+            if it > 0:
+                for n in self.plan.step_order:
+                    self.components[n].set_state(copy.deepcopy(saved[n]))
+            self._sweep(it)
+            now = [np.asarray(v, float).copy() for _, v in self._exchanged()]
+            if last is not None:
+                residual = max((_relative_change(a, b) for a, b in zip(now, last)), default=0.0)
+                if residual < cfg.tolerance:
+                    break
+            last = now
+        self.record.iterations = it + 1
+        self.record.residual = residual if math.isfinite(residual) else 0.0
+
+    # -- run -----------------------------------------------------------------------------------------
+    def run(self, until: int | None = None) -> None:
+        """Step windows up to ``until`` (default: the end), notifying observers."""
+        until = self.n_windows if until is None else until
+        completed = False
+        try:
+            for obs in self.observers:
+                obs.start(self)
+            if self.k == 0:
+                for obs in self.observers:
+                    obs.on_frame(self, 0)
+            while self.k < until:
+                self.step_window()
+                for obs in self.observers:
+                    obs.on_window(self)
+                if self.k % self.frame_windows == 0 or self.k == self.n_windows:
+                    for obs in self.observers:
+                        obs.on_frame(self, self.frame if self.k % self.frame_windows == 0 else self.frame + 1)
+            completed = self.k >= self.n_windows
+        finally:
+            for obs in self.observers:
+                obs.finish(self, completed)
+            if completed:
+                for comp in self.components.values():
+                    comp.terminate()
+
+    # -- checkpoints ---------------------------------------------------------------------------------
+    def get_state(self) -> dict[str, Any]:
+        return {
+            "k": self.k,
+            "components": {n: copy.deepcopy(c.get_state()) for n, c in self.components.items()},
+            "published": _dynamic_only(self.published, self.plan),
+            "previous": _dynamic_only(self.previous, self.plan),
+            "wall_total": dict(self.wall_total),
+            "overhead_total": self.overhead_total,
+        }
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        self.k = state["k"]
+        for n, s in state["components"].items():
+            if n in self.components:
+                self.components[n].set_state(copy.deepcopy(s))
+        for which in ("published", "previous"):
+            target = getattr(self, which)
+            for n, outs in state[which].items():
+                target.setdefault(n, {}).update(outs)
+        self.wall_total = dict(state["wall_total"])
+        self.overhead_total = state["overhead_total"]
+
+
+def _dynamic_only(values: dict[str, dict[str, Any]], plan: Plan) -> dict[str, dict[str, Any]]:
+    out = {}
+    for n, outs in values.items():
+        node = plan.nodes[n]
+        out[n] = {p.name: outs[p.name] for p in node.outputs
+                  if p.kind is not DataKind.GEOMETRY and p.name in outs}
+    return out
+
+
+def _relative_change(a: np.ndarray, b: np.ndarray) -> float:
+    if a.shape != b.shape:
+        return math.inf
+    scale = max(float(np.max(np.abs(a), initial=0.0)), 1e-300)
+    return float(np.max(np.abs(a - b), initial=0.0)) / scale

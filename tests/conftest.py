@@ -1,0 +1,72 @@
+"""Shared fixtures: toy scenarios and a real FMU built in the test session."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+DATA = Path(__file__).parent / "data"
+
+
+def toy_pair(window=0.05, end=2.0, scheme="gauss-seidel", hold="constant", **output):
+    """Two linear ODEs coupled both ways: d/dt [x, y] = [[-1, 0.5], [-1, -0.5]] [x, y], x(0)=1, y(0)=0."""
+    out = {"netcdf": False, "rerun": False, "checkpoint": False}
+    out.update(output)
+    return {
+        "schema_version": 1, "name": "toy-pair", "time": {"end": end, "window": window},
+        "coupling": {"scheme": scheme, "order": ["left", "right"], "tolerance": 1e-12, "max_iterations": 50},
+        "output": out,
+        "components": {
+            "left": {"kind": "toy", "impl": "linear-ode", "params": {"a": -1.0, "b": 0.5, "x0": 1.0, "hold": hold}},
+            "right": {"kind": "toy", "impl": "linear-ode", "params": {"a": -0.5, "b": -1.0, "x0": 0.0, "hold": hold}},
+        },
+        "connections": [{"from": "right.x", "to": "left.u"}, {"from": "left.x", "to": "right.u"}],
+    }
+
+
+def source_sink(end=1.0, window=0.1, **output):
+    out = {"netcdf": True, "rerun": False, "checkpoint": True}
+    out.update(output)
+    return {
+        "schema_version": 1, "name": "source-sink", "time": {"end": end, "window": window}, "output": out,
+        "components": {"source": {"kind": "toy", "impl": "source", "params": {"frequency": 0.5}},
+                       "sink": {"kind": "toy", "impl": "sink"}},
+    }
+
+
+@pytest.fixture(scope="session")
+def lag_fmu(tmp_path_factory) -> Path:
+    """A real FMI 2.0 co-simulation FMU (pythonfmu) of dy/dt = k (u - y), with units K on u and y."""
+    out = tmp_path_factory.mktemp("fmu")
+    shutil.copy(DATA / "lag_fmu.py", out / "lag.py")
+    exe = Path(sys.executable).with_name("pythonfmu")
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "pythonfmu"]
+    subprocess.run([*cmd, "build", "-f", "lag.py", "--handle-state", "--serialize-state", "-d", str(out)],
+                   cwd=out, check=True, capture_output=True)
+    fmu = out / "Lag.fmu"
+    _add_units(fmu, {"u": "K", "y": "K"})
+    return fmu
+
+
+def _add_units(fmu: Path, units: dict[str, str]) -> None:
+    """pythonfmu 0.7 writes no units: put them into modelDescription.xml, as a modelling tool would."""
+    with zipfile.ZipFile(fmu) as z:
+        items = {n: z.read(n) for n in z.namelist()}
+    xml = items["modelDescription.xml"].decode()
+    for name, unit in units.items():
+        xml = re.sub(rf'(<ScalarVariable[^>]*name="{name}"[^>]*>\s*<Real)', rf'\1 unit="{unit}"', xml)
+    defs = "".join(f'<Unit name="{u}"/>' for u in sorted(set(units.values())))
+    # UnitDefinitions come first after the interface elements (FMI 2.0 schema order)
+    at = min(i for i in (xml.find(f"<{tag}") for tag in ("TypeDefinitions", "LogCategories", "DefaultExperiment",
+                                                          "VendorAnnotations", "ModelVariables")) if i >= 0)
+    xml = xml[:at] + f"<UnitDefinitions>{defs}</UnitDefinitions>" + xml[at:]
+    items["modelDescription.xml"] = xml.encode()
+    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
+        for n, data in items.items():
+            z.writestr(n, data)

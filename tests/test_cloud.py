@@ -1,0 +1,391 @@
+"""Tests of cloud.stable-fluids: projection, solids, stability, advection order, budget, solvers.
+
+The terrain is a stand-in written here (a floor slab plus a box obstacle); spray and buoyancy arrays
+are fed directly. Sizes are small so that the default run stays well under a minute.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pydantic
+import pytest
+
+from kegon.components.cloud import StableFluidsCloud
+from kegon.components.cloud import kernels as K
+from kegon.components.cloud.operators import CELL, FACE, Advector, MacGrid, Projector, diffuse
+from kegon.components.cloud.pressure import PoissonProblem
+from kegon.framework.core import Context, Grid
+from kegon.framework.testing import check_component
+
+
+# ------------------------------------------------------------------------------------------------
+# stand-in terrain
+
+
+def _box_sdf(points, lo, hi):
+    c = 0.5 * (lo + hi)
+    half = 0.5 * (hi - lo)
+    q = np.abs(points - c) - half
+    outside = np.linalg.norm(np.maximum(q, 0.0), axis=1)
+    inside = np.minimum(q.max(axis=1), 0.0)
+    return outside + inside
+
+
+class SlabAndBox:
+    """A floor slab (z < floor) and a box obstacle standing on it, in the box lo..hi [m]."""
+
+    def __init__(self, lo=(0.0, 0.0, 0.0), hi=(40.0, 20.0, 20.0), floor=3.0,
+                 box=((20.0, 6.0, 0.0), (28.0, 14.0, 10.0))):
+        self.lo = np.asarray(lo, float)
+        self.hi = np.asarray(hi, float)
+        self.floor = floor
+        self.box = (np.asarray(box[0], float), np.asarray(box[1], float))
+        self.lip = np.array([1.0, 0.5 * (self.lo[1] + self.hi[1]), self.hi[2] - 2.0])
+        self.pool_level = floor
+
+    def _solids(self):
+        slab = (self.lo - 10.0, np.array([self.hi[0] + 10, self.hi[1] + 10, self.floor]))
+        return [slab, self.box]
+
+    def signed_distance(self, points):
+        points = np.asarray(points, float)
+        d = np.min([_box_sdf(points, lo, hi) for lo, hi in self._solids()], axis=0)
+        eps = 1e-4
+        normal = np.zeros_like(points)
+        for a in range(3):
+            shift = np.zeros(3)
+            shift[a] = eps
+            dp = np.min([_box_sdf(points + shift, lo, hi) for lo, hi in self._solids()], axis=0)
+            dm = np.min([_box_sdf(points - shift, lo, hi) for lo, hi in self._solids()], axis=0)
+            normal[:, a] = (dp - dm) / (2 * eps)
+        normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-12)
+        return d, normal
+
+    def _centres(self, grid):
+        x, y, z = np.meshgrid(*(grid.centers(a) for a in range(3)), indexing="ij")
+        return np.stack([x.ravel(), y.ravel(), z.ravel()], axis=1)
+
+    def sdf_on(self, grid):
+        d, _ = self.signed_distance(self._centres(grid))
+        return d.reshape(grid.shape)
+
+    def occupancy(self, grid):
+        return self.sdf_on(grid) < 0.0
+
+    def mesh(self):
+        lo, hi = self.box
+        v = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        t = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                      [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+        return v, t
+
+
+SHAPE = (20, 10, 10)  # 2 m voxels over 40 x 20 x 20 m
+
+
+def _make(params=None, solid=None, seed=0):
+    solid = solid or SlabAndBox()
+    comp = StableFluidsCloud(StableFluidsCloud.Parameters(**{"grid": SHAPE, **(params or {})}), "cloud")
+    comp.setup(Context(name="cloud", rng=np.random.default_rng(seed), window=0.1, inputs={"solid": solid}))
+    return comp
+
+
+def _spray_inputs(shape=SHAPE, up=2.0):
+    """Spray in a column near the wall (x small) rising, plus a uniform upward buoyancy."""
+    count = np.zeros(shape, np.float32)
+    velocity = np.zeros((*shape, 3), np.float32)
+    count[2:4, 4:6, 2:5] = 3.0
+    velocity[2:4, 4:6, 2:5] = (4.0, 0.0, up)
+    buoyancy = np.full(shape, 0.05, np.float32)
+    return {"spray_count": count, "spray_velocity": velocity, "buoyancy": buoyancy}
+
+
+# ------------------------------------------------------------------------------------------------
+
+
+def test_check_component():
+    def inputs(k, t):
+        values = _spray_inputs()
+        values["spray_count"] = values["spray_count"] * (1 + k)
+        return values
+
+    comp, outs = check_component(StableFluidsCloud, {"grid": SHAPE, "advection": "maccormack"},
+                                 inputs=inputs, static_inputs={"solid": SlabAndBox()}, window=0.1)
+    grid = outs["cloud_grid"]
+    assert isinstance(grid, Grid) and grid.shape == SHAPE
+    np.testing.assert_allclose(grid.hi, [40.0, 20.0, 20.0])
+    assert outs["cloud_density"].max() > 0
+    assert np.abs(outs["air_velocity"]).max() > 0
+
+
+def test_parameters_rejected():
+    P = StableFluidsCloud.Parameters
+    with pytest.raises(pydantic.ValidationError, match="grid"):
+        P(grid=(2, 80, 80))
+    with pytest.raises(pydantic.ValidationError):
+        P(sor_omega=2.5)
+    with pytest.raises(pydantic.ValidationError):
+        P(pressure_solver="multigrid")
+    with pytest.raises(pydantic.ValidationError, match="pressure_max_iterations"):
+        P(pressure_solver="jacobi", pressure_max_iterations=5)
+
+
+def _random_faces(grid, rng):
+    faces = [rng.standard_normal(o.shape) * o for o in grid.open]
+    return faces
+
+
+def _fluid_next_to_solid(fluid):
+    solid = ~fluid
+    near = np.zeros_like(fluid)
+    for a in range(3):
+        near |= np.roll(solid, 1, a) | np.roll(solid, -1, a)
+    return near & fluid
+
+
+@pytest.mark.parametrize("method", ["mgpcg", "cg", "sor"])
+def test_projection_divergence_below_tolerance_also_next_to_solids(method):
+    solid = SlabAndBox()
+    grid = Grid.over_box(solid.lo, solid.hi, SHAPE)
+    fluid = K.connected_to_boundary(~solid.occupancy(grid))
+    mac = MacGrid.from_fluid(fluid, grid.spacing)
+    proj = Projector(mac)
+    faces = _random_faces(mac, np.random.default_rng(1))
+    b = proj.divergence_rhs(faces).copy()
+    bnorm = np.linalg.norm(b)
+    tol = 1e-6
+    result = proj(faces, method, tol, 5000, warm_start=False)
+    assert result.converged and result.residual <= tol
+    div = -proj.divergence_rhs(faces)[1:-1, 1:-1, 1:-1]
+    # ‖∇·u‖₂ = ‖b - Aφ‖₂ ≤ tol ‖b‖₂ bounds every cell, those next to the solid included
+    near = _fluid_next_to_solid(fluid)
+    assert near.sum() > 50
+    assert np.abs(div[near]).max() <= tol * bnorm * (1 + 1e-9)
+    assert np.linalg.norm(div) <= tol * bnorm * (1 + 1e-6)
+    # no flow through a solid face
+    for q, o in zip(faces, mac.open):
+        assert np.all(q[o == 0] == 0)
+
+
+def test_pressure_solvers_agree_on_the_same_rhs():
+    n = 12
+    fluid = np.ones((n, n, n), bool)
+    fluid[:, :, :2] = False
+    fluid[4:8, 3:9, :6] = False
+    poisson = PoissonProblem(fluid, (1.0, 1.5, 1.0))
+    rng = np.random.default_rng(3)
+    b = np.zeros_like(poisson.levels[0].diag)
+    b[1:-1, 1:-1, 1:-1] = rng.standard_normal(fluid.shape) * fluid
+    tol = 1e-8
+    solutions = {}
+    for method in ("jacobi", "sor", "cg", "mgpcg"):
+        x = np.zeros_like(b)
+        res = poisson.solve(method, b, x, tol, 20000)
+        assert res.converged and res.residual <= tol, (method, res)
+        solutions[method] = x
+    ref = solutions["mgpcg"]
+    # φ error ≤ ‖A⁻¹‖ ‖r‖; on this 12³ box ‖A⁻¹‖ ‖b‖/‖φ‖ is below ~100
+    for method, x in solutions.items():
+        assert np.linalg.norm(x - ref) <= 100 * tol * np.linalg.norm(ref), method
+    # mgpcg needs far fewer iterations than cg
+    x = np.zeros_like(b)
+    it_mg = poisson.solve("mgpcg", b, x, 1e-6, 1000).iterations
+    x = np.zeros_like(b)
+    it_cg = poisson.solve("cg", b, x, 1e-6, 1000).iterations
+    assert it_mg <= 12 and it_mg * 3 < it_cg
+
+
+def test_no_flow_into_solids_and_no_cloud_inside():
+    comp = _make({"advection": "maccormack"})
+    values = _spray_inputs()
+    occupied = comp.context.inputs["solid"].occupancy(comp.grid)
+    values["spray_count"][occupied] = 7.0          # spray reported inside the rock is ignored
+    values["spray_velocity"][..., 0] += 3.0        # blow towards the box obstacle
+    for k in range(6):
+        comp.set_inputs(values)
+        comp.do_step(k * 0.1, 0.1)
+    outs = comp.get_outputs()
+    solid = comp.mac.fluid == 0
+    assert solid.sum() > 200
+    assert np.all(outs["cloud_density"][solid] == 0)
+    assert np.all(outs["air_velocity"][solid] == 0)
+    for q, o in zip(comp.faces, comp.mac.open):
+        assert np.all(q[o == 0] == 0)
+    # and the flow did reach the obstacle's faces (the assertion above is not vacuous)
+    near = _fluid_next_to_solid(comp.mac.fluid > 0)
+    assert np.abs(outs["air_velocity"][near]).max() > 0.1
+    assert outs["cloud_density"][near].max() > 0
+    d = comp.diagnostics()
+    assert d["pressure_converged"] == 1.0 and d["max_divergence"] < 1e-3 * d["max_divergence_before_projection"]
+
+
+@pytest.mark.parametrize("advection", ["semi-lagrangian", "maccormack"])
+def test_unconditionally_stable_at_100_cfl(advection):
+    comp = _make({"advection": advection, "cloud_lifetime": None})
+    rng = np.random.default_rng(5)
+    state = comp.get_state()
+    state["faces"] = [rng.uniform(-5, 5, o.shape) * o for o in comp.mac.open]
+    comp.set_state(state)
+    comp.set_inputs({})
+    comp.do_step(0.0, 1e-9)  # project the random field (advection is the identity at dt ≈ 0)
+    energy0 = sum(float((q**2).sum()) for q in comp.faces)
+    speed0 = max(float(np.abs(q).max()) for q in comp.faces)
+    dt = 100 * min(comp.grid.spacing) / speed0
+    for k in range(10):
+        comp.set_inputs({})
+        comp.do_step(k * dt, dt)
+        assert comp.diagnostics()["cfl"] > 10 or k > 0
+        energy = sum(float((q**2).sum()) for q in comp.faces)
+        assert math.isfinite(energy)
+        assert energy <= energy0 * (1 + 1e-9)
+        assert max(float(np.abs(q).max()) for q in comp.faces) <= 2 * speed0
+    assert comp.max_dt() is None
+
+
+# ------------------------------------------------------------------------------------------------
+# advection accuracy: a blob in solid-body rotation, one revolution
+
+
+def _rotation_error(n, scheme, revolutions=1.0, cfl=1.5):
+    shape = (n, n, 3)
+    h = 1.0 / n
+    fluid = np.ones(shape, bool)
+    mac = MacGrid.from_fluid(fluid, (h, h, h))
+    omega = 2 * math.pi
+    xs = lambda off, m: (np.arange(m) + off) * h  # noqa: E731
+    u = np.zeros(mac.open[0].shape)
+    v = np.zeros(mac.open[1].shape)
+    w = np.zeros(mac.open[2].shape)
+    u[...] = -omega * (xs(0.5, n)[None, :, None] - 0.5)       # u at (i h, (j+.5) h)
+    v[...] = omega * (xs(0.5, n)[:, None, None] - 0.5)        # v at ((i+.5) h, j h)
+    x, y = np.meshgrid(xs(0.5, n), xs(0.5, n), indexing="ij")
+
+    def blob(cx, cy):
+        r2 = (x - cx) ** 2 + (y - cy) ** 2
+        return np.repeat(np.exp(-r2 / (2 * 0.07**2))[:, :, None], 3, axis=2)
+
+    q = blob(0.5, 0.75)
+    steps = int(math.ceil(revolutions * omega * 0.5 / (cfl * h) * 1.0))
+    dt = revolutions / steps
+    adv = Advector(scheme, True, mac.spacing)
+    out = np.zeros_like(q)
+    for _ in range(steps):
+        adv(q, CELL, (u, v, w), dt, out, outside_zero=True)
+        q, out = out, q
+    return float(np.sqrt(np.mean((q - blob(0.5, 0.75)) ** 2)))
+
+
+def test_advection_rotation_maccormack_more_accurate_and_orders():
+    errors = {s: [_rotation_error(n, s) for n in (32, 64)] for s in ("semi-lagrangian", "maccormack")}
+    sl, mc = errors["semi-lagrangian"], errors["maccormack"]
+    assert mc[0] < 0.5 * sl[0] and mc[1] < 0.5 * sl[1]
+    order_sl = math.log2(sl[0] / sl[1])
+    order_mc = math.log2(mc[0] / mc[1])
+    # at a fixed CFL, semi-Lagrangian's interpolation error per step O(h²) over O(1/h) steps: order 1
+    assert 0.6 < order_sl < 1.6, order_sl
+    assert order_mc > 1.4, order_mc
+
+
+@pytest.mark.slow
+def test_advection_rotation_convergence_study():
+    ns = (32, 64, 128)
+    for scheme, lo in (("semi-lagrangian", 0.7), ("maccormack", 1.5)):
+        errs = [_rotation_error(n, scheme) for n in ns]
+        orders = [math.log2(errs[i] / errs[i + 1]) for i in range(len(ns) - 1)]
+        assert min(orders) > lo, (scheme, errs, orders)
+
+
+# ------------------------------------------------------------------------------------------------
+# budget
+
+
+@pytest.mark.parametrize("conserve", [True, False])
+def test_cloud_budget_per_window(conserve):
+    comp = _make({"cloud_lifetime": 2.0, "conserve_mass": conserve})
+    values = _spray_inputs(up=6.0)
+    values["buoyancy"][...] = 0.5
+    total_out = 0.0
+    for k in range(25):
+        if k == 15:
+            values["spray_count"][...] = 0.0   # the spray stops: the cloud drifts out and decays
+        comp.set_inputs(values)
+        comp.do_step(k * 0.5, 0.5)
+        d = comp.diagnostics()
+        expected = d["cloud_source"] - d["cloud_outflow"] - d["cloud_decay"] + d["cloud_advection_error"]
+        scale = max(d["cloud_mass"], d["cloud_source"], 1e-30)
+        assert abs(d["cloud_mass_change"] - expected) <= 1e-10 * scale, (k, d)
+        assert d["cloud_source"] >= 0 and d["cloud_outflow"] >= 0 and d["cloud_decay"] >= 0
+        total_out += d["cloud_outflow"]
+        if conserve:
+            assert d["cloud_advection_error"] == 0.0
+    assert total_out > 0.0  # the rising cloud did leave through the top
+
+
+def test_outflow_matches_the_mass_carried_out():
+    """A blob in a uniform wind through an empty box leaves entirely: Σ outflow = initial mass."""
+    class Empty(SlabAndBox):
+        def occupancy(self, grid):
+            return np.zeros(grid.shape, bool)
+
+    comp = _make({"cloud_lifetime": None, "conserve_mass": False, "advection": "maccormack"}, solid=Empty())
+    state = comp.get_state()
+    state["faces"][0][...] = 3.0
+    x = comp.grid.centers(0)[:, None, None]
+    y = comp.grid.centers(1)[None, :, None]
+    z = comp.grid.centers(2)[None, None, :]
+    state["density"][...] = np.exp(-((x - 25) ** 2 + (y - 10) ** 2 + (z - 10) ** 2) / (2 * 3.0**2))
+    comp.set_state(state)
+    mass0 = comp.mass()
+    out, err = 0.0, 0.0
+    for k in range(20):
+        comp.set_inputs({})
+        comp.do_step(k * 0.5, 0.5)
+        d = comp.diagnostics()
+        out += d["cloud_outflow"]
+        err += d["cloud_advection_error"]
+    assert comp.mass() < 1e-3 * mass0
+    assert abs(out - mass0) < 0.03 * mass0
+    assert abs(err) < 0.03 * mass0
+
+
+# ------------------------------------------------------------------------------------------------
+# viscosity
+
+
+def test_implicit_viscosity_spreads_like_the_heat_kernel_and_conserves_momentum():
+    n = 64
+    h = 1.0
+    mac = MacGrid.from_fluid(np.ones((4, n, 4), bool), (h, h, h))
+    faces = mac.zeros_faces()
+    y = (np.arange(n) + 0.5) * h - n / 2
+    s0 = 3.0
+    faces[0][...] = np.exp(-(y**2) / (2 * s0**2))[None, :, None]
+    nu, dt, steps = 1.0, 0.25, 16
+    mom0 = faces[0].sum()
+    for _ in range(steps):
+        res = diffuse(mac, faces, nu, dt, skip_below=1e-4, tol=1e-10, max_iterations=500)
+        assert not res.skipped and res.residual <= 1e-10
+    assert abs(faces[0].sum() - mom0) < 1e-8 * mom0
+    s2 = s0**2 + 2 * nu * dt * steps
+    exact = s0 / math.sqrt(s2) * np.exp(-(y**2) / (2 * s2))
+    assert np.abs(faces[0][1, :, 1] - exact).max() < 0.02
+    # a negligible ν dt / h² skips the step cleanly and leaves the field alone
+    before = [q.copy() for q in faces]
+    res = diffuse(mac, faces, 1.5e-5, 0.01, skip_below=1e-4, tol=1e-10, max_iterations=500)
+    assert res.skipped and all(np.array_equal(a, b) for a, b in zip(before, faces))
+
+
+def test_component_diagnostics_and_zero_input():
+    comp = _make()
+    comp.set_inputs({})
+    comp.do_step(0.0, 0.1)
+    d = comp.diagnostics()
+    for key in ("cloud_mass", "max_divergence", "pressure_iterations", "pressure_residual",
+                "cloud_outflow", "cloud_decay", "cloud_source"):
+        assert key in d
+    assert d["cloud_mass"] == 0.0 and d["viscosity_skipped"] == 1.0
+    outs = comp.get_outputs()
+    assert outs["air_velocity"].dtype == np.float32 and not outs["air_velocity"].flags.writeable
+    assert np.all(outs["air_velocity"] == 0)
