@@ -137,6 +137,19 @@ def test_paper_eq31_between_a_voxel_and_the_one_above():
     assert np.array_equal(comp.get_outputs()["buoyancy"], out["buoyancy"])
 
 
+def test_very_cold_air_stays_finite():
+    # far below the Magnus range (its pole at -243.04 degC): saturation is taken as 0, all finite
+    assert saturation_vapor_pressure(-250.0) == 0.0
+    assert saturation_vapor_pressure(-243.04) == 0.0
+    comp = make(SMALL, buoyancy_model="balanced", surface_temperature=-250.0, surface_vapor_pressure=0.0,
+                lapse_rate=0.0)
+    comp.set_inputs({"cloud_density": np.full(SMALL.shape, 1000.0, np.float32)})
+    comp.do_step(0.0, 0.01)
+    out = comp.get_outputs()
+    assert np.all(np.isfinite(out["air_density"])) and np.all(out["air_density"] > 0)
+    assert np.all(out["buoyancy"] == 0.0)   # nothing to saturate: the cloud air is the ambient air
+
+
 @pytest.mark.parametrize("t_c", [-40.0, 50.0])
 @pytest.mark.parametrize("humid", ["dry", "saturated"])
 @pytest.mark.parametrize("model", ["paper", "balanced"])
@@ -207,3 +220,18 @@ def test_conformance(model):
                                  static_inputs={"cloud_grid": SMALL})
     assert outs["air_density"].shape == SMALL.shape
     assert outs["buoyancy"].dtype == np.float32
+
+
+def test_relative_humidity_sets_the_vapor_pressure():
+    comp = make(SMALL, surface_relative_humidity=0.5, surface_temperature=20.0)
+    assert comp.diagnostics()["surface_vapor_pressure"] == pytest.approx(0.5 * saturation_vapor_pressure(20.0))
+    comp.set_inputs({"surface_temperature": np.float64(10.0)})   # humidity held relative when T is driven
+    comp.do_step(0.0, 0.01)
+    assert comp.diagnostics()["surface_vapor_pressure"] == pytest.approx(0.5 * saturation_vapor_pressure(10.0))
+    comp.set_inputs({"surface_vapor_pressure": np.float64(3.0)})  # a connected e wins
+    comp.do_step(0.0, 0.01)
+    assert comp.diagnostics()["surface_vapor_pressure"] == 3.0
+    with pytest.raises(pydantic.ValidationError, match="surface_relative_humidity"):
+        Params(surface_relative_humidity=0.5, surface_vapor_pressure=10.0)
+    with pytest.raises(pydantic.ValidationError, match="surface_relative_humidity"):
+        Params(surface_relative_humidity=1.5)

@@ -107,6 +107,10 @@ def test_distances_at_known_points():
     for (p, d_ref, n_ref), di, ni in zip(cases, d, n):
         assert di == pytest.approx(d_ref, abs=1e-9), p
         assert np.allclose(ni, n_ref, atol=1e-9), (p, ni)
+    # exactly on the lip edge, on the rock's top corner and on the floor: distance 0, unit normal
+    on = np.array([[20.0, 80.0, 105.0], [front_top, 10.0, 45.0], [50.0, 80.0, 5.0]])
+    d, n = solid.signed_distance(on)
+    assert np.allclose(d, 0.0, atol=1e-12) and np.allclose(np.linalg.norm(n, axis=1), 1.0)
     # beyond the end face of the (extended) floor slab along y: the extrusion's end-face branch
     pad = 2 * 240.0
     d, n = solid.signed_distance(np.array([[120.0, -pad - 3.0, 4.0]]))
@@ -119,8 +123,10 @@ def test_exact_against_the_surface_profile(rock):
     """Outside: exact distance (1e-9 m). Inside: a bound on the depth, exact above the basin floor."""
     params = Params(rock=rock)
     solid = make_solid(rock=rock)
-    pts = random_points(solid, 20000, seed=1)
-    d, _ = solid.signed_distance(pts)
+    pts = random_points(solid, 40000, seed=1)
+    d, n = solid.signed_distance(pts)          # large query: the parallel kernel
+    d_small, n_small = solid.signed_distance(pts[:500])  # small query: the one-thread kernel
+    assert np.array_equal(d_small, d[:500]) and np.array_equal(n_small, n[:500])
     truth = profile_distance(surface_profile(params), pts[:, 0], pts[:, 2])
     inside = inside_reference(params, pts[:, 0], pts[:, 2])
     assert np.array_equal(d < 0, inside)
@@ -148,6 +154,12 @@ def test_gradient_has_unit_length_and_equals_the_normal():
     assert smooth.mean() > 0.995
     assert np.allclose(grad[smooth], n[smooth], atol=1e-5)
     assert np.allclose(np.linalg.norm(n, axis=1), 1.0, atol=1e-12)
+    # preallocated outputs give the same numbers, float32 points are accepted
+    buffers = (np.empty(len(pts)), np.empty((len(pts), 3)))
+    d2, n2 = solid.signed_distance(pts, out=buffers)
+    assert d2 is buffers[0] and np.array_equal(d2, d) and np.array_equal(n2, n)
+    d32, _ = solid.signed_distance(pts.astype(np.float32))
+    assert np.allclose(d32, d, atol=1e-4)
 
 
 def test_normals_point_out_of_the_solid():
@@ -240,3 +252,16 @@ def test_no_rock_and_vertical_face_are_valid_scenes():
     d, n = wall.signed_distance(np.array([[66.0, 80.0, 25.0]]))
     assert d[0] == pytest.approx(4.0) and np.allclose(n[0], (-1, 0, 0))
     assert wall.rock["front_top_x"] == wall.rock["toe_x"]
+
+
+def test_solid_survives_pickling():
+    """Sweeps and replays ship the solid to other processes."""
+    import pickle
+
+    solid = make_solid(rock=dict(height=60.0))
+    copy = pickle.loads(pickle.dumps(solid))
+    pts = random_points(solid, 300, seed=4)
+    assert isinstance(copy, SolidGeometry)
+    assert np.array_equal(copy.signed_distance(pts)[0], solid.signed_distance(pts)[0])
+    assert copy.rock == solid.rock and np.array_equal(copy.lip, solid.lip)
+    assert not copy.lo.flags.writeable and not copy.lip.flags.writeable

@@ -1,0 +1,46 @@
+"""Numba kernels of the vapor-density atmosphere: per-voxel air density and buoyancy on the cloud grid.
+
+The ambient column (T, p, e, rho per z level) is computed once per window in numpy (formulas.py);
+these kernels broadcast it over x, y and modify it where the spray cloud is. Every constant arrives
+as an argument: eq 30's (rho_0, T_0, p_0, 0.378), the Magnus coefficients (a, b, c) and g.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit, prange
+
+
+@njit(cache=True, parallel=True)
+def balanced_buoyancy(cloud, saturation_cloud, dt_cloud, t_c, p, e, rho_ambient,
+                      rho0, t0, p0, eps, mag_a, mag_b, mag_c, g, rho_out, b_out):
+    """Cloud-laden air against the ambient air at the same height.
+
+    Cloud fraction f = clip(D_c / saturation_cloud, 0, 1). The voxel's air has temperature
+    T + f dt_cloud and vapour pressure e + f (e_s(T + f dt_cloud) - e) (never below e: the cloud does
+    not dry the air), at the ambient pressure; its density is eq 30. Buoyancy (positive up) is
+    g (rho_ambient - rho) / rho. Where f = 0 the voxel is the ambient air: rho = rho_ambient, b = 0.
+    """
+    nx, ny, nz = cloud.shape
+    for i in prange(nx):
+        for j in range(ny):
+            for k in range(nz):
+                f = cloud[i, j, k] / saturation_cloud
+                if f <= 0.0:
+                    rho_out[i, j, k] = rho_ambient[k]
+                    b_out[i, j, k] = 0.0
+                    continue
+                if f > 1.0:
+                    f = 1.0
+                t = t_c[k] + f * dt_cloud
+                # Magnus; it tends to 0 as T -> -c from above, and is taken as 0 below (far off its range)
+                es = mag_a * math.exp(mag_b * t / (t + mag_c)) if t + mag_c > 0.0 else 0.0
+                ev = e[k]
+                if es > ev:
+                    ev += f * (es - ev)
+                if ev > p[k]:
+                    ev = p[k]
+                rho = rho0 * t0 / (t0 + t) * p[k] / p0 * (1.0 - eps * ev / p[k])
+                rho_out[i, j, k] = rho
+                b_out[i, j, k] = g * (rho_ambient[k] - rho) / rho

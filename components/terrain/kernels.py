@@ -1,0 +1,132 @@
+"""Numba kernels of the basin-rock terrain: signed distance of a union of extruded convex polygons.
+
+Every piece of the terrain is a convex polygon in the (x, z) plane, extruded along y over
+[y_lo, y_hi]. The polygons' edges are the rows of one table ``edges`` (n_edges, 7):
+(a_x, a_z, e_x, e_z, 1/|e|², n_x, n_z) with a the start vertex, e the edge vector and n the outward
+unit normal, vertices counter-clockwise in the (x, z) plane; piece k owns the rows
+first[k] .. first[k] + count[k] - 1 and spans y_lo[k] .. y_hi[k].
+
+Per piece the signed distance is exact (inside and outside): the 2-D distance of a convex polygon
+(max of the edge half-plane distances inside, distance to the nearest edge segment outside) combined
+with the slab |y - y_c| - h_y as for any extrusion. The union takes the minimum over the pieces: exact
+outside the solid, and inside a bound (|d| never more than the true depth; it can be less near a
+face shared by two overlapping pieces). The normal is the gradient of the piece that gives the minimum.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+
+@njit(cache=True, inline="always")
+def _polygon_sdf(u, v, edges, first, m, bound):
+    """Signed distance of (u, v) to one convex polygon and its unit gradient (du, dv).
+
+    Outside, the largest edge half-plane distance is a lower bound of the distance: when it is at
+    least ``bound`` (the best distance of the union so far) it is returned as is, with no gradient.
+    """
+    s_max = -np.inf
+    i_max = first
+    for i in range(first, first + m):
+        s = (u - edges[i, 0]) * edges[i, 5] + (v - edges[i, 1]) * edges[i, 6]
+        if s > s_max:
+            s_max = s
+            i_max = i
+    if s_max <= 0.0:  # inside or on the boundary: the nearest edge line is the nearest edge
+        return s_max, edges[i_max, 5], edges[i_max, 6]
+    if s_max >= bound:  # cannot be nearer than a piece already seen
+        return s_max, 0.0, 0.0
+    best = np.inf
+    bu = 0.0
+    bv = 0.0
+    for i in range(first, first + m):
+        du = u - edges[i, 0]
+        dv = v - edges[i, 1]
+        t = (du * edges[i, 2] + dv * edges[i, 3]) * edges[i, 4]
+        t = min(max(t, 0.0), 1.0)
+        qu = du - t * edges[i, 2]
+        qv = dv - t * edges[i, 3]
+        dd = qu * qu + qv * qv
+        if dd < best:
+            best = dd
+            bu = qu
+            bv = qv
+    if best == 0.0:  # on a vertex, outside only by rounding: the boundary itself
+        return 0.0, edges[i_max, 5], edges[i_max, 6]
+    d = math.sqrt(best)  # > 0: an edge line with s > 0 separates the point from the polygon
+    return d, bu / d, bv / d
+
+
+@njit(cache=True, inline="always")
+def _union_sdf(x, y, z, edges, first, count, y_lo, y_hi):
+    """Minimum over the pieces of the extruded-polygon distance; returns (d, gx, gy, gz)."""
+    d_best = np.inf
+    gx_b = 0.0
+    gy_b = 0.0
+    gz_b = 1.0
+    for k in range(first.shape[0]):
+        d2, gu, gv = _polygon_sdf(x, z, edges, first[k], count[k], d_best)
+        yc = 0.5 * (y_lo[k] + y_hi[k])
+        hy = 0.5 * (y_hi[k] - y_lo[k])
+        sy = 1.0 if y >= yc else -1.0
+        dy = abs(y - yc) - hy
+        if d2 > 0.0 and dy > 0.0:  # outside, beyond an edge between a side and an end face
+            d = math.sqrt(d2 * d2 + dy * dy)
+            gx = d2 * gu / d
+            gy = dy * sy / d
+            gz = d2 * gv / d
+        elif d2 > 0.0 or (dy <= 0.0 and d2 >= dy):  # a side face (from outside, or nearest inside)
+            d = d2
+            gx = gu
+            gy = 0.0
+            gz = gv
+        else:  # an end face y = y_lo or y_hi
+            d = dy
+            gx = 0.0
+            gy = sy
+            gz = 0.0
+        if d < d_best:
+            d_best = d
+            gx_b = gx
+            gy_b = gy
+            gz_b = gz
+    return d_best, gx_b, gy_b, gz_b
+
+
+@njit(cache=True, parallel=True)
+def signed_distance_points(points, edges, first, count, y_lo, y_hi, dist, normal):
+    """Signed distance [m] and outward unit normal of the union at (n, 3) points, into dist, normal."""
+    for p in prange(points.shape[0]):
+        d, gx, gy, gz = _union_sdf(points[p, 0], points[p, 1], points[p, 2], edges, first, count, y_lo, y_hi)
+        dist[p] = d
+        normal[p, 0] = gx
+        normal[p, 1] = gy
+        normal[p, 2] = gz
+
+
+@njit(cache=True)
+def signed_distance_points_serial(points, edges, first, count, y_lo, y_hi, dist, normal):
+    """As signed_distance_points on one thread: for small queries, where waking threads costs more."""
+    for p in range(points.shape[0]):
+        d, gx, gy, gz = _union_sdf(points[p, 0], points[p, 1], points[p, 2], edges, first, count, y_lo, y_hi)
+        dist[p] = d
+        normal[p, 0] = gx
+        normal[p, 1] = gy
+        normal[p, 2] = gz
+
+
+@njit(cache=True, parallel=True)
+def signed_distance_grid(lo, spacing, edges, first, count, y_lo, y_hi, out):
+    """Signed distance [m] at the cell centres of a grid (shape of ``out``), into out."""
+    n0, n1, n2 = out.shape
+    for i in prange(n0):
+        x = lo[0] + (i + 0.5) * spacing[0]
+        for j in range(n1):
+            y = lo[1] + (j + 0.5) * spacing[1]
+            for k in range(n2):
+                z = lo[2] + (k + 0.5) * spacing[2]
+                d, gx, gy, gz = _union_sdf(x, y, z, edges, first, count, y_lo, y_hi)
+                out[i, j, k] = d
