@@ -5,6 +5,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+import pytest
 import yaml
 
 from conftest import toy_pair
@@ -78,3 +80,18 @@ def test_schema_is_json_schema():
 def test_unknown_benchmark_lists_the_available_ones():
     out = kegon("bench", "nothing")
     assert out.returncode == 2 and "available:" in out.stderr
+
+
+def test_fmu_scenario_runs_end_to_end_from_the_cli(lag_fmu, tmp_path):
+    data = {"schema_version": 1, "name": "fmu-sink", "time": {"end": 1.0, "window": 0.1},
+            "components": {"lag": {"kind": "driver", "impl": "fmu", "path": str(lag_fmu),
+                                   "params": {"parameters": {"k": 2.0}}},
+                           "sink": {"kind": "driver", "impl": "fmu", "path": str(lag_fmu)}},
+            "connections": [{"from": "lag.y", "to": "sink.u"}]}   # two FMU instances in series, K -> K
+    path = tmp_path / "fmu.yaml"
+    path.write_text(yaml.safe_dump(data))
+    out = kegon("run", str(path), "--out", str(tmp_path / "run"), "--scheme", "implicit")
+    assert out.returncode == 0, out.stderr
+    import xarray as xr
+    y = xr.open_dataset(tmp_path / "run" / "fields.nc", group="lag")["y"].values
+    assert y[-1] == pytest.approx(1 - np.exp(-2.0), abs=1e-12)
