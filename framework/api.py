@@ -158,7 +158,8 @@ def observers_for(setup: Setup, run_dir: Path, *, rerun: bool | None, spawn_view
         obs.append(NetCDFWriter(run_dir, out.record, resume_frames=frames))
     if out.exchange:
         from .replay import ExchangeRecorder
-        obs.append(ExchangeRecorder(run_dir, resume_k=resume["sim"]["k"] if resume else None))
+        ports = out.exchange if isinstance(out.exchange, list) else None
+        obs.append(ExchangeRecorder(run_dir, ports, resume_k=resume["sim"]["k"] if resume else None))
     obs.append(DiagnosticsCSV(run_dir, resume_k=resume["sim"]["k"] if resume else None))
     if out.rerun if rerun is None else rerun:
         from .rerun_log import RerunLogger

@@ -22,12 +22,14 @@ from .output import NetCDFWriter
 class ExchangeRecorder(NetCDFWriter):
     """Writes every consumed (exchanged) port after every window."""
 
-    def __init__(self, run_dir: Path, resume_k: int | None = None):
-        super().__init__(run_dir, record=[], resume_frames=None if resume_k is None else resume_k + 1,
+    def __init__(self, run_dir: Path, ports: list[str] | None = None, resume_k: int | None = None):
+        super().__init__(run_dir, record=list(ports or []), resume_frames=None if resume_k is None else resume_k + 1,
                          stem="exchange-", every_window=True)
+        self.consumed = ports is None
 
     def start(self, sim):
-        self.record = sorted({f"{e.src}.{e.src_port}" for e in sim.plan.edges if not e.static})
+        if self.consumed:
+            self.record = sorted({f"{e.src}.{e.src_port}" for e in sim.plan.edges if not e.static})
         super().start(sim)
 
 

@@ -67,7 +67,8 @@ class OutputConfig(_Model):
     rerun: bool = Field(True, description="write run.rrd for the rerun viewer")
     record: list[str] = Field(["*"], description="what to record: 'component' or 'component.port' "
                               "('*' for everything). Components nobody consumes and nothing records are not built.")
-    exchange: bool = Field(False, description="record every exchanged port every window (exchange.nc) for replay")
+    exchange: bool | list[str] = Field(False, description="record every exchanged port every window "
+                                       "(exchange-*.nc) for replay; or a list of 'component.port' to record")
     checkpoint: bool = Field(True, description="write a checkpoint with each frame (for --resume)")
 
 
@@ -89,6 +90,10 @@ class Connection(_Model):
 class SweepConfig(_Model):
     parameters: dict[str, list[Any]] = Field(..., description="dotted path -> values")
     mode: Literal["grid", "zip"] = Field("grid", description="grid: every combination; zip: element-wise")
+    replay: Literal["auto", "none"] | list[str] = Field(
+        "auto", description="sources computed once and replayed in every variant: auto (those the sweep "
+        "changes neither directly nor through their static inputs), none, or a list of names (you state that "
+        "the sweep's changes do not reach them)")
 
 
 class Scenario(_Model):

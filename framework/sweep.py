@@ -1,0 +1,290 @@
+"""``kegon sweep FILE``: run the variants of a scenario's ``sweep:`` block on dask.distributed.
+
+A LocalCluster by default; ``--scheduler ADDRESS`` uses an existing cluster, so the same command
+runs on many machines. The runner is written against ``concurrent.futures.Executor``.
+
+- Variants: every combination (``mode: grid``) or element-wise (``mode: zip``) of the swept values;
+  each gets its own run directory ``<out>/<variant>/`` and its own seed (SeedSequence.spawn).
+- Components fed by nothing (sources, e.g. the stream) whose parameters are not swept are computed
+  once and replayed in every variant (``sweep.replay: auto``); the runner says so. A source that
+  receives static inputs which the sweep changes (the stream sees the terrain) is replayed only
+  because its author declared, through ``sweep.replay``, that those changes do not reach it; with
+  ``auto`` such a source is recomputed.
+- A failed variant is reported and does not lose the others; a rerun skips completed variants.
+- Output: ``measures.csv`` (the final value of every recorded 0-d scalar output per variant) and one
+  PNG per measure against the first swept parameter, a line per value of the others.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import itertools
+import json
+import os
+import sys
+import time
+import traceback
+from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from . import api
+from .core import DataKind, KegonError, ScenarioError
+from .scenario import set_dotted
+
+
+def variants(setup: api.Setup) -> list[dict[str, Any]]:
+    """The swept values of each variant, as {dotted path: value}."""
+    sweep = setup.scenario.sweep
+    if sweep is None:
+        raise ScenarioError(f"{setup.source}: has no sweep: block (sweep: {{parameters: {{path: [values]}}}})")
+    paths = list(sweep.parameters)
+    lists = [sweep.parameters[p] for p in paths]
+    combos = zip(*lists) if sweep.mode == "zip" else itertools.product(*lists)
+    return [dict(zip(paths, c)) for c in combos]
+
+
+def variant_name(i: int, values: dict[str, Any]) -> str:
+    parts = [f"{p.split('.')[-1]}={v}" for p, v in values.items()]
+    return f"v{i:03d}-" + "-".join(parts).replace("/", "_").replace(" ", "")
+
+
+def replayed_sources(setup: api.Setup, swept: list[str]) -> list[str]:
+    """Sources whose own parameters are not swept and whose static inputs the sweep leaves alone."""
+    choice = setup.scenario.sweep.replay
+    if choice == "none":
+        return []
+    plan = setup.plan
+    sources = plan.sources()
+    if choice != "auto":
+        unknown = [n for n in choice if n not in sources]
+        if unknown:
+            raise ScenarioError(f"sweep.replay: {', '.join(unknown)} are not sources (fed by nothing) of this "
+                                f"scenario; sources: {', '.join(sources) or 'none'}")
+        sources = list(choice)
+    out = []
+    for name in sources:
+        if any(p.startswith(f"components.{name}.") for p in swept):
+            continue
+        static = {e.src for e in plan.inputs_of(name) if e.static}
+        if choice == "auto" and any(p.startswith(f"components.{s}.") for s in static for p in swept):
+            continue
+        if not any(e.src == name and not e.static for e in plan.edges):
+            continue  # nobody consumes it: replaying gains nothing
+        out.append(name)
+    return out
+
+
+def _source_run(setup: api.Setup, sources: list[str]) -> dict:
+    """The base scenario recording only the replayed sources: nothing else is built (output.record)."""
+    data = setup.resolved()
+    data.pop("sweep", None)
+    data["name"] = f"{data['name']}-sources"
+    consumed = sorted({f"{e.src}.{e.src_port}" for e in setup.plan.edges if e.src in sources and not e.static})
+    data["output"].update({"record": list(sources), "exchange": consumed, "rerun": False})
+    return data
+
+
+def _variant_data(setup: api.Setup, values: dict[str, Any], seed: int, replay_dir: Path | None,
+                  sources: list[str]) -> dict:
+    data = setup.resolved()
+    data.pop("sweep", None)
+    for path, value in values.items():
+        set_dotted(data, path.split("."), value)
+    data["seed"] = seed
+    for name in sources:
+        data["components"][name] = {"kind": data["components"][name]["kind"], "impl": "replay",
+                                    "params": {"path": str(replay_dir), "component": name}}
+    return data
+
+
+def run_variant(data: dict, out: str, threads: int | None = None) -> dict:
+    """Run one variant (in a worker process); never raises: failures come back as a status."""
+    if threads:
+        try:
+            import numba
+            numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+        except Exception:  # a worker without numba threads still runs, only slower
+            pass
+    t0 = time.perf_counter()
+    try:
+        res = api.run(data, out=out, progress=False, force=True)
+        return {"status": "completed", "wall_s": time.perf_counter() - t0, "measures": final_scalars(res)}
+    except KegonError as exc:
+        return {"status": "failed", "wall_s": time.perf_counter() - t0, "error": str(exc)}
+    except Exception as exc:  # a bug in a component must not lose the other variants
+        return {"status": "failed", "wall_s": time.perf_counter() - t0,
+                "error": f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=5)}"}
+
+
+def final_scalars(res: api.Results) -> dict[str, float]:
+    """The last frame of every recorded 0-d scalar output, as {component.port: value}."""
+    import netCDF4
+    out: dict[str, float] = {}
+    path = res.run_dir / "fields.nc"
+    if not path.exists():
+        return out
+    with netCDF4.Dataset(path) as nc:
+        for comp, grp in nc.groups.items():
+            for name, var in grp.variables.items():
+                if var.dimensions == ("time",) and name != "time" and getattr(var, "kegon_kind", "") == \
+                        DataKind.SCALAR.value and len(var):
+                    out[f"{comp}.{name}"] = float(var[-1])
+    return out
+
+
+def make_executor(scheduler: str | None, workers: int) -> tuple[Executor, Any]:
+    """(executor, handle to close): dask Client on an address, else a dask LocalCluster."""
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:  # dask is a dependency; fall back so that a broken install still sweeps
+        return ProcessPoolExecutor(max_workers=workers), None
+    if scheduler:
+        client = Client(scheduler)
+        return client.get_executor(), client
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+    client = Client(cluster)
+    return client.get_executor(), (client, cluster)
+
+
+def _close(handle) -> None:
+    if handle is None:
+        return
+    for h in handle if isinstance(handle, tuple) else (handle,):
+        h.close()
+
+
+def sweep(source: str | Path, *, out: str | Path | None = None, overrides: list[str] = (),
+          scheduler: str | None = None, workers: int | None = None, progress: bool = True) -> Path:
+    """Run every variant; returns the sweep directory holding measures.csv and the plots."""
+    setup = api.load(source, list(overrides))
+    values = variants(setup)
+    swept = list(setup.scenario.sweep.parameters)
+    sweep_dir = Path(out) if out is not None else Path("runs") / f"{setup.scenario.name}-sweep"
+    sweep_dir.mkdir(parents=True, exist_ok=True)
+    (sweep_dir / "sweep.yaml").write_text(yaml.safe_dump(setup.resolved(), sort_keys=False))
+    say = (lambda msg: print(msg, file=sys.stderr)) if progress else (lambda msg: None)
+
+    sources = replayed_sources(setup, swept)
+    replay_dir = sweep_dir / "sources"
+    if sources:
+        say(f"computed once and replayed in every variant: {', '.join(sources)} "
+            f"(fed by nothing, not changed by the sweep)")
+        summary = replay_dir / "summary.json"
+        if not (summary.exists() and json.loads(summary.read_text())["status"] == "completed"):
+            api.run(_source_run(setup, sources), out=replay_dir, progress=progress, force=True)
+        else:
+            say(f"  reusing {replay_dir}")
+    seeds = [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(setup.scenario.seed).spawn(len(values))]
+    jobs = []
+    for i, vals in enumerate(values):
+        name = variant_name(i, vals)
+        run_dir = sweep_dir / name
+        summary = run_dir / "summary.json"
+        if summary.exists() and json.loads(summary.read_text()).get("status") == "completed":
+            say(f"  {name}: already complete, skipped")
+            jobs.append((name, vals, None))
+            continue
+        jobs.append((name, vals, _variant_data(setup, vals, seeds[i], replay_dir if sources else None, sources)))
+
+    todo = [(n, v, d) for n, v, d in jobs if d is not None]
+    results: dict[str, dict] = {}
+    if todo:
+        n_workers = workers or max(1, min(len(todo), (os.cpu_count() or 1)))
+        threads = max(1, (os.cpu_count() or 1) // n_workers)
+        executor, handle = make_executor(scheduler, n_workers)
+        try:
+            futures = {executor.submit(run_variant, d, str(sweep_dir / n), threads): n for n, v, d in todo}
+            bar = None
+            if progress:
+                from tqdm import tqdm
+                bar = tqdm(total=len(futures), unit="variant", desc="sweep", file=sys.stderr)
+            for fut in as_completed(futures):
+                name = futures[fut]
+                results[name] = fut.result()
+                if bar is not None:
+                    bar.update(1)
+                    bar.write(f"  {name}: {results[name]['status']} ({results[name]['wall_s']:.1f} s)"
+                              + (f": {results[name]['error'].splitlines()[0]}" if results[name].get("error") else ""))
+            if bar is not None:
+                bar.close()
+        finally:
+            _close(handle)
+    rows = []
+    for name, vals, data in jobs:
+        if name in results:
+            r = results[name]
+        else:
+            r = {"status": "completed", "measures": final_scalars(api.Results(sweep_dir / name))}
+        rows.append({"variant": name, **vals, "status": r["status"], **r.get("measures", {}),
+                     "error": (r.get("error") or "").splitlines()[0] if r.get("error") else ""})
+    write_table(sweep_dir / "measures.csv", rows)
+    plot_measures(sweep_dir, rows, swept)
+    failed = [r["variant"] for r in rows if r["status"] != "completed"]
+    say(f"{len(rows) - len(failed)} of {len(rows)} variants complete -> {sweep_dir / 'measures.csv'}")
+    if failed:
+        say(f"failed: {', '.join(failed)} (see their summary.json; rerun the sweep to retry only these)")
+    return sweep_dir
+
+
+def write_table(path: Path, rows: list[dict]) -> None:
+    columns: list[str] = []
+    for r in rows:
+        columns += [k for k in r if k not in columns]
+    with path.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=columns)
+        w.writeheader()
+        w.writerows(rows)
+
+
+def plot_measures(sweep_dir: Path, rows: list[dict], swept: list[str]) -> list[Path]:
+    """One PNG per measure against the first swept parameter, a line per value of the others."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    done = [r for r in rows if r["status"] == "completed"]
+    if not done or not swept:
+        return []
+    measures = sorted({k for r in done for k in r if "." in k and k not in swept and k != "variant"})
+    x_key, others = swept[0], swept[1:]
+    paths = []
+    for m in measures:
+        fig, ax = plt.subplots(figsize=(5, 3.5), dpi=120)
+        groups: dict[tuple, list] = {}
+        for r in done:
+            if m in r:
+                groups.setdefault(tuple(r[o] for o in others), []).append((r[x_key], r[m]))
+        for key, pts in sorted(groups.items(), key=lambda kv: str(kv[0])):
+            pts.sort()
+            label = ", ".join(f"{o.split('.')[-1]}={v}" for o, v in zip(others, key)) or None
+            ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-", label=label)
+        ax.set_xlabel(x_key.split("params.")[-1])
+        ax.set_ylabel(m)
+        ax.grid(alpha=0.3)
+        if others:
+            ax.legend(fontsize=7)
+        fig.tight_layout()
+        path = sweep_dir / f"{m.replace('.', '_')}.png"
+        fig.savefig(path)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def main(argv: list[str]) -> int:
+    ap = argparse.ArgumentParser(prog="kegon sweep", description=__doc__.split("\n\n")[0])
+    ap.add_argument("scenario", help="scenario YAML with a sweep: block")
+    ap.add_argument("--out", default=None, help="sweep directory (default: runs/<name>-sweep)")
+    ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="PATH=VALUE")
+    ap.add_argument("--scheduler", default=None, metavar="ADDRESS", help="dask scheduler of an existing cluster")
+    ap.add_argument("--workers", type=int, default=None, help="local worker processes (default: one per core)")
+    ap.add_argument("--quiet", action="store_true")
+    a = ap.parse_args(argv)
+    sweep(a.scenario, out=a.out, overrides=a.overrides, scheduler=a.scheduler, workers=a.workers,
+          progress=not a.quiet)
+    return 0

@@ -1,0 +1,65 @@
+"""Sweeps on a dask LocalCluster: variants, replay of sources, failures kept apart, reruns skip."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import source_sink, toy_pair
+from kegon.framework import api
+from kegon.framework.sweep import sweep
+
+
+def read_rows(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+def test_sweep_replays_the_source_and_tabulates_final_scalars(tmp_path):
+    data = source_sink(end=1.0, window=0.1)
+    data["sweep"] = {"parameters": {"components.sink.params.max_step": [0.05, 0.1]}}
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(data))
+    out = sweep(path, out=tmp_path / "sweep", workers=2, progress=False)
+    rows = read_rows(out / "measures.csv")
+    assert [r["status"] for r in rows] == ["completed", "completed"]
+    # the source ran once, alone, and every variant replayed it
+    assert json.loads((out / "sources" / "summary.json").read_text())["built"] == ["source"]
+    for r in rows:
+        scen = yaml.safe_load((out / r["variant"] / "scenario.yaml").read_text())
+        assert scen["components"]["source"]["impl"] == "replay"
+    direct = api.run(source_sink(end=1.0, window=0.1), out=tmp_path / "direct", progress=False)
+    z = float(direct.fields("sink")["z"].values[-1])
+    assert all(float(r["sink.z"]) == pytest.approx(z, rel=0, abs=0) for r in rows)
+    assert (out / "sink_z.png").stat().st_size > 0
+
+
+def test_failed_variant_is_reported_and_rerun_skips_the_completed(tmp_path):
+    data = toy_pair(window=0.1, end=1.0, netcdf=True)
+    data["sweep"] = {"parameters": {"components.right.params.nan_after": [None, 0.35]}}
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(data))
+    out = sweep(path, out=tmp_path / "sweep", workers=2, progress=False)
+    rows = read_rows(out / "measures.csv")
+    assert [r["status"] for r in rows] == ["completed", "failed"]
+    first = out / rows[0]["variant"] / "summary.json"
+    stamp = first.stat().st_mtime_ns
+    sweep(path, out=tmp_path / "sweep", workers=1, progress=False)
+    assert first.stat().st_mtime_ns == stamp   # not run again
+    rows = read_rows(out / "measures.csv")
+    assert rows[0]["status"] == "completed" and rows[1]["status"] == "failed"
+
+
+def test_variants_get_independent_reproducible_seeds(tmp_path):
+    data = toy_pair(window=0.5, end=1.0)
+    data["sweep"] = {"parameters": {"components.left.params.a": [-1.0, -2.0]}, "mode": "zip"}
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(data))
+    out = sweep(path, out=tmp_path / "sweep", workers=1, progress=False)
+    seeds = [yaml.safe_load((out / r["variant"] / "scenario.yaml").read_text())["seed"]
+             for r in read_rows(out / "measures.csv")]
+    assert len(set(seeds)) == 2
+    expected = [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(0).spawn(2)]
+    assert seeds == expected
