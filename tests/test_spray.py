@@ -14,7 +14,7 @@ import pytest
 from pydantic import ValidationError
 
 from kegon.components.spray import DragParticleSpray, kernels
-from kegon.framework.core import Context, Grid, SimulationError
+from kegon.framework.core import Context, Grid, ScenarioError, SimulationError
 from kegon.framework.testing import check_component
 
 RHO_P, RHO_A, C_R, G = 1000.0, 1.2, 0.47, 9.81
@@ -83,10 +83,12 @@ def _window_inputs(grid):
     return inputs
 
 
-def test_check_component_with_terrain_and_air():
+@pytest.mark.parametrize("terrain_test", ["grid", "exact"])
+def test_check_component_with_terrain_and_air(terrain_test):
     grid = Grid.over_box((0, 0, 0), (10, 10, 10), (5, 6, 7))
     floor = FloorPlane(grid.lo, grid.hi, floor=1.0, pool_level=0.5)
-    comp, outs = check_component(DragParticleSpray, {"lifetime": 0.05, "max_particles": 64},
+    comp, outs = check_component(DragParticleSpray, {"lifetime": 0.05, "max_particles": 64,
+                                                     "terrain_test": terrain_test},
                                  inputs=_window_inputs(grid), static_inputs={"cloud_grid": grid, "solid": floor},
                                  window=0.01)
     assert outs["droplet_position"].shape[0] > 0
@@ -140,6 +142,23 @@ def test_fall_from_rest_converges_to_tanh_at_second_order():
     assert all(3.6 < r < 4.4 for r in ratios), (errors, ratios)
 
 
+def test_turning_droplet_converges_with_the_step():
+    """A droplet thrown sideways into a cross wind turns (gravity + drag): the update converges to the
+    solution with a small step (1e-4 s) at least at first order (dt error ratio >= 1.8 per halving)."""
+    wind = (0.0, 4.0, 0.0)
+
+    def final_velocity(dt, t_end=0.2):
+        comp = single_droplet(3e-4, velocity=(12.0, 0.0, 5.0), air=wind)
+        for j in range(round(t_end / dt)):
+            comp.do_step(j * dt, dt)
+        return comp.vel[0].copy(), comp.pos[0].copy()
+
+    ref_v, ref_x = final_velocity(1e-4)
+    errs = [np.linalg.norm(final_velocity(dt)[0] - ref_v) for dt in (0.008, 0.004, 0.002)]
+    assert errs[0] / errs[1] > 1.8 and errs[1] / errs[2] > 1.8, errs
+    assert errs[2] < 0.02 * np.linalg.norm(ref_v), errs
+
+
 @pytest.mark.parametrize("dt", [0.002, 0.05])
 def test_relaxation_to_uniform_wind_matches_quadratic_drag_solution(dt):
     """Without gravity, a droplet at rest in wind U: u(t) = U - U / (1 + t/T), T = D / (k U),
@@ -163,27 +182,41 @@ def test_relaxation_to_uniform_wind_matches_quadratic_drag_solution(dt):
 
 @pytest.mark.parametrize("dt", [0.002, 0.05])
 def test_one_micron_droplet_is_stable_and_lands_on_the_analytic_answer(dt):
-    """D = 1 µm relaxes in ~60 µs from 45 m/s: explicit Euler at 2 ms would multiply the relative
-    velocity by 1 - dt k |w| / D ≈ -37 in the first step. Here |w| must never grow and ends at
-    the terminal speed, with the wind horizontally."""
+    """D = 1 µm relaxes in ~60 µs from 42 m/s: explicit Euler at 2 ms would multiply the relative
+    velocity by 1 - dt k |w| / D ≈ -37 in the first step. Here |w_{n+1}| <= max(|w_n|, v_t) at every
+    step (a property of the update), and it ends at the terminal speed, with the wind horizontally."""
     d = 1e-6
     wind = np.array([3.0, -1.0, 0.0])
     comp = single_droplet(d, velocity=(40.0, 0.0, -20.0), air=wind)
     k = 3 * RHO_A * C_R / (4 * RHO_P)
     assert 2e-3 * k * np.linalg.norm([37.0, 1.0, -20.0]) / d - 1 > 30  # explicit Euler's factor
     v_t = terminal_speed(d)
-    g_eff = G * (RHO_P - RHO_A) / RHO_P
-    w_prev = math.inf
+    w_prev = np.linalg.norm([37.0, 1.0, -20.0])
     for j in range(round(3.0 / dt)):
         comp.do_step(j * dt, dt)
-        w = comp.vel[0] - wind
-        assert np.all(np.isfinite(w))
-        if j > 0:
-            assert np.linalg.norm(w) <= max(w_prev, v_t) * (1 + 1e-12) + dt * g_eff
-        w_prev = np.linalg.norm(w)
+        w = np.linalg.norm(comp.vel[0] - wind)
+        assert np.isfinite(w) and w <= max(w_prev, v_t) * (1 + 1e-12), (j, w, w_prev, v_t)
+        w_prev = w
     w = comp.vel[0] - wind
     assert abs(w[0]) < 1e-9 and abs(w[1]) < 1e-9
     assert -w[2] == pytest.approx(v_t, rel=1e-3)
+
+
+@pytest.mark.parametrize("diameter", [1e-6, 1e-5])
+def test_steps_longer_than_the_response_time_do_not_overshoot(diameter):
+    """From rest with dt = 50 ms >> τ = v_t / g' (15 ms at 1 µm): the fall speed rises monotonically to
+    v_t without exceeding it (the plain linearisation would jump to a·v_t, a = dt / τ, first)."""
+    dt = 0.05
+    v_t = terminal_speed(diameter)
+    assert dt * G / v_t > 1.0
+    comp = single_droplet(diameter)
+    speeds = []
+    for j in range(40):
+        comp.do_step(j * dt, dt)
+        speeds.append(-comp.vel[0, 2])
+    speeds = np.array(speeds)
+    assert np.all(np.diff(speeds) >= -1e-15) and np.all(speeds <= v_t * (1 + 1e-12))
+    assert speeds[-1] == pytest.approx(v_t, rel=1e-6)
 
 
 def test_zero_step_changes_nothing_but_removals():
@@ -327,14 +360,24 @@ def test_deposit_conserves_count_and_momentum():
     n = 5000
     pos = rng.uniform(grid.lo, grid.hi, (n, 3))
     vel = rng.normal(0.0, 5.0, (n, 3))
-    count = np.zeros(grid.shape, np.int32)
-    momentum = np.zeros((*grid.shape, 3))
-    inside = kernels.deposit(pos, vel, n, np.asarray(grid.lo), 1 / np.asarray(grid.spacing), count, momentum)
+    cells = int(np.prod(grid.shape))
+    count_acc, momentum_acc = np.zeros(cells, np.int32), np.zeros((cells, 3))
+    count, mean = np.zeros(grid.shape, np.float32), np.zeros((*grid.shape, 3), np.float32)
+    cell = np.zeros(n, np.int64)
+    kernels.cell_index(pos, n, np.asarray(grid.lo), 1 / np.asarray(grid.spacing), *grid.shape, cell)
+    inside = kernels.deposit(vel, cell, n, count_acc, momentum_acc, count, mean)
     assert inside == n and count.sum() == n
-    np.testing.assert_allclose(momentum.sum(axis=(0, 1, 2)), vel.sum(axis=0), rtol=1e-12, atol=1e-9)
-    # per voxel: the droplets of a voxel are those whose floor index is that voxel
+    # momentum: Σ n ū = Σ u, to the float32 rounding of the published means
+    got = (count[..., None].astype(float) * mean).sum(axis=(0, 1, 2))
+    np.testing.assert_allclose(got, vel.sum(axis=0), rtol=0, atol=1e-6 * np.abs(vel).sum())
+    # per voxel: count and mean of exactly the droplets whose floor index is that voxel
     idx = np.floor((pos - grid.lo) / grid.spacing).astype(int)
-    assert count[tuple(idx[0])] == np.sum(np.all(idx == idx[0], axis=1))
+    mine = np.all(idx == idx[0], axis=1)
+    assert count[tuple(idx[0])] == mine.sum()
+    np.testing.assert_allclose(mean[tuple(idx[0])], vel[mine].mean(axis=0), rtol=1e-6, atol=1e-6)
+    assert np.all(mean[count == 0] == 0.0)
+    # the accumulators are left at zero for the next deposit
+    assert not count_acc.any() and not momentum_acc.any()
 
     # through the component: float32 outputs, Σ n = count, Σ n ū = Σ u
     comp = make(grid, jitter=4.0, droplets_per_particle=50)
@@ -364,6 +407,32 @@ def test_trilinear_air_sampling_is_exact_for_linear_fields():
     assert sdf[0] == pytest.approx(0.5 * 0.1 + 0.2 + 0.05, abs=1e-5)
 
 
+def test_terrain_cells_flag_every_cell_where_the_interpolated_distance_is_negative():
+    rng = np.random.default_rng(3)
+    shape = (7, 6, 5)
+    sdf = (rng.normal(0.0, 1.0, shape) + 1.5).astype(np.float32)   # mostly positive, a few pockets
+    flags = kernels.terrain_cells(sdf)
+    assert 0 < flags.sum() < flags.size
+    pts = rng.uniform(0.0, 1.0, (200_000, 3)) * shape
+    d = kernels.sample_scalar(sdf, pts, np.zeros(3), np.ones(3))
+    cell = np.zeros(len(pts), np.int64)
+    kernels.cell_index(pts, len(pts), np.zeros(3), np.ones(3), *shape, cell)
+    assert (d < 0).sum() > 100
+    assert np.all(flags[cell[d < 0]] == 1)
+
+
+def test_outputs_right_after_set_state_match_the_original():
+    grid = Grid.over_box((0, 0, 0), (10, 10, 10), (5, 5, 5))
+    a = make(grid, seed=1)
+    a.set_inputs({**isolated(np.arange(50), (5, 5, 5), (3, 0, 1)), "air_velocity": uniform_air(grid, (1, 1, 0))})
+    for k in range(5):
+        a.do_step(0.01 * k, 0.01)
+    b = make(grid, seed=2)
+    b.set_state(a.get_state())
+    for key, value in a.get_outputs().items():
+        assert np.array_equal(value, b.get_outputs()[key]), key
+
+
 def test_motion_is_bit_identical_for_any_thread_count():
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("needs 2 numba threads")
@@ -384,16 +453,44 @@ def test_motion_is_bit_identical_for_any_thread_count():
         assert np.array_equal(results[0][key], results[1][key]), key
 
 
+def test_serial_and_parallel_motion_loops_agree_bit_for_bit():
+    grid = Grid.over_box((0, 0, 0), (10, 10, 10), (6, 6, 6))
+    rng = np.random.default_rng(4)
+    air = rng.normal(0, 3, (*grid.shape, 3)).astype(np.float32)
+    sdf = rng.normal(1, 1, grid.shape).astype(np.float32)
+    n = 3000
+    state = [rng.uniform(0, 10, (n, 3)), rng.normal(0, 5, (n, 3)), rng.uniform(0, 1, n), rng.uniform(1e-6, 1e-3, n)]
+    out = []
+    for run in (kernels._advance_serial, kernels._advance_parallel):
+        pos, vel, age, diam = (a.copy() for a in state)
+        cause, cell = np.zeros(n, np.int8), np.zeros(n, np.int64)
+        run(pos, vel, age, diam, n, air, sdf, kernels.terrain_cells(sdf), True, np.zeros(3), np.ones(3) * 0.6,
+            4e-4, np.array([0, 0, -9.8]), 0.01, 0.5, 2.0, cell, cause)
+        out.append((pos, vel, age, cause, cell))
+    for a, b in zip(*out):
+        assert np.array_equal(a, b)
+    assert set(np.unique(out[0][3])) >= {kernels.KEEP, kernels.DOMAIN, kernels.TERRAIN, kernels.POOL}
+
+
 # -- errors --------------------------------------------------------------------------------------------
 def test_invalid_parameters_are_named():
     with pytest.raises(ValidationError, match="air_density"):
         DragParticleSpray.Parameters(air_density=1200.0)
     with pytest.raises(ValidationError, match="diameter"):
         DragParticleSpray.Parameters(diameter=1e-3, diameter_max=5e-4)
+    assert DragParticleSpray.Parameters(diameter_distribution="fixed", diameter=8e-3).diameter == 8e-3
+    with pytest.raises(ValidationError, match="diameter_min"):
+        DragParticleSpray.Parameters(diameter_min=1e-3, diameter_max=5e-4)
     with pytest.raises(ValidationError):
         DragParticleSpray.Parameters(diameter=1e-7)
     with pytest.raises(ValidationError):
         DragParticleSpray.Parameters(unknown=1)
+
+
+def test_a_cloud_grid_that_is_not_a_grid_is_a_scenario_error():
+    comp = DragParticleSpray(DragParticleSpray.Parameters(), "spray")
+    with pytest.raises(ScenarioError, match="cloud_grid"):
+        comp.setup(Context("spray", np.random.default_rng(0), 0.01, inputs={"cloud_grid": (80, 80, 80)}))
 
 
 def test_air_velocity_on_another_grid_is_an_error():
