@@ -1,0 +1,327 @@
+"""cloud.stable-fluids: the spray cloud on a Stable Fluids voxel grid (paper §4.3, algorithm B4–B6).
+
+The air in the box solid.lo..solid.hi moves by the incompressible Navier–Stokes equations (eqs 21–22),
+advanced by Stam's six steps (the paper's "Algorithm for spray cloud"):
+
+1. u0: where the spray is, the voxel velocity is the droplets' mean velocity (§4.3: "the velocity of the
+   voxel is also defined as the average velocity of the particles"). A face that borders a voxel with
+   spray (n > 0) is blended towards the mean spray velocity of the voxels it borders,
+   u <- u + w (u_spray - u), with w = ``spray_velocity_weight`` (1: set, the paper's choice);
+   elsewhere u0 is the previous step's velocity.
+2. u1 = u0 + f dt, f the buoyancy of the atmosphere (eq 31, vertical, on the z faces).
+3. u2(x) = u1(x - u1 dt): semi-Lagrangian (the paper) or MacCormack with a min/max limiter.
+4. (1 - ν dt ∇²) u3 = u2 (implicit), skipped when ν dt / h² is negligible.
+5. A φ = -∇·u3 with A = -∇², φ = dt p / ρ (eq 28): jacobi, sor, cg or mgpcg.
+6. u4 = u3 - ∇φ.
+
+The cloud density D_c (eq 20) is then carried by u4, removed at the rate 1/``cloud_lifetime``
+(B4: "remove them after a constant time"; an exponential decay whose e-folding time is the mean
+residence time), and raised to β n in the voxels holding spray: D <- max(D, β n), which makes eq 20
+hold where the spray is, independently of the time step.
+
+Grid: MAC (staggered). The discrete divergence and gradient are then exact adjoints, the projection is
+an orthogonal projection (kinetic energy never grows in it), the 7-point Poisson matrix has no
+checkerboard null modes, and a face next to a solid is simply a zero unknown: no flow through solids
+to solver precision. (A collocated grid leaves a divergence that the projection cannot remove.) The
+published ``air_velocity`` is the cell-centred mean of each cell's faces.
+
+Boundaries: terrain voxels (solid.occupancy on the grid) are solid: their faces carry no flow and the
+cloud inside them is zero. Air pockets sealed off from the box faces are treated as solid too (they
+have no pressure reference). The six box faces are open: φ = 0 outside (Dirichlet), velocity free, so
+air and cloud leave ("the spray cloud that goes out of the boundary is just removed"); air entering
+through them carries no cloud.
+
+Budget: per step, mass(after) = mass(before) + source - outflow - decay (+ advection_error, zero with
+``conserve_mass``), mass = Σ D_c · cell volume [m3]; diagnostics() gives every term for the window.
+The outflow integrates D along the characteristic through each box face. Semi-Lagrangian advection
+does not conserve mass by itself; with ``conserve_mass`` the advected density is rescaled globally so
+that the advection changes the mass by exactly -outflow, and the relative size of that correction is
+reported (``advection_mass_correction``).
+
+Precision: float64 inside (the pressure solve must reach relative residuals well below float32's
+reach; float32 kernels measured no faster here), float32 on the output ports. Memory: about 45
+float64 arrays of the grid, measured 230 MB at 80³ semi-Lagrangian, 280 MB MacCormack.
+
+Speed: one numba kernel per operator (``kernels``), parallel over x-planes; multigrid levels below
+40k cells run serial builds of the same kernels. ``threads`` limits the kernels' threads (on a
+machine shared with other work, OMP_WAIT_POLICY=passive or one thread is faster than busy-waiting
+threads). ``kegon bench cloud`` measures it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+import numba
+import numpy as np
+from pydantic import field_validator, model_validator
+
+from kegon.framework.core import (Component, Grid, Parameters, SimulationError, geometry, grid_field,
+                                  param, readonly)
+
+from . import kernels as K
+from .operators import CELL, FACE, Advector, MacGrid, Projector, diffuse
+
+__all__ = ["StableFluidsCloud"]
+
+
+class StableFluidsCloud(Component):
+    """Spray cloud: Stable Fluids air flow on a voxel grid carrying the cloud density D_c = β n."""
+
+    kind = "cloud"
+    impl = "stable-fluids"
+
+    class Parameters(Parameters):
+        grid: tuple[int, int, int] = param((80, 80, 80), description="voxels along x, y, z (paper: 80³)")
+        beta: float = param(500.0, gt=0, description="β of eq 20: cloud density per spray droplet in a voxel")
+        spray_velocity_weight: float = param(
+            1.0, ge=0, le=1, description="step 1: blend of a spray voxel's faces towards the spray mean "
+                                         "velocity (1 sets it, the paper's u0; 0 ignores the spray)")
+        cloud_lifetime: float | None = param(
+            10.0, units="s", gt=0, description="B4: e-folding time of the cloud's removal (None: never)")
+        viscosity: float = param(1.5e-5, units="m2 s-1", ge=0, description="ν of eq 21 (air: 1.5e-5)")
+        viscosity_skip: float = param(1e-4, ge=0, description="step 4 is skipped when ν dt / h² is below this")
+        viscosity_tolerance: float = param(1e-6, gt=0, lt=1, description="relative residual of step 4")
+        viscosity_max_iterations: int = param(200, ge=1, description="Gauss-Seidel sweeps of step 4 at most")
+        advection: Literal["semi-lagrangian", "maccormack"] = param(
+            "semi-lagrangian", description="step 3: the paper's semi-Lagrangian, or MacCormack (about "
+                                           "twice the cost, less numerical diffusion) with a min/max limiter")
+        backtrace: Literal["euler", "rk2"] = param(
+            "euler", description="departure point: x - u dt (the paper) or the midpoint rule")
+        pressure_solver: Literal["jacobi", "sor", "cg", "mgpcg"] = param(
+            "mgpcg", description="step 5: Jacobi sweeps, red-black SOR, conjugate gradients, or "
+                                 "multigrid-preconditioned CG")
+        pressure_tolerance: float = param(1e-5, gt=0, lt=1, description="relative residual ‖b-Aφ‖/‖b‖")
+        pressure_max_iterations: int = param(
+            1000, ge=1, description="iteration cap (sweeps for jacobi and sor)")
+        sor_omega: float | None = param(None, gt=0, lt=2, description="SOR factor (None: optimal for the "
+                                                                     "box)")
+        multigrid_smoothing: int = param(2, ge=1, le=8, description="red-black sweeps before and after "
+                                                                    "each coarse correction")
+        warm_start: bool = param(True, description="start the pressure solve from the last step's φ")
+        require_convergence: bool = param(
+            False, description="raise when the pressure solve stops at its cap above the tolerance "
+                               "(otherwise the residual is reported in diagnostics)")
+        conserve_mass: bool = param(True, description="rescale the advected cloud so that only the "
+                                                      "outflow changes its mass")
+        threads: int | None = param(None, ge=1, description="numba threads for this component's kernels "
+                                                           "(None: numba's setting); 1 can be faster "
+                                                           "on an oversubscribed machine")
+
+        @field_validator("grid")
+        @classmethod
+        def _grid_size(cls, value):
+            if any(n < 4 for n in value) or any(n > 1024 for n in value):
+                raise ValueError(f"grid: each of the three counts must lie in 4..1024, got {value}")
+            return value
+
+        @model_validator(mode="after")
+        def _jacobi_cap(self):
+            if self.pressure_solver in ("jacobi", "sor") and self.pressure_max_iterations < 10:
+                raise ValueError("pressure_max_iterations: jacobi and sor check the residual every 10 "
+                                 "sweeps; give at least 10")
+            return self
+
+    inputs = (
+        geometry("solid", "terrain: the box and the occupied voxels"),
+        grid_field("spray_count", "1", required=False, description="droplets per voxel n(x) (eq 20)"),
+        grid_field("spray_velocity", "m s-1", vector=True, required=False,
+                   description="mean droplet velocity per voxel (u0 of step 1)"),
+        grid_field("buoyancy", "m s-2", required=False, description="vertical acceleration (eq 31)"),
+    )
+    outputs = (
+        geometry("cloud_grid", "the voxel grid over solid.lo..solid.hi"),
+        grid_field("air_velocity", "m s-1", vector=True, description="air velocity at cell centres (u_a of eq 18)"),
+        grid_field("cloud_density", "1", view="volume", long_name="spray cloud density D_c (eq 20)"),
+    )
+
+    # -- lifecycle ---------------------------------------------------------------------------------
+    def setup(self, context):
+        super().setup(context)
+        p = self.params
+        solid = context.inputs["solid"]
+        self.grid = Grid.over_box(solid.lo, solid.hi, p.grid)
+        occupied = np.asarray(solid.occupancy(self.grid), bool)
+        if occupied.shape != tuple(p.grid):
+            raise SimulationError(f"{self.name}: solid.occupancy returned shape {occupied.shape}, "
+                                  f"expected the grid {tuple(p.grid)}")
+        fluid = K.connected_to_boundary(~occupied)
+        self.sealed_cells = int((~occupied).sum() - fluid.sum())
+        self.mac = MacGrid.from_fluid(fluid, self.grid.spacing)
+        self.advector = Advector(p.advection, p.backtrace == "rk2", self.grid.spacing)
+        self.projector = Projector(self.mac, smoothing=p.multigrid_smoothing, omega=p.sor_omega)
+        self.faces = self.mac.zeros_faces()
+        self.faces_next = self.mac.zeros_faces()
+        self.density = np.zeros(self.mac.shape)
+        self.density_next = np.zeros(self.mac.shape)
+        self.count = np.zeros(self.mac.shape)
+        self.spray = np.zeros((*self.mac.shape, 3))
+        self.accel = np.zeros(self.mac.shape)
+        self.has_spray = False
+        self.has_buoyancy = False
+        self._reset_window()
+
+    def _reset_window(self):
+        self.window_terms = {"source": 0.0, "outflow": 0.0, "decay": 0.0, "correction": 0.0,
+                             "advection_error": 0.0, "mass_start": self.mass()}
+        self.last = {}
+
+    def _field(self, values, name, shape):
+        value = np.asarray(values[name], dtype=np.float64)
+        if value.shape != shape:
+            raise SimulationError(f"{self.name}: input {name!r} has shape {value.shape}, expected {shape} "
+                                  f"(the cloud_grid of parameter grid={tuple(self.params.grid)})")
+        return np.ascontiguousarray(value)
+
+    def set_inputs(self, values):
+        super().set_inputs(values)
+        shape = self.mac.shape
+        if values.get("spray_count") is not None:
+            self.count = self._field(values, "spray_count", shape) * self.mac.fluid
+            where = np.nonzero(self.count > 0)
+            self.has_spray = where[0].size > 0
+            if self.has_spray:  # the box of spray voxels, where step 1 has work
+                self.spray_box = (np.array([w.min() for w in where], np.int64),
+                                  np.array([w.max() + 1 for w in where], np.int64))
+        if values.get("spray_velocity") is not None:
+            self.spray = self._field(values, "spray_velocity", (*shape, 3))
+        if values.get("buoyancy") is not None:
+            self.accel = self._field(values, "buoyancy", shape)
+            self.has_buoyancy = bool(self.accel.any())
+        self._reset_window()
+
+    def mass(self) -> float:
+        """Σ D_c · cell volume [m3]."""
+        return float(K.total(self.density.ravel())) * self.grid.cell_volume
+
+    def do_step(self, t, dt):
+        if self.params.threads is None:
+            self._step(t, dt)
+            return
+        previous = numba.get_num_threads()
+        numba.set_num_threads(min(self.params.threads, numba.config.NUMBA_NUM_THREADS))
+        try:
+            self._step(t, dt)
+        finally:
+            numba.set_num_threads(previous)
+
+    def _step(self, t, dt):
+        """The paper's six steps on the air, then B4–B5 on the cloud."""
+        p, g = self.params, self.mac
+        u = self.faces
+        # step 1 (u0, §4.3): the voxels holding spray move with the spray's mean velocity
+        if self.has_spray and p.spray_velocity_weight > 0:
+            for axis in range(3):
+                K.blend_spray_velocity(u[axis], axis, self.count, self.spray, p.spray_velocity_weight,
+                                       g.open[axis], *self.spray_box)
+        # step 2 (eq 31): buoyancy of the air density difference, added to f
+        if self.has_buoyancy:
+            K.add_vertical_force(u[2], self.accel, dt, g.open[2])
+        # step 3: self-advection u2(x) = u1(x - u1 dt)
+        nxt = self.faces_next
+        for axis in range(3):
+            self.advector(u[axis], FACE[axis], u, dt, nxt[axis])
+            K.multiply(nxt[axis].ravel(), g.open[axis].ravel())
+        self.faces, self.faces_next = nxt, u
+        u = self.faces
+        # step 4: implicit viscosity (1 - ν dt ∇²) u3 = u2
+        visc = diffuse(g, u, p.viscosity, dt, skip_below=p.viscosity_skip, tol=p.viscosity_tolerance,
+                       max_iterations=p.viscosity_max_iterations)
+        # steps 5–6 (eq 28): pressure Poisson solve and projection u4 = u3 - ∇φ
+        div_before = self.projector.max_divergence(u)
+        solve = self.projector(u, p.pressure_solver, p.pressure_tolerance, p.pressure_max_iterations,
+                               warm_start=p.warm_start)
+        if not math.isfinite(solve.residual):
+            raise SimulationError(f"{self.name}: the pressure solve ({p.pressure_solver}) diverged at "
+                                  f"t={t:.4g} s; try pressure_solver='mgpcg' or check the inputs")
+        if p.require_convergence and not solve.converged:
+            raise SimulationError(
+                f"{self.name}: pressure_solver={p.pressure_solver!r} stopped after {solve.iterations} "
+                f"iterations at relative residual {solve.residual:.3g} > pressure_tolerance="
+                f"{p.pressure_tolerance:g}; raise pressure_max_iterations or use 'mgpcg'")
+        div_after = self.projector.max_divergence(u)
+
+        # B4–B5: the cloud is carried by the divergence-free air, leaves through the box, decays
+        volume = self.grid.cell_volume
+        mass_before = self.mass()
+        outflow = min(K.boundary_outflow(self.density, *u, *self.grid.spacing, dt), mass_before)
+        self.advector(self.density, CELL, u, dt, self.density_next, outside_zero=True)
+        self.density, self.density_next = self.density_next, self.density
+        K.multiply(self.density.ravel(), g.fluid.ravel())
+        mass_advected = self.mass()
+        correction, error = 0.0, 0.0
+        if p.conserve_mass and mass_advected > 0.0:
+            factor = (mass_before - outflow) / mass_advected
+            K.scale(self.density.ravel(), factor)
+            correction = factor - 1.0
+        else:  # what advection created or destroyed besides the outflow (kept in the budget)
+            error = mass_advected - (mass_before - outflow)
+        removed = 0.0
+        if p.cloud_lifetime is not None:
+            removed = K.decay(self.density.ravel(), math.exp(-dt / p.cloud_lifetime)) * volume
+        # eq 20: D_c = β n where the spray is
+        added = 0.0
+        if self.has_spray:
+            added = K.raise_to_source(self.density, self.count, p.beta, g.fluid) * volume
+        if not math.isfinite(self.mass()):
+            raise SimulationError(f"{self.name}: the cloud density became non-finite at t={t:.4g} s")
+
+        w = self.window_terms
+        w["source"] += added
+        w["outflow"] += outflow
+        w["decay"] += removed
+        w["correction"] = correction
+        w["advection_error"] += error
+        h = min(self.grid.spacing)
+        speed = max(float(np.abs(q).max()) for q in u)
+        self.last = {
+            "pressure_iterations": float(solve.iterations),
+            "pressure_residual": float(solve.residual),
+            "pressure_converged": float(solve.converged),
+            "max_divergence": div_after,
+            "max_divergence_before_projection": div_before,
+            "viscosity_skipped": float(visc.skipped),
+            "viscosity_iterations": float(visc.iterations),
+            "viscosity_residual": float(visc.residual),
+            "max_speed": speed,
+            "cfl": speed * dt / h,
+        }
+
+    def get_outputs(self):
+        velocity = np.empty((*self.mac.shape, 3), dtype=np.float32)
+        K.cell_velocity(*self.faces, velocity)
+        return {
+            "cloud_grid": self.grid,
+            "air_velocity": readonly(velocity, copy=False),
+            "cloud_density": readonly(self.density.astype(np.float32), copy=False),
+        }
+
+    def diagnostics(self):
+        w = self.window_terms
+        mass = self.mass()
+        out = {
+            "cloud_mass": mass,
+            "cloud_mass_change": mass - w["mass_start"],
+            "cloud_source": w["source"],
+            "cloud_outflow": w["outflow"],
+            "cloud_decay": w["decay"],
+            "advection_mass_correction": w["correction"],
+            "cloud_advection_error": w["advection_error"],
+            "sealed_cells": float(self.sealed_cells),
+        }
+        out.update(self.last)
+        return out
+
+    def get_state(self):
+        return {"faces": [q.copy() for q in self.faces], "density": self.density.copy(),
+                "phi": self.projector.phi.copy()}
+
+    def set_state(self, state):
+        for q, saved in zip(self.faces, state["faces"]):
+            q[...] = saved
+        self.density[...] = state["density"]
+        self.projector.phi[...] = state["phi"]
+
+    def max_dt(self):
+        return None  # unconditionally stable (semi-Lagrangian advection, implicit viscosity)
