@@ -342,14 +342,35 @@ def _check_names(s: Scenario, lines, source) -> list[str]:
     return out
 
 
+def merge(base: dict, child: dict) -> dict:
+    """``child`` over ``base``: mappings merge key by key, everything else is replaced."""
+    out = dict(base)
+    for key, value in child.items():
+        out[key] = merge(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else value
+    return out
+
+
+def read(path: Path, seen: tuple = ()) -> tuple[Any, dict[tuple, int]]:
+    """YAML data of a scenario file with ``extends: other.yaml`` resolved (relative to the file)."""
+    if not path.is_file():
+        raise ScenarioError(f"{path}: no such scenario file")
+    data, lines = load_yaml(path.read_text(), str(path))
+    if isinstance(data, dict) and "extends" in data:
+        base = Path(str(data.pop("extends")))
+        base = base if base.is_absolute() else path.parent / base
+        if base.resolve() in seen:
+            raise ScenarioError(f"{path}: extends: {base} extends itself")
+        parent, _ = read(base, (*seen, path.resolve()))
+        data = merge(parent, data)
+    return data, lines
+
+
 def load(source: str | Path | dict, overrides: list[str] = ()) -> tuple[Scenario, dict[str, Parameters]]:
     """Load a scenario from a YAML file path or a dict."""
     if isinstance(source, dict):
         return validate(source, source="<dict>", overrides=list(overrides))
     path = Path(source)
-    if not path.is_file():
-        raise ScenarioError(f"{path}: no such scenario file")
-    data, lines = load_yaml(path.read_text(), str(path))
+    data, lines = read(path)
     return validate(data, lines=lines, source=str(path), overrides=list(overrides))
 
 

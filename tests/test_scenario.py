@@ -97,3 +97,15 @@ def test_resolved_scenario_fills_every_default():
 def test_json_schema_describes_the_file():
     schema = scenario.json_schema()
     assert "schema_version" in schema["required"] and "components" in schema["properties"]
+
+
+def test_a_scenario_extends_another(tmp_path):
+    import yaml
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(toy_pair()))
+    (tmp_path / "child.yaml").write_text("extends: base.yaml\nname: child\n"
+                                         "components: {left: {params: {a: -3.0}}}\n")
+    sc, params = scenario.load(tmp_path / "child.yaml")
+    assert sc.name == "child" and params["left"].a == -3.0 and params["left"].b == 0.5  # merged, not replaced
+    (tmp_path / "loop.yaml").write_text("extends: loop.yaml\n")
+    with pytest.raises(ScenarioError, match="extends itself"):
+        scenario.load(tmp_path / "loop.yaml")

@@ -1,0 +1,88 @@
+"""``kegon bench scene SCENARIO``: seconds per coupled window of a whole scene, by component.
+
+The scene runs without output (no netCDF, rerun or checkpoints: pure compute plus the scheduler),
+warms up (``--warmup`` windows, or ``--from RUN_DIR`` to start from a run's last checkpoint, e.g. a
+stream that has filled), then times ``--steps`` windows. Printed: the median seconds per window, each
+component's median, and the scheduler's own overhead (window time minus the components' time).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+
+from . import api
+from .output import read_checkpoint
+from .scheduler import Simulation
+
+
+def bench_scene(scenario: str, steps: int, warmup: int = 3, overrides: list[str] = (),
+                start_from: str | None = None, progress: bool = True) -> dict:
+    overrides = [*overrides, "output.netcdf=false", "output.rerun=false", "output.checkpoint=false"]
+    if start_from:
+        import yaml
+        from pathlib import Path
+        data = yaml.safe_load((Path(start_from) / "scenario.yaml").read_text())
+        setup = api.load(data, overrides)
+    else:
+        setup = api.load(scenario, overrides)
+    sim = Simulation(setup.scenario, setup.plan)
+    t0 = time.perf_counter()
+    sim.setup()
+    setup_s = time.perf_counter() - t0
+    if start_from:
+        sim.set_state(read_checkpoint(start_from)["sim"])
+    sim.n_windows = sim.k + warmup + steps  # the bench decides how long it runs
+    for _ in range(warmup):
+        sim.step_window()
+    windows, per, overhead = [], {n: [] for n in sim.plan.step_order}, []
+    for i in range(steps):
+        t0 = time.perf_counter()
+        rec = sim.step_window()
+        wall = time.perf_counter() - t0
+        windows.append(wall)
+        for n in per:
+            per[n].append(rec.wall.get(n, 0.0))
+        overhead.append(wall - sum(rec.wall.values()))
+        if progress:
+            print(f"\r  window {i + 1}/{steps}: {wall:.3f} s", end="", file=sys.stderr)
+    if progress:
+        print(file=sys.stderr)
+    med = statistics.median(windows)
+    return {
+        "scenario": setup.scenario.name, "window_s": setup.scenario.time.window, "steps": steps,
+        "warmup": warmup, "setup_s": setup_s, "median_s_per_window": med,
+        "components_median_s": {n: statistics.median(v) for n, v in per.items()},
+        "scheduler_overhead_median_s": statistics.median(overhead),
+        "scheduler_overhead_share": statistics.median(overhead) / med if med else 0.0,
+        "substeps_last": dict(sim.record.substeps),
+        "diagnostics_last": {n: {k: v for k, v in d.items() if k in ("present", "iterations", "residual")}
+                             for n, d in sim.record.diagnostics.items()},
+    }
+
+
+def scene_main(argv: list[str]) -> int:
+    ap = argparse.ArgumentParser(prog="kegon bench scene", description=__doc__.split("\n\n")[0])
+    ap.add_argument("scenario", nargs="?", default=None, help="scenario file (default: the built-in scene)")
+    ap.add_argument("--steps", type=int, default=10, help="timed windows")
+    ap.add_argument("--warmup", type=int, default=3, help="windows before timing")
+    ap.add_argument("--from", dest="start_from", default=None, metavar="RUN_DIR",
+                    help="start from the last checkpoint of this run (its scenario is used)")
+    ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="PATH=VALUE")
+    ap.add_argument("--json", action="store_true")
+    a = ap.parse_args(argv)
+    r = bench_scene(a.scenario, a.steps, a.warmup, a.overrides, a.start_from, progress=not a.json)
+    if a.json:
+        print(json.dumps(r, indent=2))
+        return 0
+    print(f"scene {r['scenario']}: {r['median_s_per_window']:.4f} s per {r['window_s'] * 1e3:g} ms window "
+          f"(median of {r['steps']}, after {r['warmup']} warm-up; setup {r['setup_s']:.1f} s)")
+    for n, v in sorted(r["components_median_s"].items(), key=lambda kv: -kv[1]):
+        print(f"  {n:<12} {v:.4f} s  {100 * v / r['median_s_per_window']:5.1f} %  substeps "
+              f"{r['substeps_last'].get(n, 1)}")
+    print(f"  {'scheduler':<12} {r['scheduler_overhead_median_s']:.4f} s  "
+          f"{100 * r['scheduler_overhead_share']:5.1f} %")
+    return 0
