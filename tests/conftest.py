@@ -70,3 +70,22 @@ def _add_units(fmu: Path, units: dict[str, str]) -> None:
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
         for n, data in items.items():
             z.writestr(n, data)
+
+
+def tiny_falls(end=0.4, window=0.04, **output):
+    """The full waterfall at toy resolution: every component, a few seconds of compute at most."""
+    out = {"netcdf": False, "rerun": False, "checkpoint": False}
+    out.update(output)
+    return {
+        "schema_version": 1, "name": "tiny-falls", "seed": 0, "time": {"end": end, "window": window},
+        "coupling": {"scheme": "gauss-seidel"}, "output": out,
+        "components": {
+            "terrain": {"impl": "basin-rock", "params": {"rock": {"width": 110.0, "height": 40.0, "slope_deg": 60.0}}},
+            "atmosphere": {"impl": "vapor-density"},
+            "stream": {"impl": "sph", "params": {"spacing": 2.0, "flow_rate": 40.0, "entry_velocity": 5.0,
+                                                  "lip_width": 8.0, "max_particles": 4000}},
+            "spray": {"impl": "drag-particles", "params": {"max_particles": 20000, "droplets_per_particle": 4}},
+            "cloud": {"impl": "stable-fluids", "params": {"grid": [16, 12, 14]}},
+            "measures": {"kind": "analysis", "impl": "cloud-measures"},
+        },
+    }

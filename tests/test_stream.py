@@ -1,0 +1,313 @@
+"""Verification of the stream components (stream.sph, stream.ballistic) against analytic answers and
+conservation laws, on analytic stand-in solids (components/stream/standin.py), not the terrain."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from pydantic import ValidationError
+
+from kegon.framework.core import Context, ScenarioError, SimulationError
+from kegon.framework.testing import check_component, step_window
+from kegon.components.stream import ISOLATED, MAIN, SURFACE, BallisticStream, SPHStream
+from kegon.components.stream.standin import BoxCavity, WallAndFloor
+
+G = 9.81
+IMPLS = [SPHStream, BallisticStream]
+F32_EPS = float(np.finfo(np.float32).eps)
+
+
+def make(cls, solid, window=0.01, **params):
+    comp = cls(cls.Parameters(**params), "stream")
+    comp.setup(Context("stream", np.random.default_rng(0), window, inputs={"solid": solid}))
+    return comp
+
+
+def run(comp, windows, window=0.01, t0=0.0, each=None):
+    t = t0
+    for k in range(windows):
+        comp.set_inputs({})
+        step_window(comp, t, window)
+        t = t0 + (k + 1) * window
+        if each is not None:
+            each(comp, t)
+    return t
+
+
+def tall_air(**kw):
+    """A wall at x < 0 and a floor at z = 0, with a large air volume above and beside them."""
+    return WallAndFloor(height=20.0, length=400.0, width=400.0, depth=5.0, pool_level=-1e6,
+                        floor=-10.0, top=kw.get("top", 400.0))
+
+
+# -- free fall and drag (eqs 15–16) -------------------------------------------------------------------
+
+@pytest.mark.parametrize("cls", IMPLS)
+def test_free_fall_is_the_parabola_to_round_off(cls):
+    """No drag: x(t) = x0 + u0 t + g t²/2 exactly (velocity Verlet is exact for constant acceleration);
+    error ≤ 8 √n float32 ulps of the coordinate after n steps (a random walk of round-off)."""
+    comp = make(cls, tall_air(), flow_rate=0.0, drag_coefficient=0.0)
+    x0, u0 = np.array([50.0, 3.0, 300.0]), np.array([3.0, 1.0, 4.0])
+    comp.add_particles(x0[None], u0[None])
+    steps = []
+
+    def check(c, t):
+        steps.append(1)
+        x = c.get_outputs()["water_position"][0].astype(np.float64)
+        u = c.get_outputs()["water_velocity"][0].astype(np.float64)
+        exact_x = x0 + u0 * t + 0.5 * np.array([0, 0, -G]) * t * t
+        exact_u = u0 + np.array([0, 0, -G]) * t
+        tol = 8 * math.sqrt(len(steps) + 1) * F32_EPS * (np.abs(exact_x) + 1.0)
+        assert np.all(np.abs(x - exact_x) <= tol), (t, x - exact_x, tol)
+        assert np.all(np.abs(u - exact_u) <= 8 * math.sqrt(len(steps) + 1) * F32_EPS * (np.abs(exact_u) + 1))
+
+    run(comp, 200, each=check)
+    assert comp.present == 1 and comp.get_outputs()["water_class"][0] == ISOLATED
+
+
+@pytest.mark.parametrize("cls", IMPLS)
+def test_drag_reaches_the_terminal_velocity_of_eq16(cls):
+    """Vertical fall from rest with drag: u(t) = −v_t tanh(g t / v_t), v_t = sqrt(4 ρ_p D g / (3 ρ_a C_r))
+    (eqs 15–16 for a sphere); |u − exact| ≤ 2e-3 v_t all along and |u(10 s)| = v_t within 1e-4."""
+    D, rho_a, cr = 0.01, 1.2, 0.47
+    comp = make(cls, tall_air(), flow_rate=0.0, drag_diameter=D, air_density=rho_a, drag_coefficient=cr)
+    v_t = math.sqrt(4 * 1000.0 * D * G / (3 * rho_a * cr))
+    comp.add_particles(np.array([[50.0, 0.0, 350.0]]))
+
+    def check(c, t):
+        uz = float(c.get_outputs()["water_velocity"][0, 2])
+        assert abs(uz + v_t * math.tanh(G * t / v_t)) <= 2e-3 * v_t, (t, uz)
+
+    run(comp, 1000, each=check)
+    speed = float(np.linalg.norm(comp.get_outputs()["water_velocity"][0]))
+    assert speed == pytest.approx(v_t, rel=1e-4)
+
+
+# -- hydrostatics (eqs 11, 12, 14 with the wall terms) ------------------------------------------------
+
+def test_resting_column_reaches_hydrostatic_balance():
+    """An 8 × 8 × 20 column (s = 0.1 m, 2 m tall) released in a tank. Averaged over 1–3 s, the pressure
+    gradient (the eq 14 pressure halved: eq 12's average makes the discrete gradient ∇p/2, see
+    SPHStream) balances gravity: −dp/dz / (ρ g) lies in [0.97, 1.20] (the spiky gradient on a
+    lattice-like packing reads gradients ≈ 5 % low, so balance needs a slightly steeper p). The
+    column neither leaks (no parcel below the floor or through the side walls, none removed) nor
+    explodes (top stays below its start + s; over the last second the mean speed is below 1 % of
+    the free-fall speed sqrt(2 g H))."""
+    s, n = 0.1, (8, 8, 20)
+    solid = BoxCavity(size=(n[0] * s, n[1] * s, 2 * n[2] * s))
+    comp = make(SPHStream, solid, spacing=s, flow_rate=0.0, viscosity=0.5, sound_speed=30.0)
+    idx = np.stack(np.meshgrid(*(np.arange(k) for k in n), indexing="ij"), -1).reshape(-1, 3)
+    comp.add_particles((idx + 0.5) * s)
+    top0 = comp.pos[2].max()
+    slopes, speeds = [], []
+
+    def check(c, t):
+        z = c.pos[2].astype(np.float64)
+        assert z.min() >= 0.0 and c.pos[0].min() >= 0.0 and c.pos[0].max() <= n[0] * s
+        assert c.pos[1].min() >= 0.0 and c.pos[1].max() <= n[1] * s
+        assert z.max() <= top0 + s
+        if t > 1.0:
+            p = 0.5 * c.gas_k * np.maximum(c.rho - 1000.0, 0.0)
+            inner = (z > 0.3) & (z < 1.5)
+            slopes.append(np.polyfit(z[inner], p[inner], 1)[0] / (c.rho[inner].mean() * G))
+            speeds.append(np.linalg.norm(c.vel, axis=0).mean())
+
+    run(comp, 300, each=check)
+    assert comp.present == n[0] * n[1] * n[2] and comp.counts["removed_solid"] == 0
+    ratio = -float(np.mean(slopes))
+    assert 0.97 <= ratio <= 1.20, ratio
+    free_fall_speed = math.sqrt(2 * G * n[2] * s)
+    assert float(np.mean(speeds[-100:])) < 0.01 * free_fall_speed
+
+
+# -- the waterfall: emission, removal, mass budget, boundaries ----------------------------------------
+
+@pytest.mark.parametrize("cls", IMPLS)
+def test_mass_budget_and_no_parcel_inside_solid(cls):
+    """A 10 m fall: at every window emitted + added − removed = present, the emitted volume equals
+    flow_rate·t to within one lip layer, parcels reach the basin and are removed there, and no parcel
+    ends a step inside the solid (signed distance ≥ 0)."""
+    solid = WallAndFloor(height=10.0, length=30.0, width=20.0, depth=5.0, pool_level=1.0)
+    comp = make(cls, solid)
+    q = comp.params.flow_rate
+
+    def check(c, t):
+        d = c.diagnostics()
+        assert d["emitted"] + d["added"] - d["removed"] == d["present"] == c.present
+        assert abs(d["emitted"] * c.parcel_volume - q * t) <= c.layer.shape[0] * c.parcel_volume + 1e-9
+        if c.present:
+            dist, _ = solid.signed_distance(c.get_outputs()["water_position"].astype(np.float64))
+            assert dist.min() >= 0.0
+
+    run(comp, 200, each=check)
+    d = comp.diagnostics()
+    assert d["removed_basin"] > 0 and d["present"] > 0
+    assert comp.get_outputs()["water_position"][:, 2].min() >= comp.removal_level
+
+
+def test_stable_ids_and_isolated_group():
+    """Ids are unique and follow their parcel through the sort; the isolated group is exactly the
+    class-2 parcels with their positions and velocities."""
+    solid = WallAndFloor(height=10.0, length=30.0, width=20.0, depth=5.0, pool_level=1.0)
+    comp = make(SPHStream, solid)
+    run(comp, 100)
+    out = comp.get_outputs()
+    ids = out["water_id"]
+    assert len(np.unique(ids)) == len(ids)
+    iso = out["water_class"] == ISOLATED
+    assert iso.any()
+    np.testing.assert_array_equal(out["isolated_id"], ids[iso])
+    np.testing.assert_array_equal(out["isolated_position"], out["water_position"][iso])
+    np.testing.assert_array_equal(out["isolated_velocity"], out["water_velocity"][iso])
+    before = dict(zip(ids.tolist(), out["water_position"].tolist()))
+    comp.set_inputs({})
+    comp.do_step(1.0, 1e-9)  # a nearly zero step: parcels barely move, order may change
+    after = comp.get_outputs()
+    for i, p in zip(after["water_id"].tolist()[:50], after["water_position"].tolist()[:50]):
+        assert np.allclose(before[i], p, atol=1e-4)
+
+
+# -- classification (eqs 1–3) -------------------------------------------------------------------------
+
+@pytest.mark.parametrize("cls", IMPLS)
+def test_classification_lone_block_interior_and_skin(cls):
+    """A lone parcel is isolated; in a 9³ block the interior (2+ layers in) is main and the centres of
+    the faces are free surface."""
+    comp = make(cls, tall_air(), flow_rate=0.0, spacing=0.5)
+    s = comp.params.spacing
+    idx = np.stack(np.meshgrid(*(np.arange(9),) * 3, indexing="ij"), -1).reshape(-1, 3)
+    block = np.array([100.0, 0.0, 200.0]) + idx * s
+    lone = np.array([[150.0, 50.0, 200.0]])
+    comp.add_particles(np.concatenate([block, lone]))
+    out = comp.get_outputs()
+    pos, klass = out["water_position"].astype(np.float64), out["water_class"]
+    rel = np.rint((pos - [100.0, 0.0, 200.0]) / s).astype(int)
+    is_lone = np.all(np.abs(pos - lone) < 1e-3, axis=1)
+    assert klass[is_lone].tolist() == [ISOLATED]
+    inside = np.all((rel >= 2) & (rel <= 6), axis=1) & ~is_lone
+    assert inside.sum() == 125 and np.all(klass[inside] == MAIN)
+    face_centres = [(0, 4, 4), (8, 4, 4), (4, 0, 4), (4, 8, 4), (4, 4, 0), (4, 4, 8)]
+    for f in face_centres:
+        k = np.all(rel == f, axis=1) & ~is_lone
+        assert klass[k].tolist() == [SURFACE], f
+
+
+# -- time step, capacity, parameters ------------------------------------------------------------------
+
+@pytest.mark.parametrize("cls", IMPLS)
+def test_unstable_time_step_is_refused(cls):
+    """do_step raises SimulationError above the stable limit; max_dt leaves margin for the window;
+    diagnostics report the substeps the scheduler took."""
+    solid = WallAndFloor(height=10.0, length=30.0, width=20.0, depth=5.0, pool_level=1.0)
+    comp = make(cls, solid, window=0.05)
+    run(comp, 10, window=0.05)
+    limit = comp.stable_dt()
+    assert comp.max_dt() <= limit
+    with pytest.raises(SimulationError, match="stable limit"):
+        comp.do_step(0.5, 1.01 * limit)
+    comp.set_inputs({})
+    expected = max(1, math.ceil(0.05 / comp.max_dt() - 1e-9))
+    n = step_window(comp, 0.5, 0.05)  # takes ceil(window / max_dt) substeps, each checked
+    assert comp.diagnostics()["substeps"] == n == expected
+
+
+def test_sph_time_step_formula():
+    """dt_max = cfl r_e / (c + |u|) and the viscous bound 0.125 r_e² / ν, whichever is smaller."""
+    comp = make(SPHStream, tall_air(), flow_rate=0.0, sound_speed=20.0, viscosity=0.0, drag_coefficient=0.0)
+    comp.add_particles(np.array([[50.0, 0.0, 100.0]]), np.array([[0.0, 0.0, -10.0]]))
+    assert comp.stable_dt() == pytest.approx(0.4 * comp.re / (20.0 + 10.0), rel=1e-6)
+    visc = make(SPHStream, tall_air(), flow_rate=0.0, viscosity=50.0)
+    assert visc.stable_dt() == pytest.approx(0.125 * visc.re ** 2 / 50.0, rel=1e-9)
+
+
+def test_particle_cap_policies():
+    """At max_particles: 'refuse-emission' skips whole lip layers (counted as refused, the budget
+    still holds), 'error' stops with a SimulationError naming max_particles."""
+    solid = WallAndFloor(height=10.0, length=30.0, width=20.0, depth=5.0, pool_level=1.0)
+    comp = make(BallisticStream, solid, max_particles=100)
+    run(comp, 100)
+    d = comp.diagnostics()
+    assert d["present"] <= 100 and d["refused"] > 0
+    assert d["emitted"] - d["removed"] == d["present"]
+    strict = make(BallisticStream, solid, max_particles=100, at_capacity="error")
+    with pytest.raises(SimulationError, match="max_particles"):
+        run(strict, 100)
+
+
+def test_scene_checks_at_setup():
+    """A lip sheet outside the domain or below the removal level is a ScenarioError at setup."""
+    with pytest.raises(ScenarioError, match="outside the terrain's domain"):
+        make(SPHStream, WallAndFloor(height=10.0, width=20.0, top=10.5))
+    with pytest.raises(ScenarioError, match="removal level"):
+        make(BallisticStream, WallAndFloor(height=10.0, width=20.0), removal_level=12.0)
+
+
+def test_parameter_validation():
+    with pytest.raises(ValidationError, match="alpha_iso"):
+        SPHStream.Parameters(alpha_sur=0.4, alpha_iso=0.45)
+    with pytest.raises(ValidationError):
+        SPHStream.Parameters(spacing=-1.0)
+    with pytest.raises(ValidationError):
+        BallisticStream.Parameters(sound_speed=10.0)  # SPH only
+    with pytest.raises(ValidationError):
+        SPHStream.Parameters(unknown=1)
+
+
+# -- the contract ---------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("cls", IMPLS)
+def test_check_component(cls):
+    solid = WallAndFloor(height=10.0, length=30.0, width=20.0, depth=5.0, pool_level=1.0)
+    comp, outs = check_component(cls, params={"spacing": 0.5}, static_inputs={"solid": solid},
+                                 window=0.02, warmup=40)
+    assert len(outs["water_id"]) > 0
+
+
+def test_results_do_not_depend_on_the_thread_count():
+    """Neighbour sums are gathers in a fixed order: the parallel kernels on 1 and 2 threads give the
+    same bits."""
+    import numba
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs 2 numba threads")
+    solid = WallAndFloor(height=10.0, length=30.0, width=20.0, depth=5.0, pool_level=1.0)
+    outs = []
+    before = numba.get_num_threads()
+    try:
+        for threads in (1, 2):
+            numba.set_num_threads(threads)
+            comp = make(SPHStream, solid)
+            comp.parallel_from = 0  # the parallel kernels even for this small scene
+            run(comp, 60)
+            outs.append(comp.get_outputs())
+    finally:
+        numba.set_num_threads(before)
+    for key in outs[0]:
+        np.testing.assert_array_equal(outs[0][key], outs[1][key])
+
+
+@pytest.mark.slow
+def test_density_error_scales_as_one_over_c_squared():
+    """Study: the resting column's compression at the bottom, ρ/ρ0 − 1 ≈ g·depth/c², quarters when c
+    doubles (ratio 4 within 30 %): the density error a sound speed setting gives."""
+    s, n = 0.1, (8, 8, 20)
+    compression = {}
+    for c in (20.0, 40.0):
+        solid = BoxCavity(size=(n[0] * s, n[1] * s, 2 * n[2] * s))
+        comp = make(SPHStream, solid, spacing=s, flow_rate=0.0, viscosity=0.5, sound_speed=c)
+        idx = np.stack(np.meshgrid(*(np.arange(k) for k in n), indexing="ij"), -1).reshape(-1, 3)
+        comp.add_particles((idx + 0.5) * s)
+        samples = []
+
+        def record(cm, t):
+            if t > 1.0:
+                z = cm.pos[2]
+                samples.append(cm.rho[(z > 0.3) & (z < 0.6)].mean() / 1000.0 - 1.0)
+
+        run(comp, 250, each=record)
+        compression[c] = float(np.mean(samples))
+    assert compression[20.0] / compression[40.0] == pytest.approx(4.0, rel=0.3)
+    depth = n[2] * s - 0.45
+    assert compression[20.0] == pytest.approx(G * depth / 20.0 ** 2, rel=0.3)

@@ -1,0 +1,203 @@
+"""Kernel properties of the stream's SPH (eqs 8–13): normalisation, wall integrals, pair antisymmetry,
+momentum conservation of the pressure force, and the two-particle forces against their formulas."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from kegon.components.stream import kernels
+
+RE = 1.0
+C_DENSITY = 315.0 / (64.0 * math.pi * RE ** 9)   # eq 8
+C_GRAD = 45.0 / (math.pi * RE ** 6)              # eqs 9, 10
+
+
+def cell_list(pos):
+    """Sort (3, n) positions by cells of r_e as the component does; returns the sorted positions, the
+    sort order and the cell list (occupied cells, cell starts, dims, grid corner)."""
+    n = pos.shape[1]
+    lo = pos.min(axis=1).astype(np.float64)
+    dims = (np.floor((pos.max(axis=1) - lo) / RE).astype(np.int64) + 1)
+    n_cells = int(np.prod(dims))
+    keys = np.empty(n, np.int32)
+    kernels.cell_keys(pos.astype(np.float32), np.ones(n, bool), lo, 1.0 / RE, dims, keys)
+    order = np.empty(n, np.int32)
+    cell_start = np.empty(n_cells + 2, np.int32)
+    kernels.counting_sort(keys, n_cells, order, cell_start)
+    cells = np.flatnonzero(cell_start[1:n_cells + 1] != cell_start[:n_cells])
+    return order, (cells, cell_start, dims, lo)
+
+
+def lattice(n, h):
+    k = np.arange(-n, n + 1, dtype=np.float64) * h
+    g = np.stack(np.meshgrid(k, k, k, indexing="ij"), 0).reshape(3, -1)
+    return g
+
+
+def density_of(pos, mass):
+    """eq 11 densities and neighbour counts of (3, n) positions, in their original order."""
+    n = pos.shape[1]
+    order, (cells, cell_start, dims, lo) = cell_list(pos)
+    rho = np.empty(n, np.float32)
+    nn = np.empty(n, np.int32)
+    kernels.density(np.ascontiguousarray(pos[:, order], dtype=np.float32), cells, cell_start, dims, lo,
+                    mass, RE, C_DENSITY, 1000.0, np.full(n, RE, np.float32), rho, nn)
+    out_rho, out_nn = np.empty_like(rho), np.empty_like(nn)
+    out_rho[order], out_nn[order] = rho, nn
+    return out_rho, out_nn
+
+
+def accel_of(pos, vel, rho, gas_k=100.0, rho0=1000.0, nu=0.0, mass=1.0):
+    """eqs 12–14 accelerations (no gravity, drag or wall) of (3, n) particles, in their original order."""
+    n = pos.shape[1]
+    order, (cells, cell_start, dims, lo) = cell_list(pos)
+    inv_rho = np.empty(n, np.float32)
+    p_over_rho = np.empty(n, np.float32)
+    kernels.pressure_terms(rho[order].astype(np.float32), gas_k, rho0, inv_rho, p_over_rho)
+    acc = np.empty((3, n), np.float32)
+    kernels.sph_acceleration(np.ascontiguousarray(pos[:, order], dtype=np.float32),
+                             np.ascontiguousarray(vel[:, order], dtype=np.float32), inv_rho, p_over_rho,
+                             cells, cell_start, dims, lo, mass, RE, C_GRAD, nu, np.zeros(3), 0.0,
+                             np.full(n, RE, np.float32), np.zeros((3, n), np.float32), acc)
+    out = np.empty((3, n))
+    out[:, order] = acc
+    return out
+
+
+def test_density_kernel_integrates_to_one():
+    """∫ W_d dV = 1: the eq 11 density at the centre of a fine lattice with m = h³ (tolerance 1e-3)."""
+    h = RE / 10.0
+    pos = lattice(10, h)
+    rho, _ = density_of(pos, mass=h ** 3)
+    centre = np.argmin(np.linalg.norm(pos, axis=0))
+    assert rho[centre] == pytest.approx(1.0, abs=1e-3)
+
+
+def test_poly6_is_nonnegative_and_vanishes_at_the_support():
+    """W_d ≥ 0, and a particle exactly r_e away adds nothing (compact support)."""
+    pos = np.array([[0.0, RE, 0.5 * RE], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    rho, nn = density_of(pos[:, :2], mass=1.0)
+    assert rho[0] == pytest.approx(C_DENSITY * RE ** 6, rel=1e-6) and nn[0] == 0 and nn[1] == 0
+    rho, nn = density_of(pos[:, [0, 2]], mass=1.0)
+    assert rho[0] > C_DENSITY * RE ** 6 and nn[0] == 1
+
+
+@pytest.mark.parametrize("d", [0.0, 0.25, 0.6, 0.95])
+def test_wall_integrals_match_quadrature(d):
+    """Ψ(d) (share of ∫W_d beyond a plane) and Φ(d) (∫ of the spiky W_p over the plane) against
+    midpoint quadrature (tolerance 2e-3)."""
+    h = RE / 60.0
+    k = (np.arange(-60, 60) + 0.5) * h
+    z = k[k < -d * RE]
+    X, Y, Z = np.meshgrid(k, k, z, indexing="ij")
+    r2 = X ** 2 + Y ** 2 + Z ** 2
+    psi = np.sum(C_DENSITY * np.clip(RE ** 2 - r2, 0, None) ** 3) * h ** 3
+    assert kernels.wall_density_fraction(d * RE, RE) == pytest.approx(psi, abs=2e-3)
+    X, Y = np.meshgrid(k, k, indexing="ij")
+    r = np.sqrt(X ** 2 + Y ** 2 + (d * RE) ** 2)
+    phi = np.sum(15.0 / (math.pi * RE ** 6) * np.clip(RE - r, 0, None) ** 3) * h ** 2
+    assert kernels.wall_pressure_integral(d * RE, RE) == pytest.approx(phi, abs=2e-3 * C_GRAD)
+    assert kernels.wall_density_fraction(0.0, RE) == pytest.approx(0.5, abs=1e-12)
+
+
+def test_pair_pressure_force_is_antisymmetric_and_matches_eq12():
+    """Two particles: m a_i = −m a_j (gradient antisymmetry, eq 12's averaged pressure), and the push
+    equals m (p_i + p_j) c q² / (2 ρ_i ρ_j) along r_ij."""
+    r = 0.4
+    pos = np.array([[r, 0.0], [0.0, 0.0], [0.0, 0.0]])
+    rho = np.array([1010.0, 1030.0])
+    k, rho0 = 100.0, 1000.0
+    acc = accel_of(pos, np.zeros((3, 2)), rho, gas_k=k, rho0=rho0)
+    p = k * (rho - rho0)
+    expected = (p[0] + p[1]) * C_GRAD * (RE - r) ** 2 / (2 * rho[0] * rho[1])
+    assert acc[0, 0] == pytest.approx(expected, rel=1e-5)
+    assert acc[0, 0] + acc[0, 1] == pytest.approx(0.0, abs=1e-6 * expected)
+    assert np.all(acc[1:] == 0.0)
+
+
+def test_pair_viscosity_matches_eq13():
+    """Two particles with relative velocity: a_i = ν m (u_j − u_i)/ρ_j ∇²W_v (eq 13 with eq 10)."""
+    r, nu = 0.3, 0.7
+    pos = np.array([[0.0, r], [0.0, 0.0], [0.0, 0.0]])
+    vel = np.array([[0.0, 0.0], [1.0, -1.0], [0.0, 0.0]])
+    rho = np.array([990.0, 995.0])  # below ρ0: no pressure
+    acc = accel_of(pos, vel, rho, nu=nu)
+    assert acc[1, 0] == pytest.approx(nu * (-2.0) / rho[1] * C_GRAD * (RE - r), rel=1e-5)
+    assert acc[1, 1] == pytest.approx(nu * (+2.0) / rho[0] * C_GRAD * (RE - r), rel=1e-5)
+
+
+def test_pressure_force_conserves_momentum():
+    """A random cloud with random densities: Σ_i m a_i = 0 (pressure forces cancel in pairs), to
+    float32 round-off relative to Σ |a_i|."""
+    rng = np.random.default_rng(3)
+    pos = rng.uniform(0.0, 2.0 * RE, size=(3, 300))
+    rho = rng.uniform(1000.0, 1100.0, size=300)
+    acc = accel_of(pos, np.zeros((3, 300)), rho)
+    total = np.abs(acc).sum()
+    assert total > 0
+    assert np.all(np.abs(acc.sum(axis=1)) <= 2e-5 * total)
+
+
+def test_uniform_lattice_interior_feels_no_net_force():
+    """Σ_j ∇W_p = 0 in a uniform lattice: with equal pressure everywhere the interior is unforced."""
+    h = RE / 2.1
+    pos = lattice(4, h)
+    rho = np.full(pos.shape[1], 1050.0)
+    acc = accel_of(pos, np.zeros_like(pos), rho)
+    centre = np.argmin(np.linalg.norm(pos, axis=0))
+    pair_scale = 100.0 * 50.0 * C_GRAD / 1050.0 ** 2
+    assert np.all(np.abs(acc[:, centre]) < 1e-4 * pair_scale)
+    assert np.abs(acc).max() > 1e-2 * pair_scale  # the skin is pushed: the test can fail
+
+
+def test_lattice_mass_calibration():
+    """The lattice sum used for the parcel mass equals a brute-force sum over the lattice."""
+    ratio = 2.1
+    g = lattice(3, 1.0)
+    r2 = (g ** 2).sum(axis=0)
+    assert kernels.lattice_kernel_sum(ratio) == pytest.approx(np.sum(np.clip(ratio ** 2 - r2, 0, None) ** 3))
+
+
+@pytest.mark.parametrize("parallel", [False, True])
+def test_cell_list_sums_equal_brute_force_float64(parallel):
+    """Density (eq 11) and acceleration (eqs 12–16) of the component, with its cell list, sorting and
+    wall terms, against a float64 brute-force evaluation over all pairs (rel. 1e-4 of the scale)."""
+    from kegon.components.stream import SPHStream
+    from kegon.components.stream.standin import BoxCavity
+    from kegon.framework.core import Context
+
+    rng = np.random.default_rng(5)
+    solid = BoxCavity(size=(4.0, 3.0, 6.0))
+    comp = SPHStream(SPHStream.Parameters(spacing=0.25, flow_rate=0.0, viscosity=0.3, sound_speed=20.0), "s")
+    comp.setup(Context("s", np.random.default_rng(0), 0.01, inputs={"solid": solid}))
+    comp.parallel_from = 0 if parallel else 10**9
+    idx = np.stack(np.meshgrid(np.arange(16), np.arange(12), np.arange(12), indexing="ij"), -1).reshape(-1, 3)
+    pos = (idx + 0.5) * 0.25 * 0.97 + rng.normal(0.0, 0.02, size=idx.shape)   # compressed, jittered
+    comp.add_particles(pos, rng.normal(0.0, 0.5, size=pos.shape))
+    x = comp.pos.astype(np.float64)
+    u = comp.vel.astype(np.float64)
+    re, m = comp.re, comp.mass
+    d = x[:, :, None] - x[:, None, :]
+    r = np.sqrt((d ** 2).sum(axis=0))
+    inside = r < re
+    wd, wn, _ = comp._enforce_boundaries()
+    rho = m * comp.c_density * np.where(inside, re ** 2 - r ** 2, 0.0) ** 3
+    rho = rho.sum(axis=1) + 1000.0 * np.array([kernels.wall_density_fraction(float(v), re) for v in wd])
+    np.testing.assert_allclose(comp.rho, rho, rtol=1e-5)
+    rho = comp.rho.astype(np.float64)
+    p = comp.gas_k * np.maximum(rho - 1000.0, 0.0)
+    pair = inside & (r > 0)
+    q = np.where(pair, re - r, 0.0)
+    rs = np.where(pair, r, 1.0)
+    f = -(p[:, None] + p[None, :]) / (2 * rho[None, :]) * comp.c_grad * q ** 2 / rs   # ∇p_i pair factor
+    grad_p = m * (f[None] * -d).sum(axis=2) * -1.0
+    lap = comp.params.viscosity * m * comp.c_grad * ((u[:, None, :] - u[:, :, None]) / rho[None, None, :]
+                                                    * q[None]).sum(axis=2)
+    speed = np.linalg.norm(u, axis=0)
+    wall = p / rho * np.array([kernels.wall_pressure_integral(float(v), re) for v in wd]) * wn
+    acc = -grad_p / rho + lap + comp.gravity[:, None] - comp.drag_k * speed * u + wall
+    scale = np.abs(acc).max()
+    assert np.abs(comp.acc - acc).max() <= 1e-4 * scale
