@@ -311,3 +311,19 @@ def test_density_error_scales_as_one_over_c_squared():
     assert compression[20.0] / compression[40.0] == pytest.approx(4.0, rel=0.3)
     depth = n[2] * s - 0.45
     assert compression[20.0] == pytest.approx(G * depth / 20.0 ** 2, rel=0.3)
+
+
+def test_prefill_starts_in_steady_state_on_the_parabola():
+    from kegon.components.stream import BallisticStream
+    from kegon.components.stream.standin import WallAndFloor
+    from kegon.framework.core import Context
+    solid = WallAndFloor()
+    comp = BallisticStream(BallisticStream.Parameters(prefill=True, spacing=1.0, flow_rate=8.0, lip_width=4.0,
+                                                      entry_velocity=2.0), "stream")
+    comp.setup(Context("stream", np.random.default_rng(0), 0.01, inputs={"solid": solid}))
+    out = comp.get_outputs()
+    pos, vel = np.asarray(out["water_position"], float), np.asarray(out["water_velocity"], float)
+    assert len(pos) > 10 and comp.counts["added"] == len(pos)
+    tau = (pos[:, 0] - pos[:, 0].min()) / 2.0 + comp.layer_period   # the youngest layer has age one period
+    assert np.allclose(vel[:, 2], -9.81 * tau, atol=1e-3 * 9.81 * tau.max())
+    assert (pos[:, 2] > comp.removal_level).all()

@@ -88,6 +88,8 @@ class StreamParameters(Parameters):
     max_particles: int = param(262_144, units="1", ge=1, description="cap on the particle count")
     at_capacity: Literal["refuse-emission", "error"] = param(
         "refuse-emission", description="at the cap: skip (and count) lip layers that do not fit, or fail")
+    prefill: bool = param(False, description="start in steady state: the layers of one fall time placed on "
+                                             "their drag-free paths from the lip (counted as 'added')")
     alpha_sur: float = param(0.79, units="1", gt=0, lt=1, description="eq 1: ρ_sur = α_sur ρ_main")
     alpha_iso: float = param(0.45, units="1", gt=0, lt=1, description="eq 2: ρ_iso = α_iso ρ_main")
     cfl: float = param(0.4, units="1", gt=0, le=1.0, description="λ in dt ≤ λ r_e / (c + |u|max)")
@@ -169,6 +171,30 @@ class StreamBase(Component):
         self.amax = 0.0
         self.window_substeps = 0
         self.t_start = float(context.t_start)
+        if p.prefill:
+            self._prefill()
+
+    def _prefill(self):
+        """The stream as if the lip had emitted for one fall time: layer k, of age k·period, on the
+        parabola x = x0 + U τ, z = z0 − g τ²/2 (no drag), youngest first up to max_particles."""
+        if not math.isfinite(self.layer_period):
+            return
+        g = -float(self.gravity[2])
+        drop = float(self.layer[:, 2].min()) - self.removal_level
+        fall_time = math.sqrt(2.0 * max(drop, 0.0) / g)
+        n_layer = self.layer.shape[0]
+        ages = np.arange(1, int(fall_time / self.layer_period) + 1) * self.layer_period
+        ages = ages[: self.params.max_particles // n_layer]
+        if ages.size == 0:
+            return
+        tau = np.repeat(ages, n_layer)
+        pos = np.tile(self.layer, (ages.size, 1))
+        pos[:, 0] += self.params.entry_velocity * tau
+        pos[:, 2] -= 0.5 * g * tau ** 2
+        vel = np.zeros_like(pos)
+        vel[:, 0] = self.params.entry_velocity
+        vel[:, 2] = -g * tau
+        self.add_particles(pos, vel)
 
     def _setup_emission(self):
         """The lip: a sheet of width W and thickness T = Q/(U W) on a lattice of ny × nz parcels per
