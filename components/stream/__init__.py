@@ -530,11 +530,12 @@ class SPHStream(StreamBase):
     Parameters = SPHParameters
 
     def setup(self, context):
-        super().setup(context)
         # eq 14: p = k (ρ − ρ0). eq 12 averages (p_i + p_j)/2, and Σ_j m p_i/ρ_j ∇W_ij ≈ p_i ∇1 = 0, so
         # the discrete gradient is ∇p/2: the momentum equation then carries sound at sqrt(k/2). k = 2c²
         # makes c the true sound speed, and the density profile ρ − ρ0 = ρ0 g depth / c².
+        # (Set before the base setup: a prefilled stream evaluates its forces there.)
         self.gas_k = 2.0 * self.params.sound_speed ** 2
+        super().setup(context)
 
     def _accelerations(self, cells, cell_start, dims, wall_d, wall_n):
         # eq 14: pressure from density
