@@ -64,3 +64,25 @@ def test_fmi_unit_strings():
     assert fmi_units("kg/m3") == "kg m-3"
     assert fmi_units("degC") == "degC"
     assert fmi_units(None) == "1"
+
+
+def test_fmu_without_state_support_refuses_rollback_clearly(tmp_path):
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from conftest import DATA
+    shutil.copy(DATA / "lag_fmu.py", tmp_path / "lag.py")
+    exe = Path(sys.executable).with_name("pythonfmu")
+    subprocess.run([str(exe), "build", "-f", "lag.py", "-d", str(tmp_path)], cwd=tmp_path, check=True,
+                   capture_output=True)
+    data = fmu_scenario(tmp_path / "Lag.fmu")
+    data["coupling"] = {"scheme": "implicit"}
+    data["output"]["checkpoint"] = False
+    with pytest.raises(SimulationError, match="cannot save its state.*use gauss-seidel or jacobi"):
+        api.run(data, out=tmp_path / "run", progress=False)
+    data["coupling"] = {"scheme": "gauss-seidel"}
+    data["output"]["checkpoint"] = True   # checkpoints are skipped with a warning, the run completes
+    res = api.run(data, out=tmp_path / "run2", progress=False)
+    assert res.summary["status"] == "completed"
