@@ -13,6 +13,7 @@ GRID = Grid.over_box((0, 0, 0), (100, 40, 80), (50, 4, 40))   # 2 m cells
 class Solid:
     lo, hi = np.zeros(3), np.array([100.0, 40.0, 80.0])
     lip, pool_level, floor_level = np.array([0.0, 20.0, 60.0]), 2.0, 0.0
+    wall_face_x = 0.0
     rock = {"toe_x": 40.0, "front_top_x": 50.0, "back_x": 90.0, "top_z": 20.0}
 
 
@@ -33,7 +34,7 @@ def test_uniform_column_soars_to_the_quantile_and_spreads_by_area():
     d[:, :, :20] = 2.0            # a uniform layer 40 m deep over the whole floor
     m = measured(d)
     assert m["cloud_mass"] == pytest.approx(2.0 * 100 * 40 * 40)
-    assert m["soaring_height"] == pytest.approx(0.9 * 40.0, rel=1e-9)
+    assert m["soaring_height"] == pytest.approx(0.9 * 40.0, rel=1e-9)   # of the cloud at 20 <= x <= 50 m
     assert m["spreading_share"] == pytest.approx(50.0 / 100.0)   # x > crest at 50 m
     assert np.allclose(m["cloud_centroid"], [50.0, 20.0, 20.0])
 
@@ -70,3 +71,11 @@ def test_measures_conform():
     check_component(CloudMeasures, static_inputs={"cloud_grid": GRID, "solid": Solid()},
                     inputs={"cloud_density": np.ones(GRID.shape, np.float32),
                             "air_velocity": np.full((*GRID.shape, 3), 0.5, np.float32)}, window=0.5)
+
+
+def test_soaring_height_ignores_the_curtain_and_counts_the_cloud_in_front_of_the_rock():
+    d = np.zeros(GRID.shape)
+    d[2:5, :, 10:30] = 100.0   # a dense curtain at x = 4..10 m, z = 20..60 m: behind front_x = 20 m
+    d[12:20, :, :5] = 1.0      # a thin layer at x = 24..40 m, z = 0..10 m, in front of the rock
+    m = measured(d)
+    assert m["soaring_height"] == pytest.approx(0.9 * 10.0, rel=1e-9)

@@ -4,7 +4,9 @@ Definitions (D_c the cloud density on the cloud grid, dV the cell volume, u the 
 
 - ``cloud_mass`` M = Σ D_c dV  [m3; D_c is dimensionless, the paper's β n];
 - ``cloud_centroid`` = Σ D_c x dV / M  [m];
-- ``soaring_height``: the height above the basin floor below which 90 % of M lies (``quantile``);
+- ``soaring_height``: the height above the basin floor below which 90 % (``quantile``) of the cloud in
+  front of the rock lies: the cloud with front_x ≤ x ≤ x_crest, front_x halfway between the wall face
+  and the rock's toe by default, so that the cloud in the falling curtain itself does not count;
 - ``spreading_share``: the part of M downstream of the rock crest, x > x_crest (the front top edge of
   the rock; the rock's toe when there is no rock; the middle of the domain without a rock) [1];
 - ``lee_circulation``: the circulation Γ = ∮ u·dl around the box x ∈ [x_crest, x_crest + lee_length],
@@ -36,6 +38,8 @@ class CloudMeasures(Component):
         lee_length: float = param(60.0, units="m", gt=0, description="x extent of the lee box behind the crest")
         lee_height: float = param(40.0, units="m", gt=0, description="z extent of the lee box above the rock top")
         crest_x: float | None = param(None, units="m", description="x of the rock crest (default: from the terrain)")
+        front_x: float | None = param(None, units="m", description="soaring height counts the cloud from here to "
+                                      "the crest (default: halfway between the wall face and the rock's toe)")
 
     inputs = (
         geometry("cloud_grid", "the cloud's grid"),
@@ -67,6 +71,12 @@ class CloudMeasures(Component):
         else:
             self.crest_x = float(0.5 * (lo[0] + hi[0]))
         self.top_z = float(rock.get("top_z", self.floor)) if rock else self.floor
+        if self.params.front_x is not None:
+            self.front_x = self.params.front_x
+        else:
+            wall = float(getattr(solid, "wall_face_x", lo[0]))
+            toe = float(rock.get("toe_x", self.crest_x)) if rock else self.crest_x
+            self.front_x = 0.5 * (wall + toe)
         self.outflow = np.zeros(6)
         self.values = self._measure(np.zeros(self.grid.shape, np.float32), None)
 
@@ -95,13 +105,8 @@ class CloudMeasures(Component):
         by_x, by_y, by_z = d.sum(axis=(1, 2)), d.sum(axis=(0, 2)), d.sum(axis=(0, 1))
         if mass > 0:
             centroid = np.array([by_x @ x, by_y @ y, by_z @ z]) * dv / mass
-            cdf = np.cumsum(by_z) / by_z.sum()
-            k = int(np.searchsorted(cdf, self.params.quantile))
-            # interpolate inside the layer where the cumulative share crosses the quantile
-            below = cdf[k - 1] if k > 0 else 0.0
-            frac = (self.params.quantile - below) / max(cdf[k] - below, 1e-300)
-            z_q = g.lo[2] + (k + frac) * g.spacing[2]
-            soaring = z_q - self.floor
+            front = (x >= self.front_x) & (x <= self.crest_x)
+            soaring = self._quantile_height(d[front].sum(axis=(0, 1))) if front.any() else 0.0
             spreading = float(by_x[x > self.crest_x].sum()) * dv / mass
         else:
             centroid = np.full(3, np.nan)
@@ -113,6 +118,19 @@ class CloudMeasures(Component):
             centroid = np.zeros(3)
         return {"cloud_mass": mass, "cloud_centroid": centroid, "soaring_height": soaring,
                 "spreading_share": spreading, "lee_circulation": circulation, "outflow_share": share}
+
+    def _quantile_height(self, by_z: np.ndarray) -> float:
+        """Height above the floor below which the quantile of a vertical distribution lies."""
+        total = by_z.sum()
+        if total <= 0:
+            return 0.0
+        g = self.grid
+        cdf = np.cumsum(by_z) / total
+        k = min(int(np.searchsorted(cdf, self.params.quantile)), len(cdf) - 1)
+        # interpolate inside the layer where the cumulative share crosses the quantile
+        below = cdf[k - 1] if k > 0 else 0.0
+        frac = (self.params.quantile - below) / max(cdf[k] - below, 1e-300)
+        return g.lo[2] + (k + frac) * g.spacing[2] - self.floor
 
     def _lee_circulation(self, u) -> float:
         g = self.grid
