@@ -146,7 +146,7 @@ def make_executor(scheduler: str | None, workers: int) -> tuple[Executor, Any]:
     if scheduler:
         client = Client(scheduler)
         return client.get_executor(), client
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0")
     client = Client(cluster)
     return client.get_executor(), (client, cluster)
 
