@@ -12,6 +12,6 @@ components:
     params: {spacing: 0.2, flow_rate: 466.0, lip_width: 30.0, max_particles: 262144, prefill: true,
              alpha_sur: 0.79, alpha_iso: 0.45}
   spray:
-    params: {droplets_per_particle: 4, max_particles: 262144}
+    params: {droplets_per_particle: 32, max_particles: 262144}
   cloud:
     params: {grid: [80, 80, 80], beta: 500.0}
