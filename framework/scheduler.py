@@ -72,6 +72,8 @@ class Simulation:
         self.overhead_total = 0.0
         self.record = WindowRecord()
         self._inputs = {n: plan.inputs_of(n) for n in plan.nodes}
+        self._exchanged_ports = {n: {e.src_port for e in plan.edges if e.src == n and not e.static}
+                                 for n in plan.nodes}
         self._ready = False
 
     # -- clock ---------------------------------------------------------------------------------------
@@ -172,10 +174,15 @@ class Simulation:
         self.record.substeps[name] = n
         self.published[name] = outputs
 
-    def check_finite(self, name: str) -> None:
-        """The run-time guard: no NaN or Inf leaves a component."""
+    def check_finite(self, name: str, all_ports: bool = True) -> None:
+        """The run-time guard: no NaN or Inf leaves a component.
+
+        Every window the exchanged ports are checked (a non-finite value spreads only through them, so
+        the component it came from is named); before a frame is written, every port.
+        """
+        exchanged = self._exchanged_ports[name]
         for port in self.plan.nodes[name].outputs:
-            if port.kind is DataKind.GEOMETRY:
+            if port.kind is DataKind.GEOMETRY or not (all_ports or port.name in exchanged):
                 continue
             value = self.published[name].get(port.name)
             if isinstance(value, np.ndarray) and value.dtype.kind == "f" and not np.isfinite(value).all():
@@ -186,6 +193,8 @@ class Simulation:
                                       f"{name}'s parameters")
 
     def _sweep(self, iteration: int) -> None:
+        k = self.k + 1
+        frame_follows = k % self.frame_windows == 0 or k >= self.n_windows
         stepped: set[str] = set()
         for name in self.plan.step_order:
             g0 = time.perf_counter()
@@ -193,7 +202,7 @@ class Simulation:
             self.record.overhead += time.perf_counter() - g0
             self.step_component(name, inputs)
             g0 = time.perf_counter()
-            self.check_finite(name)
+            self.check_finite(name, all_ports=frame_follows)
             self.record.overhead += time.perf_counter() - g0
             stepped.add(name)
 
@@ -209,7 +218,9 @@ class Simulation:
         else:
             self._sweep(0)
         for name in self.plan.step_order:
+            t0 = time.perf_counter()  # a component's diagnostics are its own work, not the scheduler's
             self.record.diagnostics[name] = dict(self.components[name].diagnostics())
+            self.record.wall[name] = self.record.wall.get(name, 0.0) + time.perf_counter() - t0
             self.wall_total[name] = self.wall_total.get(name, 0.0) + self.record.wall.get(name, 0.0)
         self.overhead_total += self.record.overhead
         self.previous = {n: dict(v) for n, v in self.published.items()}
