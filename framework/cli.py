@@ -97,7 +97,8 @@ def _param_rows(cls) -> list[dict]:
         prop = schema.get("properties", {}).get(name, {})
         bounds = {k: prop[k] for k in ("minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum") if k in prop}
         enum = prop.get("enum") or [c.get("const") for c in prop.get("anyOf", []) if "const" in c] or None
-        rows.append({"name": name, "default": None if field.is_required() else _plain(field.default),
+        default = field.default_factory() if field.default_factory is not None else field.default
+        rows.append({"name": name, "default": None if field.is_required() else _plain(default),
                      "required": field.is_required(), "units": (field.json_schema_extra or {}).get("units", "")
                      if isinstance(field.json_schema_extra, dict) else "",
                      "bounds": bounds, "choices": enum, "description": field.description or ""})
