@@ -14,7 +14,8 @@ to compare, each a list of ``--set`` overrides::
       measures: [measures.soaring_height, measures.spreading_share, measures.cloud_mass]
       field: cloud.cloud_density
 
-Each setting runs alone in a fresh process (one at a time, so that timings do not disturb each other):
+Each setting runs alone in a fresh process (one at a time, so that timings do not disturb each other),
+after a two-window warm-up in that process so that JIT compilation is not timed:
 wall time (and per component), peak memory (the child's max RSS), and the error against the reference
 on the final value of each measure (relative) and on the field (relative L2 after linear resampling of
 both to the coarser of the two grids). Output: ``results.csv``, a printed table, ``pareto.png`` (error
@@ -82,11 +83,22 @@ def load_study(path: str | Path) -> tuple[Study, Path]:
 
 
 def _run_setting(base: str, overrides: list[str], out: str) -> dict[str, Any]:
-    """In a fresh process: run, then report wall time, per-component wall time and peak memory."""
+    """In a fresh process: a two-window warm-up (JIT compilation or cache loading), then the timed run;
+    report its wall time, per-component wall time and the process's peak memory."""
     import resource
+    import shutil
+    import tempfile
     import time
 
     from . import api
+    setup = api.load(base, overrides)
+    t = setup.scenario.time
+    warm = tempfile.mkdtemp(prefix="kegon-warmup-")
+    try:
+        api.run(base, out=warm, progress=False, rerun=False, force=True,
+                overrides=[*overrides, f"time.end={t.start + 2 * t.window!r}", "output.netcdf=false"])
+    finally:
+        shutil.rmtree(warm, ignore_errors=True)
     t0 = time.perf_counter()
     res = api.run(base, out=out, overrides=overrides, progress=False, rerun=False, force=True)
     wall = time.perf_counter() - t0
