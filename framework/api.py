@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from . import registry
 from . import scenario as scen
 from .core import Parameters, ScenarioError, SimulationError
 from .graph import Node, Plan, build_plan
@@ -72,7 +73,6 @@ def load(source: str | Path | dict | None = None, overrides: list[str] = (), sch
     scenario, params = scen.load(source, overrides)
     nodes = {}
     for name, cfg in scenario.components.items():
-        from . import registry
         kind = scenario.kind_of(name)
         cls = registry.lookup(kind, cfg.impl)
         try:
@@ -83,11 +83,6 @@ def load(source: str | Path | dict | None = None, overrides: list[str] = (), sch
     plan = build_plan(nodes, scenario.connections, scenario.output.record, scenario.coupling.order,
                       scenario.coupling.scheme)
     return Setup(scenario, params, plan, str(source) if not isinstance(source, dict) else "<dict>")
-
-
-def with_overrides(setup: Setup, overrides: list[str]) -> Setup:
-    """The same scenario with dotted overrides applied and re-validated."""
-    return load(setup.resolved(), overrides)
 
 
 # ---------------------------------------------------------------------------------------------------

@@ -140,7 +140,7 @@ def _edge(src: Node, sport: str, dst: Node, port: Port, lag, initial) -> tuple[E
     label = f"{src.name}.{sport} -> {dst.name}.{port.name}"
     if out.kind is not port.kind:
         return None, f"{label}: data kinds differ ({out.kind.value} -> {port.kind.value})"
-    if out.dims != port.dims and not out.kind in (DataKind.GEOMETRY, DataKind.SCALAR):
+    if out.dims != port.dims and out.kind not in (DataKind.GEOMETRY, DataKind.SCALAR):
         return None, f"{label}: dims differ ({out.dims} -> {port.dims})"
     conv = conversion(out.units, port.units)
     if conv is None:

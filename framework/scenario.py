@@ -188,13 +188,6 @@ def set_dotted(data: dict, keys: list[str], value: Any) -> None:
         node[keys[-1]] = value
 
 
-def get_dotted(data: dict, keys: list[str]) -> Any:
-    node = data
-    for key in keys:
-        node = node[int(key)] if isinstance(node, list) else node[key]
-    return node
-
-
 # ---------------------------------------------------------------------------------------------------
 # validation
 
