@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import multiprocessing
 import sys
 from concurrent.futures import ProcessPoolExecutor
@@ -50,6 +51,8 @@ class Setting(_M):
 
 class Compare(_M):
     measures: list[str] = Field(default_factory=list, description="component.port scalars (final value)")
+    absolute: list[str] = Field(default_factory=list, description="measures compared by absolute difference "
+                                "(shares, whose reference may be near zero); the others relatively")
     field: str | None = Field(None, description="component.port grid field compared at the final frame")
 
 
@@ -154,7 +157,7 @@ def pareto_front(times: list[float], errors: list[float]) -> list[int]:
     return front
 
 
-def study(path: str | Path, out: str | Path | None = None, progress: bool = True) -> Path:
+def study(path: str | Path, out: str | Path | None = None, progress: bool = True, reuse: bool = False) -> Path:
     from . import api
     spec, base = load_study(path)
     out_dir = Path(out) if out else Path("runs") / f"study-{spec.name}"
@@ -166,10 +169,16 @@ def study(path: str | Path, out: str | Path | None = None, progress: bool = True
     ctx = multiprocessing.get_context("spawn")
     say = (lambda m: print(m, file=sys.stderr)) if progress else (lambda m: None)
     for s in (spec.reference, *spec.settings):
+        timing = out_dir / s.name / "timing.json"
+        if reuse and timing.exists():
+            say(f"study {spec.name}: reusing {s.name}")
+            rows.append({"setting": s.name, "status": "completed", **json.loads(timing.read_text())})
+            continue
         say(f"study {spec.name}: running {s.name} ...")
         with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as pool:
             try:
                 info = pool.submit(_run_setting, str(base), [*spec.set, *s.set], str(out_dir / s.name)).result()
+                timing.write_text(json.dumps(info))
                 rows.append({"setting": s.name, "status": "completed", **info})
             except Exception as exc:  # a failed setting is a result of the study, not the end of it
                 rows.append({"setting": s.name, "status": "failed", "error": str(exc).splitlines()[0]})
@@ -184,7 +193,8 @@ def study(path: str | Path, out: str | Path | None = None, progress: bool = True
         for key, value in _measures(res, spec.compare.measures).items():
             r = ref_measures.get(key)
             row[key] = value
-            row[f"err_{key}"] = abs(value - r) / abs(r) if r else abs(value - (r or 0.0))
+            relative = key not in spec.compare.absolute and r
+            row[f"err_{key}"] = abs(value - r) / abs(r) if relative else abs(value - r)
         if ref_field is not None:
             row["err_field_l2"] = field_error(_field_ds(res, spec.compare.field), ref_field,
                                               spec.compare.field.split(".", 1)[1])
@@ -277,7 +287,9 @@ def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(prog="kegon study", description=__doc__.split("\n\n")[0])
     ap.add_argument("study", help="study YAML file")
     ap.add_argument("--out", default=None, help="study directory (default: runs/study-<name>)")
+    ap.add_argument("--reuse", action="store_true", help="reuse settings already run in the study directory "
+                    "(their timing.json); compare again")
     ap.add_argument("--quiet", action="store_true")
     a = ap.parse_args(argv)
-    study(a.study, a.out, progress=not a.quiet)
+    study(a.study, a.out, progress=not a.quiet, reuse=a.reuse)
     return 0

@@ -17,4 +17,5 @@ settings:
                                 coupling.max_iterations=4]}
 compare:
   measures: [measures.cloud_mass, measures.soaring_height, measures.spreading_share]
+  absolute: [measures.spreading_share]
   field: cloud.cloud_density

@@ -16,4 +16,5 @@ settings:
   - {name: ballistic-0.3m, set: [components.stream.impl=ballistic, components.stream.params.spacing=0.3]}
 compare:
   measures: [measures.cloud_mass, measures.soaring_height, measures.spreading_share]
+  absolute: [measures.spreading_share]
   field: cloud.cloud_density
