@@ -39,13 +39,19 @@ that the advection changes the mass by exactly -outflow, and the relative size o
 reported (``advection_mass_correction``).
 
 Precision: float64 inside (the pressure solve must reach relative residuals well below float32's
-reach; float32 kernels measured no faster here), float32 on the output ports. Memory: about 45
-float64 arrays of the grid, measured 230 MB at 80³ semi-Lagrangian, 280 MB MacCormack.
+reach), except the multigrid preconditioner of mgpcg (float32: CG in float64 still reaches the
+tolerance, and float32 kernels with float32 constants vectorise twice as wide), float32 on the
+output ports. Memory: about 45 float64 arrays of the grid, measured 230 MB at 80³ semi-Lagrangian,
+280 MB MacCormack (before the multigrid went float32, which saves about 15 MB by count).
 
 Speed: one numba kernel per operator (``kernels``), parallel over x-planes; multigrid levels below
-40k cells run serial builds of the same kernels. ``threads`` limits the kernels' threads (on a
-machine shared with other work, OMP_WAIT_POLICY=passive or one thread is faster than busy-waiting
-threads). ``kegon bench cloud`` measures it.
+40k cells run serial builds of the same kernels. The multigrid preconditioner runs in float32 with
+semi-coarsening of anisotropic grids (``pressure``); diagnostics come out of passes that read the
+data anyway (the divergence before the projection with its right-hand side, the speed with the
+gradient subtraction), and the advection writes the masked result directly and skips closed faces
+and solid cells. ``threads`` limits the kernels' threads (on a machine shared with other work,
+OMP_WAIT_POLICY=passive or one thread is faster than busy-waiting threads). ``kegon bench cloud``
+measures it.
 """
 
 from __future__ import annotations
@@ -221,15 +227,13 @@ class StableFluidsCloud(Component):
         # step 3: self-advection u2(x) = u1(x - u1 dt)
         nxt = self.faces_next
         for axis in range(3):
-            self.advector(u[axis], FACE[axis], u, dt, nxt[axis])
-            K.multiply(nxt[axis].ravel(), g.open[axis].ravel())
+            self.advector(u[axis], FACE[axis], u, dt, nxt[axis], mask=g.open[axis])  # closed faces: 0
         self.faces, self.faces_next = nxt, u
         u = self.faces
         # step 4: implicit viscosity (1 - ν dt ∇²) u3 = u2
         visc = diffuse(g, u, p.viscosity, dt, skip_below=p.viscosity_skip, tol=p.viscosity_tolerance,
                        max_iterations=p.viscosity_max_iterations)
         # steps 5–6 (eq 28): pressure Poisson solve and projection u4 = u3 - ∇φ
-        div_before = self.projector.max_divergence(u)
         solve = self.projector(u, p.pressure_solver, p.pressure_tolerance, p.pressure_max_iterations,
                                warm_start=p.warm_start)
         if not math.isfinite(solve.residual):
@@ -240,15 +244,15 @@ class StableFluidsCloud(Component):
                 f"{self.name}: pressure_solver={p.pressure_solver!r} stopped after {solve.iterations} "
                 f"iterations at relative residual {solve.residual:.3g} > pressure_tolerance="
                 f"{p.pressure_tolerance:g}; raise pressure_max_iterations or use 'mgpcg'")
+        div_before = self.projector.divergence_before  # computed with the right-hand side
         div_after = self.projector.max_divergence(u)
 
         # B4–B5: the cloud is carried by the divergence-free air, leaves through the box, decays
         volume = self.grid.cell_volume
         mass_before = self.mass()
         outflow = min(K.boundary_outflow(self.density, *u, *self.grid.spacing, dt), mass_before)
-        self.advector(self.density, CELL, u, dt, self.density_next, outside_zero=True)
+        self.advector(self.density, CELL, u, dt, self.density_next, outside_zero=True, mask=g.fluid)
         self.density, self.density_next = self.density_next, self.density
-        K.multiply(self.density.ravel(), g.fluid.ravel())
         mass_advected = self.mass()
         correction, error = 0.0, 0.0
         if p.conserve_mass and mass_advected > 0.0:
@@ -274,7 +278,7 @@ class StableFluidsCloud(Component):
         w["correction"] = correction
         w["advection_error"] += error
         h = min(self.grid.spacing)
-        speed = max(float(np.abs(q).max()) for q in u)
+        speed = self.projector.max_speed  # max |u| over the faces, from the projection's pass
         self.last = {
             "pressure_iterations": float(solve.iterations),
             "pressure_residual": float(solve.residual),

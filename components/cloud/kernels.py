@@ -13,6 +13,12 @@ import math
 import numpy as np
 from numba import njit, prange
 
+# fastmath flags of the reductions (sums, dot products): reassociation lets the compiler vectorise
+# them (measured 2-3x faster); also used by the advection (the interpolations contract into fused
+# multiply-adds: measured about 12 % faster). No flag that assumes finite values, so NaN and inf
+# still propagate to the solvers' checks. Results stay deterministic for a given thread count.
+REDUCE = {"reassoc", "contract", "nsz"}
+
 # ------------------------------------------------------------------------------------------------
 # Interpolation helpers (serial, inlined into the kernels)
 
@@ -79,14 +85,28 @@ def _pair(i, d, n):
 
 
 @njit(cache=True, inline="always")
+def _row_mean(q, i0, i1, j, k, dx):
+    return q[i0, j, k] if dx == 0 else 0.5 * (q[i0, j, k] + q[i1, j, k])
+
+
+@njit(cache=True, inline="always")
+def _plane_mean(q, i0, i1, j0, j1, k, dx, dy):
+    a = _row_mean(q, i0, i1, j0, k, dx)
+    return a if dy == 0 else 0.5 * (a + _row_mean(q, i0, i1, j1, k, dx))
+
+
+@njit(cache=True, inline="always")
 def _node_sample(q, i, j, k, dx, dy, dz):
-    """q averaged onto a grid node of another staggering (offsets dx, dy, dz as in :func:`_pair`)."""
+    """q averaged onto a grid node of another staggering (offsets dx, dy, dz as in :func:`_pair`).
+
+    Separably, axis by axis, reading only the distinct samples (1, 2 or 4 on a MAC grid instead of
+    8 with repeats: measured 12-25 % off the advection at 80³)."""
     nx, ny, nz = q.shape
     i0, i1 = _pair(np.int64(i), dx, nx)
     j0, j1 = _pair(np.int64(j), dy, ny)
     k0, k1 = _pair(np.int64(k), dz, nz)
-    return 0.125 * (q[i0, j0, k0] + q[i1, j0, k0] + q[i0, j1, k0] + q[i1, j1, k0]
-                    + q[i0, j0, k1] + q[i1, j0, k1] + q[i0, j1, k1] + q[i1, j1, k1])
+    a = _plane_mean(q, i0, i1, j0, j1, k0, dx, dy)
+    return a if dz == 0 else 0.5 * (a + _plane_mean(q, i0, i1, j0, j1, k1, dx, dy))
 
 
 @njit(cache=True, inline="always")
@@ -101,11 +121,15 @@ def _offset(o, s):
 # Advection (step 3) and the MacCormack correction
 
 
-@njit(cache=True, parallel=True)
-def advect(q, ox, oy, oz, u, v, w, hx, hy, hz, dt, rk2, outside_zero, out, qmin, qmax):
+@njit(cache=True, parallel=True, fastmath=REDUCE)
+def advect(q, ox, oy, oz, u, v, w, hx, hy, hz, dt, rk2, outside_zero, mask, out, qmin, qmax,
+           bounds):
     """Semi-Lagrangian advection of ``q`` stored at local positions ((i+ox)hx, (j+oy)hy, (k+oz)hz).
 
-    out = q(departure point); qmin/qmax get the stencil bounds there (MacCormack's limiter).
+    out = mask q(departure point) (``mask``: q's shape, 1.0 / 0.0, the open faces or fluid cells: no
+    separate masking pass, and masked samples are not traced, 0 as a multiplication would give);
+    when ``bounds``, qmin/qmax get the stencil bounds there (MacCormack's limiter; semi-Lagrangian
+    skips them: two stores per sample fewer).
     ``outside_zero``: a departure point outside the box samples 0 (clean air entering), else the
     nearest value (zero-gradient open boundary).
     """
@@ -122,6 +146,12 @@ def advect(q, ox, oy, oz, u, v, w, hx, hy, hz, dt, rk2, outside_zero, out, qmin,
     for i in prange(nx):
         for j in range(ny):
             for k in range(nz):
+                if mask[i, j, k] == 0.0:  # a closed face or solid cell: 0, nothing to trace
+                    out[i, j, k] = 0.0
+                    if bounds:
+                        qmin[i, j, k] = 0.0
+                        qmax[i, j, k] = 0.0
+                    continue
                 px = (i + ox) * hx
                 py = (j + oy) * hy
                 pz = (k + oz) * hz
@@ -137,13 +167,15 @@ def advect(q, ox, oy, oz, u, v, w, hx, hy, hz, dt, rk2, outside_zero, out, qmin,
                 dz = pz - dt * c
                 if outside_zero and (dx < 0.0 or dx > lx or dy < 0.0 or dy > ly or dz < 0.0 or dz > lz):
                     out[i, j, k] = 0.0
-                    qmin[i, j, k] = 0.0
-                    qmax[i, j, k] = 0.0
+                    if bounds:
+                        qmin[i, j, k] = 0.0
+                        qmax[i, j, k] = 0.0
                     continue
                 val, lo, hi = _trilinear(q, dx * ihx - ox, dy * ihy - oy, dz * ihz - oz)
-                out[i, j, k] = val
-                qmin[i, j, k] = lo
-                qmax[i, j, k] = hi
+                out[i, j, k] = val * mask[i, j, k]
+                if bounds:
+                    qmin[i, j, k] = lo
+                    qmax[i, j, k] = hi
 
 
 @njit(cache=True, parallel=True)
@@ -225,7 +257,7 @@ def add_vertical_force(w, accel, dt, open_face):
                 w[i, j, k] += a * dt
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath=REDUCE)
 def raise_to_source(density, count, beta, fluid):
     """B4 / eq 20: D <- max(D, beta n) in fluid voxels; returns the sum of the increase."""
     nx, ny, nz = density.shape
@@ -242,7 +274,7 @@ def raise_to_source(density, count, beta, fluid):
     return added
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath=REDUCE)
 def decay(density, factor):
     """B4: D <- factor D (removal after a characteristic time); returns the sum removed."""
     removed = 0.0
@@ -252,7 +284,7 @@ def decay(density, factor):
     return removed
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath=REDUCE)
 def total(q):
     """Sum of a flat array (float64 accumulation)."""
     s = 0.0
@@ -404,17 +436,24 @@ def viscous_residual(q, q0, open_face, ax, ay, az):
 
 @njit(cache=True, parallel=True)
 def negative_divergence(u, v, w, ihx, ihy, ihz, diag, rhs):
-    """rhs (padded) = -∇·u on fluid cells (diag > 0), 0 elsewhere: the right side of A φ = -∇·u*."""
+    """rhs (padded) = -∇·u on fluid cells (diag > 0), 0 elsewhere: the right side of A φ = -∇·u*.
+
+    Returns max |∇·u| over the fluid cells (the diagnostic before the projection, same pass)."""
     nx, ny, nz = u.shape[0] - 1, v.shape[1] - 1, w.shape[2] - 1
+    worst = np.zeros(nx)
     for i in prange(nx):
+        m = 0.0
         for j in range(ny):
             for k in range(nz):
                 if diag[i + 1, j + 1, k + 1] > 0.0:
-                    rhs[i + 1, j + 1, k + 1] = -((u[i + 1, j, k] - u[i, j, k]) * ihx
-                                                 + (v[i, j + 1, k] - v[i, j, k]) * ihy
-                                                 + (w[i, j, k + 1] - w[i, j, k]) * ihz)
+                    d = ((u[i + 1, j, k] - u[i, j, k]) * ihx + (v[i, j + 1, k] - v[i, j, k]) * ihy
+                         + (w[i, j, k + 1] - w[i, j, k]) * ihz)
+                    rhs[i + 1, j + 1, k + 1] = -d
+                    m = max(m, abs(d))
                 else:
                     rhs[i + 1, j + 1, k + 1] = 0.0
+        worst[i] = m
+    return worst.max()
 
 
 @njit(cache=True, parallel=True)
@@ -436,23 +475,36 @@ def max_abs_divergence(u, v, w, ihx, ihy, ihz, fluid):
 
 @njit(cache=True, parallel=True)
 def subtract_gradient(u, v, w, phi, ihx, ihy, ihz, open_u, open_v, open_w):
-    """Step 6: u <- u - ∇φ on open faces (φ padded; the ghost layer is the open boundary, φ = 0)."""
+    """Step 6: u <- u - ∇φ on open faces (φ padded; the ghost layer is the open boundary, φ = 0).
+
+    Returns max |u|, |v|, |w| over all faces afterwards (the speed diagnostic, same pass)."""
     nx, ny, nz = u.shape[0] - 1, v.shape[1] - 1, w.shape[2] - 1
+    worst = np.zeros((nx + 1, 3))
     for i in prange(nx + 1):
+        m = 0.0
         for j in range(ny):
             for k in range(nz):
                 if open_u[i, j, k] != 0.0:
                     u[i, j, k] -= (phi[i + 1, j + 1, k + 1] - phi[i, j + 1, k + 1]) * ihx
+                m = max(m, abs(u[i, j, k]))
+        worst[i, 0] = m
     for i in prange(nx):
+        m = 0.0
         for j in range(ny + 1):
             for k in range(nz):
                 if open_v[i, j, k] != 0.0:
                     v[i, j, k] -= (phi[i + 1, j + 1, k + 1] - phi[i + 1, j, k + 1]) * ihy
+                m = max(m, abs(v[i, j, k]))
+        worst[i, 1] = m
     for i in prange(nx):
+        m = 0.0
         for j in range(ny):
             for k in range(nz + 1):
                 if open_w[i, j, k] != 0.0:
                     w[i, j, k] -= (phi[i + 1, j + 1, k + 1] - phi[i + 1, j + 1, k]) * ihz
+                m = max(m, abs(w[i, j, k]))
+        worst[i, 2] = m
+    return worst[:, 0].max(), worst[:, 1].max(), worst[:, 2].max()
 
 
 @njit(cache=True, parallel=True)
@@ -488,7 +540,27 @@ def poisson_apply(x, diag, cx, cy, cz, out):
                     out[i, j, k] = 0.0
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath=REDUCE)
+def poisson_apply_dot(x, diag, cx, cy, cz, out):
+    """out = A x as :func:`poisson_apply`; returns x·out (CG's pᵀAp in the same pass)."""
+    px, py, pz = x.shape
+    acc = 0.0
+    for i in prange(1, px - 1):
+        for j in range(1, py - 1):
+            for k in range(1, pz - 1):
+                d = diag[i, j, k]
+                val = 0.0
+                if d > 0.0:
+                    val = (d * x[i, j, k]
+                           - cx * (x[i - 1, j, k] + x[i + 1, j, k])
+                           - cy * (x[i, j - 1, k] + x[i, j + 1, k])
+                           - cz * (x[i, j, k - 1] + x[i, j, k + 1]))
+                out[i, j, k] = val
+                acc += x[i, j, k] * val
+    return acc
+
+
+@njit(cache=True, parallel=True, fastmath=REDUCE)
 def poisson_residual(x, b, diag, cx, cy, cz, r):
     """r = b - A x on fluid cells; returns |r|²."""
     px, py, pz = x.shape
@@ -510,6 +582,22 @@ def poisson_residual(x, b, diag, cx, cy, cz, r):
 
 
 @njit(cache=True, parallel=True)
+def mg_residual(x, b, diag, cx, cy, cz, r):
+    """r = b - A x on fluid cells, 0 elsewhere, without the norm (multigrid levels; any float dtype:
+    pass cx, cy, cz in x's dtype)."""
+    px, py, pz = x.shape
+    for i in prange(1, px - 1):
+        for j in range(1, py - 1):
+            for k in range(1, pz - 1):
+                d = diag[i, j, k]
+                val = b[i, j, k] - (d * x[i, j, k]
+                                    - cx * (x[i - 1, j, k] + x[i + 1, j, k])
+                                    - cy * (x[i, j - 1, k] + x[i, j + 1, k])
+                                    - cz * (x[i, j, k - 1] + x[i, j, k + 1]))
+                r[i, j, k] = val if d > 0.0 else 0.0
+
+
+@njit(cache=True, parallel=True)
 def jacobi_sweep(x, b, inv_diag, cx, cy, cz, out):
     """out = D^-1 (b + off-diagonal x): one Jacobi sweep (inv_diag = 0 keeps solids at 0)."""
     px, py, pz = x.shape
@@ -527,30 +615,49 @@ def redblack_sweep(x, b, inv_diag, cx, cy, cz, color, omega):
     """Over-relaxed Gauss-Seidel on the cells of one colour ((i+j+k) % 2 == color).
 
     Each line is computed whole into a buffer (a loop the compiler vectorises; a cell of one colour
-    reads only the other colour) and stored on its colour's cells: 25 % faster than a stride-2 loop.
+    reads only the other colour), then stored on its colour's cells through a select, which
+    vectorises too (measured at 82³, one thread: 0.50 ms float64, 0.28 ms float32, against 0.58 and
+    0.50 ms for a stride-2 store loop). Any float dtype: pass cx, cy, cz, omega in x's dtype.
     """
     px, py, pz = x.shape
     for i in prange(1, px - 1):
-        line = np.empty(pz)
+        line = np.empty(pz, x.dtype)
         for j in range(1, py - 1):
             for k in range(1, pz - 1):
                 line[k] = inv_diag[i, j, k] * (b[i, j, k]
                                                + cx * (x[i - 1, j, k] + x[i + 1, j, k])
                                                + cy * (x[i, j - 1, k] + x[i, j + 1, k])
                                                + cz * (x[i, j, k - 1] + x[i, j, k + 1]))
-            k0 = 1 + (color + i + j + 1) % 2
-            for k in range(k0, pz - 1, 2):
-                x[i, j, k] += omega * (line[k] - x[i, j, k])
+            parity = (color + i + j) % 2
+            for k in range(1, pz - 1):
+                if k % 2 == parity:
+                    x[i, j, k] += omega * (line[k] - x[i, j, k])
+
+
+@njit(cache=True, parallel=True)
+def first_half_sweep(source, b, x, inv_diag, color):
+    """The start of a V-cycle level from x = 0: b = source (cast to b's dtype), then the first
+    Gauss-Seidel half sweep, which from x = 0 is x = b / diag on the cells of ``color`` and 0 on the
+    others. One pass instead of a cast, a fill and a sweep. Interior cells only (ghosts stay 0)."""
+    px, py, pz = x.shape
+    for i in prange(1, px - 1):
+        for j in range(1, py - 1):
+            parity = (color + i + j) % 2
+            for k in range(1, pz - 1):
+                val = b.dtype.type(source[i, j, k])
+                b[i, j, k] = val
+                x[i, j, k] = inv_diag[i, j, k] * val if k % 2 == parity else 0.0
 
 
 @njit(cache=True)
 def symmetric_gauss_seidel(x, b, inv_diag, cx, cy, cz, sweeps):
     """``sweeps`` red-black Gauss–Seidel sweeps then as many black-red ones (a symmetric smoother),
     serial: the coarsest multigrid level, where a parallel launch costs more than the work."""
+    one = x.dtype.type(1.0)
     for s in range(2 * sweeps):
         first = 0 if s < sweeps else 1
         for c in range(2):
-            redblack_sweep_serial(x, b, inv_diag, cx, cy, cz, first if c == 0 else 1 - first, 1.0)
+            redblack_sweep_serial(x, b, inv_diag, cx, cy, cz, first if c == 0 else 1 - first, one)
 
 
 @njit(cache=True, parallel=True)
@@ -560,16 +667,16 @@ def cast_copy(src, dst):
         dst[n] = src[n]
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath=REDUCE)
 def dot(a, b):
-    """a·b of flat arrays, accumulated in float64."""
+    """a·b of flat arrays (any float dtypes), accumulated in float64."""
     acc = 0.0
     for n in prange(a.size):
         acc += a[n] * b[n]
     return acc
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath=REDUCE)
 def cg_step(x, r, p, q, alpha):
     """x += α p, r -= α q (flat arrays); returns |r|²."""
     acc = 0.0
@@ -583,7 +690,7 @@ def cg_step(x, r, p, q, alpha):
 
 @njit(cache=True, parallel=True)
 def cg_direction(p, z, beta):
-    """p = z + β p (flat arrays)."""
+    """p = z + β p (flat arrays; z may be the float32 preconditioner output)."""
     for n in prange(p.size):
         p[n] = z[n] + beta * p[n]
 
@@ -592,64 +699,106 @@ def cg_direction(p, z, beta):
 # Multigrid transfers between a padded fine level and its padded coarse level (cell centred, factor 2)
 
 
+@njit(cache=True)
+def _restrict_weight(a, factor):
+    """Weight of fine tap ``a`` (0..3 when coarsened by 2, 0 only when not) along one axis; sum 1."""
+    if factor == 1:
+        return 1.0
+    return 0.125 if (a == 0 or a == 3) else 0.375
+
+
 @njit(cache=True, parallel=True)
-def restrict(fine, coarse, coarse_diag):
-    """coarse = (1/8) Pᵀ fine: the transpose of :func:`prolong_add`'s trilinear weights."""
-    fx, fy, fz = fine.shape[0] - 2, fine.shape[1] - 2, fine.shape[2] - 2
+def restrict(fine, coarse, coarse_diag, fx, fy, fz):
+    """coarse = Pᵀ fine / (fx fy fz): the transpose of :func:`prolong_add`'s trilinear weights.
+
+    ``fx, fy, fz`` (1 or 2): the coarsening factor per axis (1: that axis is not coarsened, the
+    semi-coarsening of an anisotropic grid). Per coarse row, the fine rows of its x and y taps are
+    first summed into one line (a vectorised loop), then the z taps are taken from that line.
+    The fine array's ghost layer must be 0 (a residual's is).
+    """
+    nx, ny, nz = fine.shape[0] - 2, fine.shape[1] - 2, fine.shape[2] - 2
     cx, cy, cz = coarse.shape[0] - 2, coarse.shape[1] - 2, coarse.shape[2] - 2
+    ta = 4 if fx == 2 else 1
+    tb = 4 if fy == 2 else 1
+    tc = 4 if fz == 2 else 1
+    # z taps per coarse cell: padded fine index of tap 0 and the weights (ghost taps read 0)
+    kw = np.empty(tc, fine.dtype)
+    for c in range(tc):
+        kw[c] = _restrict_weight(c, fz)
     for ci in prange(cx):
+        line = np.empty(nz + 2, fine.dtype)
+        # padded fine index of the first x tap (fine index 2 ci - 1 when coarsened)
+        pi0 = np.int64(2 * ci if fx == 2 else ci + 1)
         for cj in range(cy):
+            pj0 = np.int64(2 * cj if fy == 2 else cj + 1)
+            line[:] = 0.0
+            for a in range(ta):
+                pi = pi0 + a
+                if pi < 1 or pi > nx:
+                    continue
+                for b in range(tb):
+                    pj = pj0 + b
+                    if pj < 1 or pj > ny:
+                        continue
+                    wab = fine.dtype.type(_restrict_weight(a, fx) * _restrict_weight(b, fy))
+                    for kk in range(nz + 2):
+                        line[kk] += wab * fine[pi, pj, kk]
             for ck in range(cz):
                 if coarse_diag[ci + 1, cj + 1, ck + 1] <= 0.0:
                     coarse[ci + 1, cj + 1, ck + 1] = 0.0
                     continue
-                acc = 0.0
-                for a in range(4):
-                    i = 2 * ci - 1 + a
-                    if i < 0 or i >= fx:
-                        continue
-                    wa = 0.25 if (a == 0 or a == 3) else 0.75
-                    for b in range(4):
-                        j = 2 * cj - 1 + b
-                        if j < 0 or j >= fy:
-                            continue
-                        wb = 0.25 if (b == 0 or b == 3) else 0.75
-                        for c in range(4):
-                            k = 2 * ck - 1 + c
-                            if k < 0 or k >= fz:
-                                continue
-                            wc = 0.25 if (c == 0 or c == 3) else 0.75
-                            acc += wa * wb * wc * fine[i + 1, j + 1, k + 1]
-                coarse[ci + 1, cj + 1, ck + 1] = 0.125 * acc
+                k0 = 2 * ck if fz == 2 else ck + 1  # padded index of the first tap (fine k0 - 1)
+                acc = line[k0] * kw[0]
+                for c in range(1, tc):
+                    if k0 + c <= nz + 1:
+                        acc += kw[c] * line[k0 + c]
+                coarse[ci + 1, cj + 1, ck + 1] = acc
+
+
+@njit(cache=True)
+def _prolong_pair(i, factor):
+    """Padded coarse indices (own, neighbour) and weights of fine cell ``i`` along one axis."""
+    if factor == 1:
+        return i + 1, i + 1, 1.0, 0.0
+    c = i // 2
+    n = c + 1 if i % 2 == 1 else c - 1
+    return c + 1, n + 1, 0.75, 0.25
 
 
 @njit(cache=True, parallel=True)
-def prolong_add(coarse, fine, fine_diag):
-    """fine += P coarse on fluid fine cells: trilinear interpolation of the cell-centred coarse values.
+def prolong_add(coarse, fine, fine_diag, fx, fy, fz):
+    """fine += P coarse on fluid fine cells: trilinear interpolation of the cell-centred coarse values
+    (linear along the axes coarsened by 2, identity along those with factor 1).
 
-    Coarse values outside the coarse grid are the open boundary's 0 (the padded ghost layer).
+    Coarse values outside the coarse grid are the open boundary's 0 (the padded ghost layer). Per
+    fine row, the four coarse rows around it are first blended into one line (a vectorised loop),
+    then interpolated along z.
     """
-    fx, fy, fz = fine.shape[0] - 2, fine.shape[1] - 2, fine.shape[2] - 2
-    for i in prange(fx):
-        ci = i // 2
-        ni = ci + 1 if i % 2 == 1 else ci - 1
-        for j in range(fy):
-            cj = j // 2
-            nj = cj + 1 if j % 2 == 1 else cj - 1
-            for k in range(fz):
-                if fine_diag[i + 1, j + 1, k + 1] <= 0.0:
-                    continue
-                ck = k // 2
-                nk = ck + 1 if k % 2 == 1 else ck - 1
-                # padded indices: +1
-                a0, a1 = ci + 1, ni + 1
-                b0, b1 = cj + 1, nj + 1
-                c0, c1 = ck + 1, nk + 1
-                val = (0.421875 * coarse[a0, b0, c0]
-                       + 0.140625 * (coarse[a1, b0, c0] + coarse[a0, b1, c0] + coarse[a0, b0, c1])
-                       + 0.046875 * (coarse[a1, b1, c0] + coarse[a1, b0, c1] + coarse[a0, b1, c1])
-                       + 0.015625 * coarse[a1, b1, c1])
-                fine[i + 1, j + 1, k + 1] += val
+    nx, ny, nz = fine.shape[0] - 2, fine.shape[1] - 2, fine.shape[2] - 2
+    pcz = coarse.shape[2]
+    # z interpolation per fine cell: the two padded coarse indices and their weights
+    kc0 = np.empty(nz, np.int64)
+    kc1 = np.empty(nz, np.int64)
+    kw0 = np.empty(nz, coarse.dtype)
+    kw1 = np.empty(nz, coarse.dtype)
+    for k in range(nz):
+        c0, c1, w0, w1 = _prolong_pair(k, fz)
+        kc0[k], kc1[k], kw0[k], kw1[k] = c0, c1, w0, w1
+    for i in prange(nx):
+        a0, a1, wa0, wa1 = _prolong_pair(i, fx)
+        line = np.empty(pcz, coarse.dtype)
+        for j in range(ny):
+            b0, b1, wb0, wb1 = _prolong_pair(j, fy)
+            w00 = coarse.dtype.type(wa0 * wb0)
+            w01 = coarse.dtype.type(wa0 * wb1)
+            w10 = coarse.dtype.type(wa1 * wb0)
+            w11 = coarse.dtype.type(wa1 * wb1)
+            for kk in range(pcz):
+                line[kk] = (w00 * coarse[a0, b0, kk] + w01 * coarse[a0, b1, kk]
+                            + w10 * coarse[a1, b0, kk] + w11 * coarse[a1, b1, kk])
+            for k in range(nz):
+                if fine_diag[i + 1, j + 1, k + 1] > 0.0:
+                    fine[i + 1, j + 1, k + 1] += kw0[k] * line[kc0[k]] + kw1[k] * line[kc1[k]]
 
 
 # ------------------------------------------------------------------------------------------------
@@ -707,7 +856,8 @@ def connected_to_boundary(fluid):
 
 # Serial builds of the same operators, for small multigrid levels (a parallel launch there costs more
 # than the work, above all on a loaded machine).
-poisson_residual_serial = njit(cache=True)(poisson_residual.py_func)
 redblack_sweep_serial = njit(cache=True)(redblack_sweep.py_func)
+mg_residual_serial = njit(cache=True)(mg_residual.py_func)
+first_half_sweep_serial = njit(cache=True)(first_half_sweep.py_func)
 restrict_serial = njit(cache=True)(restrict.py_func)
 prolong_add_serial = njit(cache=True)(prolong_add.py_func)

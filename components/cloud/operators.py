@@ -69,23 +69,35 @@ class Advector:
             self._work[shape] = [np.zeros(shape) for _ in range(count)]
         return self._work[shape]
 
+    def _ones(self, shape) -> np.ndarray:
+        key = ("ones", shape)
+        if key not in self._work:
+            self._work[key] = [np.ones(shape)]
+        return self._work[key][0]
+
     def __call__(self, q: np.ndarray, offsets, velocity, dt: float, out: np.ndarray,
-                 outside_zero: bool = False) -> None:
+                 outside_zero: bool = False, mask: np.ndarray | None = None) -> None:
+        """out = q advected by ``velocity`` over dt, times ``mask`` (1.0 / 0.0, q's shape) if given."""
         u, v, w = velocity
         hx, hy, hz = self.spacing
         buffers = self._buffers(q.shape)
         qmin, qmax = buffers[0], buffers[1]
         if self.scheme == "semi-lagrangian":
-            K.advect(q, *offsets, u, v, w, hx, hy, hz, dt, self.rk2, outside_zero, out, qmin, qmax)
+            K.advect(q, *offsets, u, v, w, hx, hy, hz, dt, self.rk2, outside_zero,
+                     self._ones(q.shape) if mask is None else mask, out, qmin, qmax, False)
             return
+        ones = self._ones(q.shape)
         forward, backward, scratch = buffers[2:]
         # MacCormack: forward step, backward step of the result, half the round-trip error back
-        K.advect(q, *offsets, u, v, w, hx, hy, hz, dt, self.rk2, outside_zero, forward, qmin, qmax)
+        K.advect(q, *offsets, u, v, w, hx, hy, hz, dt, self.rk2, outside_zero, ones, forward, qmin,
+                 qmax, True)
         # (the backward trace leaves through outflow faces: it extrapolates, never samples clean air)
-        K.advect(forward, *offsets, u, v, w, hx, hy, hz, -dt, self.rk2, False, backward,
-                 scratch, scratch)
+        K.advect(forward, *offsets, u, v, w, hx, hy, hz, -dt, self.rk2, False, ones, backward,
+                 scratch, scratch, False)
         K.maccormack_correct(forward.ravel(), q.ravel(), backward.ravel(), qmin.ravel(), qmax.ravel(),
                              out.ravel())
+        if mask is not None:
+            K.multiply(out.ravel(), mask.ravel())
 
 
 @dataclasses.dataclass(frozen=True)
@@ -135,17 +147,24 @@ class Projector:
         self.rhs = np.zeros_like(self.poisson.levels[0].diag)
         self.phi = np.zeros_like(self.rhs)
 
+        self.divergence_before = 0.0  # max |∇·u| before the last projection [s-1]
+        self.max_speed = 0.0          # max |face velocity| after it [m s-1]
+
     def divergence_rhs(self, faces) -> np.ndarray:
-        K.negative_divergence(*faces, *self.grid.inv_spacing, self.poisson.levels[0].diag, self.rhs)
+        self.divergence_before = float(K.negative_divergence(*faces, *self.grid.inv_spacing,
+                                                             self.poisson.levels[0].diag, self.rhs))
         return self.rhs
 
     def __call__(self, faces, method: str, tol: float, max_iterations: int,
                  warm_start: bool = True) -> SolveResult:
+        """Project ``faces`` in place; ``divergence_before`` then holds max |∇·u| before it and
+        ``max_speed`` the largest face velocity component after it."""
         rhs = self.divergence_rhs(faces)
         if not warm_start:
             self.phi[...] = 0.0
         result = self.poisson.solve(method, rhs, self.phi, tol, max_iterations)
-        K.subtract_gradient(*faces, self.phi, *self.grid.inv_spacing, *self.grid.open)
+        self.max_speed = float(max(K.subtract_gradient(*faces, self.phi, *self.grid.inv_spacing,
+                                                       *self.grid.open)))
         return result
 
     def max_divergence(self, faces) -> float:

@@ -7,7 +7,9 @@ there is no null space to remove. Arrays are padded by one ghost layer (see ``ke
 
 Solvers (all stop at ‖b - Aφ‖₂ ≤ tol ‖b‖₂ or at the iteration cap, and report the true residual):
 ``jacobi`` (Jacobi sweeps), ``sor`` (red-black Gauss–Seidel, over-relaxed), ``cg`` (conjugate
-gradients) and ``mgpcg`` (CG preconditioned by one symmetric geometric-multigrid V-cycle).
+gradients) and ``mgpcg`` (CG preconditioned by one symmetric geometric-multigrid V-cycle, in
+float32, with semi-coarsening of anisotropic grids and coarse boundaries that stay closed where the
+fine grid's are).
 """
 
 from __future__ import annotations
@@ -20,9 +22,10 @@ import numpy as np
 from . import kernels as K
 
 CHECK_EVERY = 10  # sweeps between residual checks of the stationary solvers (jacobi, sor)
-# float32 would do for a preconditioner, but measured no faster here (the kernels are not bandwidth
-# bound at these sizes): float64
-MG_DTYPE = np.float64
+# The multigrid preconditioner runs in float32: it only has to be a fixed symmetric positive operator
+# (CG in float64 reaches the tolerance either way), and with the couplings passed as float32 too the
+# smoother and residual vectorise twice as wide (measured: the V-cycle at 80³ about 2x faster).
+MG_DTYPE = np.float32
 SERIAL_BELOW = 40_000  # cells: smaller multigrid levels run the serial builds of the kernels
 
 
@@ -31,12 +34,14 @@ class Level:
     """One grid of the multigrid hierarchy (level 0 is the simulation grid). Arrays padded.
 
     The solvers work on level 0 (``diag``, ``inv_diag``); the multigrid preconditioner on every level
-    with its own copies in ``MG_DTYPE`` (``mdiag``, ``minv``, ``x``, ``b``, ``r``).
+    with its own copies in ``MG_DTYPE`` (``mc``, ``mdiag``, ``minv``, ``x``, ``b``, ``r``).
     """
 
     diag: np.ndarray      # diagonal of A, 0 on solid cells
     inv_diag: np.ndarray  # 1/diag, 0 on solid cells
     c: tuple[float, float, float]  # off-diagonal couplings 1/h² per axis
+    factors: tuple[int, int, int]  # coarsening factor per axis to the next level (1 or 2)
+    mc: tuple                      # c as MG_DTYPE scalars (a float64 scalar would widen the kernels)
     mdiag: np.ndarray
     minv: np.ndarray
     x: np.ndarray
@@ -55,28 +60,81 @@ class SolveResult:
     converged: bool
 
 
-def _diagonal(fluid: np.ndarray, c) -> np.ndarray:
-    """Diagonal of A on the padded grid: Σ over non-solid neighbours (open boundary counts) of 1/h²."""
+def _diagonal(fluid: np.ndarray, c, ghost_open: np.ndarray | None = None) -> np.ndarray:
+    """Diagonal of A on the padded grid: Σ over non-solid neighbours (open boundary counts) of 1/h².
+
+    ``ghost_open`` (padded, float): how open each ghost cell of the box boundary is (1 on the
+    simulation grid; on coarse grids the fraction of the fine boundary faces beneath it that are
+    open, see :func:`_coarse_ghosts`). None: all open.
+    """
     nx, ny, nz = fluid.shape
-    neighbour_open = np.ones((nx + 2, ny + 2, nz + 2), bool)  # ghost layer: open boundary
-    neighbour_open[1:-1, 1:-1, 1:-1] = fluid
+    o = np.ones((nx + 2, ny + 2, nz + 2)) if ghost_open is None else ghost_open.copy()
+    o[1:-1, 1:-1, 1:-1] = fluid
     d = np.zeros((nx + 2, ny + 2, nz + 2))
     core = d[1:-1, 1:-1, 1:-1]
-    o = neighbour_open
-    core += c[0] * (o[:-2, 1:-1, 1:-1].astype(float) + o[2:, 1:-1, 1:-1])
-    core += c[1] * (o[1:-1, :-2, 1:-1].astype(float) + o[1:-1, 2:, 1:-1])
-    core += c[2] * (o[1:-1, 1:-1, :-2].astype(float) + o[1:-1, 1:-1, 2:])
+    core += c[0] * (o[:-2, 1:-1, 1:-1] + o[2:, 1:-1, 1:-1])
+    core += c[1] * (o[1:-1, :-2, 1:-1] + o[1:-1, 2:, 1:-1])
+    core += c[2] * (o[1:-1, 1:-1, :-2] + o[1:-1, 1:-1, 2:])
     core *= fluid
     return d
 
 
-def _coarsen(fluid: np.ndarray) -> np.ndarray:
-    """A coarse cell is fluid when any of its (up to 8) children is."""
-    nx, ny, nz = fluid.shape
-    padded = np.zeros((nx + nx % 2, ny + ny % 2, nz + nz % 2), bool)
-    padded[:nx, :ny, :nz] = fluid
-    cx, cy, cz = (s // 2 for s in padded.shape)
-    return padded.reshape(cx, 2, cy, 2, cz, 2).any(axis=(1, 3, 5))
+def _block_mean(a: np.ndarray, f1: int, f2: int) -> np.ndarray:
+    """Mean over blocks of f1 x f2 entries of a 2-d array (a short last block averages what it has)."""
+    n1, n2 = a.shape
+    p1, p2 = n1 + (n1 % f1), n2 + (n2 % f2)
+    total = np.zeros((p1, p2))
+    count = np.zeros((p1, p2))
+    total[:n1, :n2] = a
+    count[:n1, :n2] = 1.0
+    shape = (p1 // f1, f1, p2 // f2, f2)
+    return total.reshape(shape).sum(axis=(1, 3)) / count.reshape(shape).sum(axis=(1, 3))
+
+
+def _coarse_ghosts(ghost_open: np.ndarray, fluid: np.ndarray, factors, coarse_shape) -> np.ndarray:
+    """The coarse grid's ghost openness: per coarse boundary face, the fraction of the fine boundary
+    faces beneath it that are open (fine ghost open and the fine boundary cell fluid).
+
+    Without it a coarse cell that merges fluid with a solid floor or wall lying on the box boundary
+    would see the open (Dirichlet) boundary where the fine grid has a closed (Neumann) one, and the
+    coarse correction would be wrong for the smoothest errors (measured on the bench scene at 80³,
+    mgpcg from zero to 1e-5: 9 instead of 10 iterations for a random right-hand side, 12 instead
+    of 14 for a constant one)."""
+    o = np.asarray(ghost_open, float).copy()
+    o[1:-1, 1:-1, 1:-1] = fluid
+    fx, fy, fz = factors
+    out = np.zeros(tuple(n + 2 for n in coarse_shape))
+    out[0, 1:-1, 1:-1] = _block_mean(o[0, 1:-1, 1:-1] * o[1, 1:-1, 1:-1], fy, fz)
+    out[-1, 1:-1, 1:-1] = _block_mean(o[-1, 1:-1, 1:-1] * o[-2, 1:-1, 1:-1], fy, fz)
+    out[1:-1, 0, 1:-1] = _block_mean(o[1:-1, 0, 1:-1] * o[1:-1, 1, 1:-1], fx, fz)
+    out[1:-1, -1, 1:-1] = _block_mean(o[1:-1, -1, 1:-1] * o[1:-1, -2, 1:-1], fx, fz)
+    out[1:-1, 1:-1, 0] = _block_mean(o[1:-1, 1:-1, 0] * o[1:-1, 1:-1, 1], fx, fy)
+    out[1:-1, 1:-1, -1] = _block_mean(o[1:-1, 1:-1, -1] * o[1:-1, 1:-1, -2], fx, fy)
+    return out
+
+
+def _coarsen(fluid: np.ndarray, factors) -> np.ndarray:
+    """A coarse cell (``factors`` fine cells per axis, 1 or 2) is fluid when any of its children is."""
+    shape = [n + (n % 2 if f == 2 else 0) for n, f in zip(fluid.shape, factors)]
+    padded = np.zeros(shape, bool)
+    padded[:fluid.shape[0], :fluid.shape[1], :fluid.shape[2]] = fluid
+    cx, cy, cz = (s // f for s, f in zip(shape, factors))
+    fx, fy, fz = factors
+    return padded.reshape(cx, fx, cy, fy, cz, fz).any(axis=(1, 3, 5))
+
+
+def coarsening_factors(shape, spacing) -> tuple[int, int, int]:
+    """Per axis 2 (coarsen) or 1 (keep): semi-coarsening of an anisotropic grid.
+
+    An axis is coarsened when its spacing is within √2 of the finest one (and it has cells to
+    spare), so that the coarse grids approach equal spacings: a point smoother damps the error only
+    along the strongly coupled (finely spaced) axes, and coarsening those alone keeps the coarse
+    correction effective (measured on the bench scene, 80³ over 200 x 100 x 100 m, to 1e-5 from zero:
+    10 instead of 13 mgpcg iterations for a random right-hand side, 14 instead of 19 for a constant
+    one; 8.6 instead of 10.9 per warm-started bench step).
+    """
+    finest = min(spacing)
+    return tuple(2 if (h <= math.sqrt(2.0) * finest and n > 1) else 1 for n, h in zip(shape, spacing))
 
 
 class PoissonProblem:
@@ -93,65 +151,79 @@ class PoissonProblem:
         self.levels: list[Level] = []
         h = np.asarray(spacing, float)
         mask = np.asarray(fluid, bool)
+        ghosts = np.ones(tuple(n + 2 for n in mask.shape))  # the simulation grid: all open
         while True:
             c = tuple(float(v) for v in 1.0 / h**2)
-            diag = _diagonal(mask, c)
+            diag = _diagonal(mask, c, ghosts)
             inv = np.zeros_like(diag)
             np.divide(1.0, diag, out=inv, where=diag > 0)
             z = np.zeros(diag.shape, MG_DTYPE)
-            self.levels.append(Level(diag, inv, c, diag.astype(MG_DTYPE), inv.astype(MG_DTYPE),
-                                     z, z.copy(), z.copy()))
+            factors = coarsening_factors(mask.shape, h)
+            self.levels.append(Level(diag, inv, c, factors, tuple(MG_DTYPE(v) for v in c),
+                                     diag.astype(MG_DTYPE), inv.astype(MG_DTYPE), z, z.copy(),
+                                     z.copy()))
             if min(mask.shape) <= coarsest or min(mask.shape) < 2:
                 break
-            mask = _coarsen(mask)
-            h = 2.0 * h
+            coarse = _coarsen(mask, factors)
+            ghosts = _coarse_ghosts(ghosts, mask, factors, coarse.shape)
+            mask = coarse
+            h = h * np.asarray(factors, float)
         top = self.levels[0]
-        self.work = {name: np.zeros_like(top.diag) for name in ("r", "z", "p", "q", "tmp")}
+        self.work = {name: np.zeros_like(top.diag) for name in ("r", "p", "q", "tmp")}
 
     # -- operators ---------------------------------------------------------------------------------
     def apply(self, x: np.ndarray, out: np.ndarray, level: int = 0) -> None:
         lv = self.levels[level]
         K.poisson_apply(x, lv.diag, *lv.c, out)
 
-    def residual(self, x, b, r, level: int = 0) -> float:
-        """r = b - A x; returns ‖r‖₂."""
-        lv = self.levels[level]
-        kernel = K.poisson_residual_serial if lv.serial else K.poisson_residual
-        return math.sqrt(kernel(x, b, lv.diag, *lv.c, r))
+    def residual(self, x, b, r) -> float:
+        """r = b - A x on level 0; returns ‖r‖₂."""
+        lv = self.levels[0]
+        return math.sqrt(K.poisson_residual(x, b, lv.diag, *lv.c, r))
 
-    def _rb(self, lv: Level, x, b, color: int, omega: float = 1.0, multigrid: bool = False) -> None:
+    def _rb(self, lv: Level, x, b, color: int, omega: float = 1.0) -> None:
+        """A red-black half sweep of the solver (float64, level 0)."""
         kernel = K.redblack_sweep_serial if lv.serial else K.redblack_sweep
-        kernel(x, b, lv.minv if multigrid else lv.inv_diag, *lv.c, color, omega)
+        kernel(x, b, lv.inv_diag, *lv.c, color, omega)
 
-    def precondition(self, r: np.ndarray, z: np.ndarray) -> None:
-        """z = M r: one V-cycle on the residual."""
-        top = self.levels[0]
-        if r.dtype == MG_DTYPE:
-            self.vcycle(r, z, 0)
-            return
-        K.cast_copy(r.ravel(), top.b.ravel())
-        self.vcycle(top.b, top.x, 0)
-        K.cast_copy(top.x.ravel(), z.ravel())
+    def _mg_rb(self, lv: Level, color: int) -> None:
+        """A Gauss-Seidel half sweep of the multigrid smoother on the level's own arrays."""
+        kernel = K.redblack_sweep_serial if lv.serial else K.redblack_sweep
+        kernel(lv.x, lv.b, lv.minv, *lv.mc, color, MG_DTYPE(1.0))
 
-    def vcycle(self, b: np.ndarray, x: np.ndarray, level: int = 0) -> None:
-        """x ≈ A⁻¹ b by one V-cycle from x = 0 (the level's own arrays); symmetric (red–black pre,
-        black–red post smoothing, restriction = Pᵀ/8), so that it is a valid preconditioner for CG."""
+    def precondition(self, r: np.ndarray) -> tuple[np.ndarray, float]:
+        """z = M r, one V-cycle on the residual: returns z (``levels[0].x``, MG_DTYPE; CG reads it
+        as it is, no float64 copy) and r·z."""
+        z = self.levels[0].x
+        self.vcycle(0, r)
+        return z, K.dot(r.ravel(), z.ravel())
+
+    def vcycle(self, level: int, source: np.ndarray) -> None:
+        """levels[level].x ≈ A⁻¹ source by one V-cycle from x = 0; symmetric (red–black pre,
+        black–red post smoothing, restriction = Pᵀ / (cells per coarse cell)), so that it is a valid
+        preconditioner for CG. ``source`` is the level's ``b`` below level 0 (the restriction's
+        output); at level 0 the first half sweep reads it and fills ``b``."""
         lv = self.levels[level]
-        x[...] = 0.0
         if level == len(self.levels) - 1:
-            K.symmetric_gauss_seidel(x, b, lv.minv, *lv.c, self.coarse_sweeps)
+            lv.x[...] = 0.0
+            if source is not lv.b:
+                lv.b[...] = source
+            K.symmetric_gauss_seidel(lv.x, lv.b, lv.minv, *lv.mc, self.coarse_sweeps)
             return
-        for _ in range(self.smoothing):
-            self._rb(lv, x, b, 0, multigrid=True)
-            self._rb(lv, x, b, 1, multigrid=True)
-        (K.poisson_residual_serial if lv.serial else K.poisson_residual)(x, b, lv.mdiag, *lv.c, lv.r)
+        serial = lv.serial
+        (K.first_half_sweep_serial if serial else K.first_half_sweep)(source, lv.b, lv.x, lv.minv, 0)
+        self._mg_rb(lv, 1)
+        for _ in range(self.smoothing - 1):
+            self._mg_rb(lv, 0)
+            self._mg_rb(lv, 1)
+        (K.mg_residual_serial if serial else K.mg_residual)(lv.x, lv.b, lv.mdiag, *lv.mc, lv.r)
         nxt = self.levels[level + 1]
-        (K.restrict_serial if lv.serial else K.restrict)(lv.r, nxt.b, nxt.mdiag)
-        self.vcycle(nxt.b, nxt.x, level + 1)
-        (K.prolong_add_serial if lv.serial else K.prolong_add)(nxt.x, x, lv.mdiag)
+        (K.restrict_serial if serial else K.restrict)(lv.r, nxt.b, nxt.mdiag, *lv.factors)
+        self.vcycle(level + 1, nxt.b)
+        (K.prolong_add_serial if serial else K.prolong_add)(nxt.x, lv.x, lv.mdiag, *lv.factors)
         for _ in range(self.smoothing):
-            self._rb(lv, x, b, 1, multigrid=True)
-            self._rb(lv, x, b, 0, multigrid=True)
+            self._mg_rb(lv, 1)
+            self._mg_rb(lv, 0)
 
     # -- solvers -----------------------------------------------------------------------------------
     def solve(self, method: str, b: np.ndarray, x: np.ndarray, tol: float, max_iterations: int) -> SolveResult:
@@ -205,22 +277,22 @@ class PoissonProblem:
 
     def _pcg(self, b, x, target, cap, precondition: bool) -> int:
         w = self.work
-        r, z, p, q = w["r"], w["z"], w["p"], w["q"]
+        lv = self.levels[0]
+        r, p, q = w["r"], w["p"], w["q"]
         rn = self.residual(x, b, r)
         if rn <= target:
             return 0
-        rf, zf, pf, qf, xf = r.ravel(), z.ravel(), p.ravel(), q.ravel(), x.ravel()
+        rf, pf, qf, xf = r.ravel(), p.ravel(), q.ravel(), x.ravel()
         if precondition:
-            self.precondition(r, z)
-            p[...] = z
-            rz = K.dot(rf, zf)
+            z, rz = self.precondition(r)
+            zf = z.ravel()
+            K.cast_copy(zf, pf)
         else:
             p[...] = r
             rz = rn * rn
         it = 0
         while it < cap:
-            self.apply(p, q)
-            pq = K.dot(pf, qf)
+            pq = K.poisson_apply_dot(p, lv.diag, *lv.c, q)  # q = A p and pᵀq in one pass
             if pq <= 0.0 or not math.isfinite(pq):
                 break
             alpha = rz / pq
@@ -229,8 +301,7 @@ class PoissonProblem:
             if math.sqrt(rr) <= target:
                 break
             if precondition:
-                self.precondition(r, z)
-                rz_new = K.dot(rf, zf)
+                z, rz_new = self.precondition(r)
                 K.cg_direction(pf, zf, rz_new / rz)
             else:
                 rz_new = rr
