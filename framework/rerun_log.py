@@ -48,7 +48,7 @@ class RerunLogger(Observer):
         if self.spawn_viewer:
             self.rec.spawn(connect=False)
             sinks.append(rr.GrpcSink())
-        self.rec.set_sinks(*sinks)
+        self.rec.set_sinks(*sinks, default_blueprint=self._blueprint(sim))
         self.rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         self.rec.log("/", rr.AnnotationContext([
             rr.AnnotationInfo(id=i, label=label, color=CLASS_COLORS[i])
@@ -60,6 +60,20 @@ class RerunLogger(Observer):
                     vertices, triangles = value.mesh()
                     self.rec.log(f"/{name}/mesh", rr.Mesh3D(vertex_positions=vertices, triangle_indices=triangles,
                                                            albedo_factor=(110, 100, 90, 255)), static=True)
+
+    def _blueprint(self, sim: Simulation):
+        """A large 3-D view of the scene beside the per-window timings and each component's scalars."""
+        import rerun.blueprint as rrb
+        spatial = [n for n in sim.plan.step_order
+                   if any(p.view in ("points", "volume") or p.kind is DataKind.GEOMETRY
+                          for p in sim.plan.nodes[n].outputs)]
+        scalar = [n for n in sim.plan.step_order if n not in spatial]
+        plots = [rrb.TimeSeriesView(origin="/timing", name="wall time per window [s]")]
+        plots += [rrb.TimeSeriesView(origin=f"/{n}", name=n) for n in scalar]
+        views = [rrb.Spatial3DView(origin="/", contents=[f"/{n}/**" for n in spatial], name="scene"),
+                 rrb.Vertical(*plots)] if spatial else [rrb.Vertical(*plots)]
+        return rrb.Blueprint(rrb.Horizontal(*views, column_shares=[3, 2] if spatial else None),
+                             collapse_panels=False)
 
     def _time(self, sim: Simulation) -> None:
         self.rec.set_time("step", sequence=sim.k)
