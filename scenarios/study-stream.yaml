@@ -1,4 +1,5 @@
-# Speed against accuracy of the stream: parcel size, the substep limit (CFL number), SPH or ballistic.
+# Speed against accuracy of the stream and spray resolution: parcel size, the substep limit (CFL
+# number), SPH or ballistic, and the spray cap.
 study_version: 1
 name: stream
 base: kegon-falls.yaml
@@ -14,6 +15,7 @@ settings:
   - {name: sph-0.5m-cfl0.8, set: [components.stream.params.cfl=0.8]}
   - {name: ballistic-0.5m, set: [components.stream.impl=ballistic]}
   - {name: ballistic-0.3m, set: [components.stream.impl=ballistic, components.stream.params.spacing=0.3]}
+  - {name: sph-0.5m-spray-cap-5000, set: [components.spray.params.max_particles=5000]}
 compare:
   measures: [measures.cloud_mass, measures.soaring_height, measures.spreading_share]
   absolute: [measures.spreading_share]
