@@ -103,8 +103,7 @@ class FMUComponent(Component):
                       instanceName=context.name)
         if self.fmi3:
             from fmpy.fmi3 import FMU3Slave
-            kwargs["instantiationToken"] = kwargs.pop("guid")
-            self.fmu = FMU3Slave(**kwargs)
+            self.fmu = FMU3Slave(**kwargs)  # fmpy passes md.guid as the FMI 3 instantiation token
             self.fmu.instantiate()
             self._set(self.params.parameters)
             self.fmu.enterInitializationMode(startTime=context.t_start)

@@ -86,3 +86,31 @@ def test_fmu_without_state_support_refuses_rollback_clearly(tmp_path):
     data["output"]["checkpoint"] = True   # checkpoints are skipped with a warning, the run completes
     res = api.run(data, out=tmp_path / "run2", progress=False)
     assert res.summary["status"] == "completed"
+
+
+@pytest.fixture(scope="module")
+def lag_fmu3(tmp_path_factory):
+    """A real FMI 3.0 co-simulation FMU (pythonfmu3) of the same lag, with units K."""
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from conftest import DATA
+    out = tmp_path_factory.mktemp("fmu3")
+    shutil.copy(DATA / "lag_fmu3.py", out / "lag3.py")
+    exe = Path(sys.executable).with_name("pythonfmu3")
+    subprocess.run([str(exe), "build", "-f", "lag3.py", "--handle-state", "--serialize-state", "-d", str(out)],
+                   cwd=out, check=True, capture_output=True)
+    return out / "Lag3.fmu"
+
+
+def test_fmi3_fmu_matches_simulate_fmu_and_rolls_back(lag_fmu3, tmp_path):
+    ins, outs = FMUComponent.ports(FMUComponent.Parameters(path=str(lag_fmu3)))
+    assert [(p.name, p.units) for p in ins] == [("u", "K")] and [(p.name, p.units) for p in outs] == [("y", "K")]
+    res = api.run(fmu_scenario(lag_fmu3, parameters={"k": 3.0}), out=tmp_path / "run", progress=False)
+    ref = fmpy.simulate_fmu(str(lag_fmu3), stop_time=1.0, output_interval=0.1, start_values={"k": 3.0})
+    ours = res.fields("lag")["y"].values
+    assert np.allclose(ours, ref["y"], rtol=0, atol=1e-12)
+    assert np.allclose(ours, 1 - np.exp(-3.0 * np.arange(11) * 0.1), atol=1e-12)
+    check_component(FMUComponent, {"path": str(lag_fmu3)}, inputs={"u": np.array(2.0)}, window=0.1)
