@@ -92,10 +92,18 @@ class Replay(Component):
                     for name, var in grp.variables.items():
                         if "kegon_kind" in var.ncattrs():
                             self._vars[name] = (grp, var)
+        # the time axis and the ragged offsets of each group, read once (not every window)
+        self._times, self._offsets = {}, {}
+        for grp, _ in self._vars.values():
+            key = grp.path
+            if key not in self._times:
+                self._times[key] = np.asarray(grp["time"][:])
+                if "particle_count" in grp.variables:
+                    self._offsets[key] = np.concatenate([[0], np.cumsum(grp["particle_count"][:])])
         self.t = context.t_start
 
     def _index(self, grp) -> int:
-        times = np.asarray(grp["time"][:])
+        times = self._times[grp.path]
         i = int(np.searchsorted(times, self.t + 1e-9, side="right")) - 1
         if i < 0:
             raise ScenarioError(f"{self.name}: the recording starts at {times[0]:g} s, after t = {self.t:g} s")
@@ -109,9 +117,8 @@ class Replay(Component):
         for name, (grp, var) in self._vars.items():
             i = self._index(grp)
             if var.dimensions and var.dimensions[0] == "particle":
-                counts = np.asarray(grp["particle_count"][: i + 1])
-                start = int(counts[:i].sum())
-                data = var[start:start + int(counts[i])]
+                offsets = self._offsets[grp.path]
+                data = var[int(offsets[i]):int(offsets[i + 1])]
             else:
                 data = var[i]
             out[name] = readonly(np.asarray(data, dtype=var.dtype), copy=False)
