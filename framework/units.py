@@ -1,70 +1,39 @@
-"""Units as CF/UDUNITS-style strings, and the conversions kegon knows between them.
+"""Units as CF/UDUNITS-2 strings, parsed and converted by cf-units (the UDUNITS-2 library CF tools use).
 
-A unit string is a product of factors separated by spaces, each a symbol with an optional SI prefix and
-an optional integer power: ``"m s-1"``, ``"kg m-3"``, ``"m2 s-1"``, ``"hPa"``, ``"1"``.
-Two units convert when they have the same dimension; the factor comes from the prefixes and symbols.
-Temperatures convert with an offset (``degC`` <-> ``K``) only when they stand alone.
+A port declares its units the CF way: ``"m s-1"``, ``"kg m-3"``, ``"hPa"``, ``"degC"``, ``"1"`` for
+dimensionless (``""`` and ``"-"`` are read as ``"1"``). Two units convert when UDUNITS-2 says they are
+convertible; the conversion is linear, ``value_dst = value_src * scale + offset`` (an offset only between
+temperatures on different zeros, e.g. ``K`` -> ``degC``). Units of a reference time (``"seconds since
+..."``) are known but never converted on an edge.
 """
 
 from __future__ import annotations
 
 import functools
-import re
 
-# symbol -> (scale to SI, dimension exponents over (m, kg, s, K, mol))
-_BASE: dict[str, tuple[float, tuple[int, ...]]] = {
-    "m": (1.0, (1, 0, 0, 0, 0)),
-    "g": (1e-3, (0, 1, 0, 0, 0)),
-    "s": (1.0, (0, 0, 1, 0, 0)),
-    "K": (1.0, (0, 0, 0, 1, 0)),
-    "mol": (1.0, (0, 0, 0, 0, 1)),
-    "Pa": (1.0, (-1, 1, -2, 0, 0)),
-    "N": (1.0, (1, 1, -2, 0, 0)),
-    "J": (1.0, (2, 1, -2, 0, 0)),
-    "W": (1.0, (2, 1, -3, 0, 0)),
-    "bar": (1e5, (-1, 1, -2, 0, 0)),
-    "min": (60.0, (0, 0, 1, 0, 0)),
-    "h": (3600.0, (0, 0, 1, 0, 0)),
-    "l": (1e-3, (3, 0, 0, 0, 0)),
-    "L": (1e-3, (3, 0, 0, 0, 0)),
-    "degree": (3.141592653589793 / 180.0, (0, 0, 0, 0, 0)),
-    "rad": (1.0, (0, 0, 0, 0, 0)),
-    "1": (1.0, (0, 0, 0, 0, 0)),
-    "%": (0.01, (0, 0, 0, 0, 0)),
-}
-_PREFIX = {"k": 1e3, "h": 1e2, "c": 1e-2, "m": 1e-3, "u": 1e-6, "µ": 1e-6, "n": 1e-9, "M": 1e6, "G": 1e9}
-_OFFSET = {"degC": 273.15, "K": 0.0}  # temperature units converted with an offset when alone
-_FACTOR = re.compile(r"^([A-Za-zµ%]+|1)(-?\d+)?$")
+import numpy as np
+from cf_units import Unit
 
 
 class UnitError(ValueError):
     pass
 
 
-@functools.lru_cache(maxsize=None)
-def parse(units: str) -> tuple[float, tuple[int, ...]]:
-    """Scale to SI and dimension exponents of a unit string; raises UnitError when unknown."""
+def _text(units: str) -> str:
     text = units.strip()
-    if text in ("", "1", "-"):
-        return 1.0, (0, 0, 0, 0, 0)
-    if text == "degC":
-        return 1.0, (0, 0, 0, 1, 0)
-    scale, dims = 1.0, [0, 0, 0, 0, 0]
-    for token in text.replace("*", " ").replace(".", " ").split():
-        match = _FACTOR.match(token)
-        if not match:
-            raise UnitError(f"cannot read unit factor {token!r} in {units!r}")
-        symbol, power = match.group(1), int(match.group(2) or 1)
-        if symbol in _BASE:
-            s, d = _BASE[symbol]
-        elif symbol[0] in _PREFIX and symbol[1:] in _BASE:
-            s, d = _BASE[symbol[1:]]
-            s *= _PREFIX[symbol[0]]
-        else:
-            raise UnitError(f"unknown unit {symbol!r} in {units!r}")
-        scale *= s**power
-        dims = [a + power * b for a, b in zip(dims, d)]
-    return scale, tuple(dims)
+    return "1" if text in ("", "-") else text
+
+
+@functools.lru_cache(maxsize=None)
+def parse(units: str) -> Unit:
+    """The cf_units.Unit of a unit string; raises UnitError when UDUNITS-2 cannot read it."""
+    try:
+        unit = Unit(_text(units))
+    except ValueError as exc:
+        raise UnitError(f"unknown unit {units!r}: {exc}") from None
+    if unit.is_unknown() or unit.is_no_unit():
+        raise UnitError(f"unknown unit {units!r}")
+    return unit
 
 
 def is_known(units: str) -> bool:
@@ -75,19 +44,16 @@ def is_known(units: str) -> bool:
     return True
 
 
+@functools.lru_cache(maxsize=None)
 def conversion(src: str, dst: str) -> tuple[float, float] | None:
     """(scale, offset) with ``value_dst = value_src * scale + offset``, or None if not convertible."""
-    if src.strip() == dst.strip():
+    if _text(src) == _text(dst):
         return 1.0, 0.0
-    if src in _OFFSET and dst in _OFFSET:
-        return 1.0, _OFFSET[src] - _OFFSET[dst]
-    if "degC" in (src, dst):
-        return None
     try:
-        s_scale, s_dims = parse(src)
-        d_scale, d_dims = parse(dst)
+        a, b = parse(src), parse(dst)
     except UnitError:
         return None
-    if s_dims != d_dims:
+    if a.is_time_reference() or b.is_time_reference() or not a.is_convertible(b):
         return None
-    return s_scale / d_scale, 0.0
+    zero, one = a.convert(np.array([0.0, 1.0]), b)
+    return float(one - zero), float(zero)

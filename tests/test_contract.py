@@ -7,7 +7,7 @@ from kegon.components.toy import LinearODE, Sink, Source
 from kegon.framework import registry
 from kegon.framework.core import Component, Parameters, ScenarioError, param, readonly, scalar
 from kegon.framework.testing import check_component
-from kegon.framework.units import conversion, parse
+from kegon.framework.units import conversion, is_known, parse
 
 
 @pytest.mark.parametrize("cls,params,inputs", [
@@ -97,4 +97,14 @@ def test_units():
     assert conversion("km h-1", "m s-1")[0] == pytest.approx(1 / 3.6)
     assert conversion("degC", "K") == (1.0, 273.15)
     assert conversion("m", "s") is None
-    assert parse("kg m-3")[1] == (-3, 1, 0, 0, 0)
+    assert conversion("K", "degC") == (1.0, -273.15)
+
+
+def test_units_come_from_udunits_not_a_table():
+    # symbols the old hand-written table did not know, read by cf-units (UDUNITS-2)
+    assert conversion("mbar", "Pa") == pytest.approx((100.0, 0.0))
+    assert conversion("degF", "degC") == pytest.approx((5 / 9, -160 / 9))
+    assert conversion("g cm-3", "kg m-3") == pytest.approx((1000.0, 0.0))
+    assert parse("W m-2").is_convertible(parse("kg s-3"))
+    assert not is_known("furlongs per bogus") and conversion("bogus", "m") is None
+    assert conversion("seconds since 1970-01-01", "s") is None   # reference times never convert on an edge
