@@ -150,6 +150,8 @@ def observers_for(setup: Setup, run_dir: Path, *, rerun: bool | None, spawn_view
     obs: list = []
     frames = resume["frames"] if resume else None
     if out.netcdf:
+        from .meshes import MeshWriter
+        obs.append(MeshWriter(run_dir, out.record))
         obs.append(NetCDFWriter(run_dir, out.record, resume_frames=frames))
     if out.exchange:
         from .replay import ExchangeRecorder
@@ -234,21 +236,20 @@ class Results:
         return yaml.safe_load((self.run_dir / SCENARIO_FILE).read_text())
 
     def fields(self, component: str):
-        """xarray.Dataset of a component's recorded grid fields and scalars over time."""
-        import xarray as xr
-        return xr.load_dataset(self.run_dir / "fields.nc", group=component)
+        """xarray.Dataset of a component's recorded grid fields and scalars over time.
+
+        ``time`` is in simulated seconds (not decoded to dates; its units name a nominal epoch)."""
+        return _group_dataset(self.run_dir / "fields.nc", component)
 
     def particles(self, component: str, group: str):
-        """xarray.Dataset of a particle group's ragged snapshots (particle_count per frame)."""
-        import xarray as xr
-        return xr.load_dataset(self.run_dir / "particles.nc", group=f"{component}/{group}")
+        """xarray.Dataset of a particle set's ragged snapshots (``particle_count``, ``particle_offset``)."""
+        return _group_dataset(self.run_dir / "particles.nc", f"{component}/{group}")
 
     def snapshot(self, component: str, group: str, frame: int) -> dict[str, np.ndarray]:
-        """The particle arrays of one frame."""
+        """The particle arrays of one frame (negative frames count from the end)."""
         ds = self.particles(component, group)
-        counts = ds["particle_count"].values
-        start = int(counts[:frame].sum())
-        n = int(counts[frame])
+        start = int(ds["particle_offset"].values[frame])
+        n = int(ds["particle_count"].values[frame])
         return {name: var.values[start:start + n] for name, var in ds.data_vars.items()
                 if var.dims and var.dims[0] == "particle"}
 
@@ -256,3 +257,13 @@ class Results:
         """pandas.DataFrame of the per-window diagnostics."""
         import pandas as pd
         return pd.read_csv(self.run_dir / "diagnostics.csv")
+
+
+def _group_dataset(path: Path, group: str):
+    """One group of a run's netCDF file with the root's shared ``time`` attached as its coordinate."""
+    import xarray as xr
+    ds = xr.load_dataset(path, group=group, decode_times=False)
+    if "time" in ds.dims and "time" not in ds.variables:
+        with xr.open_dataset(path, decode_times=False) as root:
+            ds = ds.assign_coords(time=root["time"].load())
+    return ds

@@ -77,6 +77,12 @@ class Port:
     producer's output right after its setup.
     ``view`` is a hint for viewers: ``"points"`` (positions), ``"volume"`` (a density on a grid),
     ``"scalar"`` (a time series) or ``None``; ``color_by`` names a port of the same group.
+    ``labels`` names the entries along the port's last dimension (``("x-", "x+", ...)`` for a
+    ``"face"`` dimension); a last dimension ``"xyz"`` is labelled ``x, y, z`` without saying so. Output
+    writes them as a CF label variable.
+    ``attrs`` are further CF attributes of the recorded variable, e.g. ``{"flag_values": (0, 1, 2),
+    "flag_meanings": "main free_surface isolated"}`` on a class port (flag values are written in the
+    port's dtype).
     """
 
     name: str
@@ -93,10 +99,18 @@ class Port:
     standard_name: str | None = None
     view: str | None = None
     color_by: str | None = None
+    labels: tuple[str, ...] = ()
+    attrs: Mapping[str, Any] = dataclasses.field(default_factory=dict, hash=False, compare=False)
 
     def __post_init__(self):
         object.__setattr__(self, "kind", DataKind(self.kind))
         object.__setattr__(self, "dims", tuple(self.dims))
+        object.__setattr__(self, "labels", tuple(self.labels))
+        object.__setattr__(self, "attrs", dict(self.attrs))
+        flags = self.attrs.get("flag_values")
+        if flags is not None and len(tuple(flags)) != len(str(self.attrs.get("flag_meanings", "")).split()):
+            raise ValueError(f"port {self.name}: flag_values {tuple(flags)} and flag_meanings "
+                             f"{self.attrs.get('flag_meanings')!r} differ in number")
 
     @property
     def is_static(self) -> bool:

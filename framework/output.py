@@ -4,14 +4,17 @@ Crash safety (NOTES.md): netCDF is written uncompressed with ``sync()`` after ev
 ``frames_written`` attribute, so a killed run leaves every completed frame readable; when the run
 completes the files are compressed into a temporary file that atomically replaces the original.
 
-Layout of ``fields.nc``: one group per component holding its grid-field and scalar ports over an
-unlimited ``time``. ``particles.nc``: one group per component and particle group (``stream/water``),
-a CF contiguous ragged array: ``particle_count(time)`` with ``sample_dimension = "particle"``.
+Layout (CF-1.8, see :mod:`kegon.framework.cfnetcdf`): the unlimited ``time`` axis at the root of each
+file, shared by its groups. ``fields.nc``: one group per component holding its grid-field and scalar
+ports, and the terrain's occupancy of the fields' grid in the terrain's group. ``particles.nc``: one
+group per component and particle set (``stream/water``), a CF contiguous ragged array with
+``particle_count(time)`` and ``particle_offset(time)``.
 """
 
 from __future__ import annotations
 
 import csv
+import datetime as _dt
 import fnmatch
 import json
 import os
@@ -24,7 +27,8 @@ from typing import Any
 import netCDF4
 import numpy as np
 
-from .core import DataKind, Grid, Port, StateUnavailable
+from . import cfnetcdf as cfnc
+from .core import DataKind, Grid, Port, SimulationError, StateUnavailable
 from .scheduler import Observer, Simulation
 
 CHECKPOINT = "checkpoint.pkl"
@@ -54,30 +58,18 @@ def component_grid(sim: Simulation, name: str) -> Grid | None:
     return None
 
 
-def _attrs(var, port: Port) -> None:
-    var.units = port.units
-    var.long_name = port.long_name or port.description or port.name
-    if port.standard_name:
-        var.standard_name = port.standard_name
-    # enough of the port to rebuild it when the file is replayed (kegon.framework.replay)
-    var.kegon_kind = port.kind.value
-    var.kegon_dims = " ".join(port.dims)
-    for attr in ("group", "view", "color_by"):
-        if getattr(port, attr):
-            setattr(var, f"kegon_{attr}", getattr(port, attr))
-
-
 class NetCDFWriter(Observer):
-    """Writes recorded grid fields and scalars to fields.nc, particles to particles.nc."""
+    """Writes recorded grid fields and scalars to fields.nc, particles to particles.nc (layout: cfnetcdf)."""
 
     def __init__(self, run_dir: Path, record: list[str], resume_frames: int | None = None, compress: bool = True,
-                 stem: str = "", every_window: bool = False):
+                 stem: str = "", every_window: bool = False, terrain: bool = True):
         self.run_dir = Path(run_dir)
         self.record = record
         self.resume_frames = resume_frames
         self.compress = compress
         self.stem = stem                  # file names: {stem}fields.nc, {stem}particles.nc
         self.every_window = every_window  # write after every window (index k), not every frame
+        self.terrain = terrain            # write the terrain's occupancy of the fields' grid into fields.nc
         self.fields: netCDF4.Dataset | None = None
         self.parts: netCDF4.Dataset | None = None
         self.frames = 0
@@ -101,49 +93,48 @@ class NetCDFWriter(Observer):
         if self.particle_ports:
             self.parts = netCDF4.Dataset(self.run_dir / f"{self.stem}particles.nc", mode, format="NETCDF4")
         if mode == "w":
+            stamp = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
             for ds in (self.fields, self.parts):
                 if ds is not None:
-                    ds.Conventions = "CF-1.8"
-                    ds.title = f"kegon run: {sim.scenario.name}"
-                    ds.frames_written = 0
+                    cfnc.init_root(ds, f"kegon run: {sim.scenario.name}",
+                                   f"{stamp} written by kegon {cfnc.kegon_version()} (scenario {sim.scenario.name})")
+            if self.fields is not None and self.terrain:
+                self._write_terrain_mask(sim)
         else:
             self.frames = self.resume_frames
             if self.parts is not None:
-                for path, grp in _walk_groups(self.parts):
+                for path, grp in cfnc.walk(self.parts):
                     if "particle_count" in grp.variables:
-                        counts = grp["particle_count"][: self.frames]
+                        counts = np.asarray(grp["particle_count"][: self.frames], np.int64)
                         self._particle_offset[path] = int(np.sum(counts)) if self.frames else 0
 
-    def _group(self, ds: netCDF4.Dataset, path: str, sim: Simulation):
-        grp = ds
-        for part in path.split("/"):
-            grp = grp.groups[part] if part in grp.groups else grp.createGroup(part)
-        if "time" not in grp.dimensions:
-            grp.createDimension("time", None)
-            t = grp.createVariable("time", "f8", ("time",))
-            t.units = "s"
-            t.standard_name = "time"
-            t.long_name = "simulated time"
-        return grp
+    def _field_grid(self, sim: Simulation) -> Grid | None:
+        for name, port in self.field_ports:
+            if port.kind is DataKind.GRID_FIELD:
+                return component_grid(sim, name)
+        return None
 
-    def _ensure_dims(self, grp, port: Port, value: np.ndarray, grid: Grid | None):
-        dims = []
-        for axis, dim in enumerate(port.dims):
-            size = value.shape[axis]
-            if dim not in grp.dimensions:
-                grp.createDimension(dim, size)
-                if dim in ("x", "y", "z"):
-                    c = grp.createVariable(dim, "f8", (dim,))
-                    c.units = "m"
-                    c.long_name = f"{dim} of cell centres"
-                    c.axis = dim.upper()
-                    c[:] = grid.centers("xyz".index(dim)) if grid is not None else np.arange(size)
-            elif len(grp.dimensions[dim]) != size:
-                dim = f"{dim}_{port.name}"
-                if dim not in grp.dimensions:
-                    grp.createDimension(dim, size)
-            dims.append(dim)
-        return tuple(dims)
+    def _write_terrain_mask(self, sim: Simulation) -> None:
+        """``<port>_mask(x, y, z)`` in the group of each recorded solid geometry: which cells of the grid the
+        fields live on are solid (so that export and render need not rebuild the terrain)."""
+        grid = self._field_grid(sim)
+        if grid is None:
+            return
+        for name in sim.plan.setup_order:
+            for port in sim.plan.nodes[name].outputs:
+                value = sim.published.get(name, {}).get(port.name)
+                if port.kind is not DataKind.GEOMETRY or not hasattr(value, "occupancy") \
+                        or not selected(self.record, name, port.name):
+                    continue
+                mask = np.asarray(value.occupancy(grid), bool)
+                grp = cfnc.group(self.fields, name)
+                dims, _ = cfnc.define_dims(grp, port, ("x", "y", "z"), mask.shape, grid)
+                var = grp.createVariable(f"{port.name}_mask", "i1", dims)
+                var.long_name = f"cells whose centre lies inside {name}.{port.name}"
+                var.flag_values = np.array([0, 1], np.int8)
+                var.flag_meanings = "air solid"
+                var.kegon_view = "solid"
+                var[:] = mask.astype(np.int8)
 
     def on_frame(self, sim: Simulation, frame: int) -> None:
         if not self.every_window:
@@ -155,58 +146,60 @@ class NetCDFWriter(Observer):
         if self.every_window:
             self.write(sim, sim.k)
 
+    def _field_var(self, sim: Simulation, name: str, port: Port, value: np.ndarray):
+        grp = cfnc.group(self.fields, name)
+        if port.name in grp.variables:
+            return grp[port.name]
+        if port.kind is DataKind.SCALAR:
+            grid = None
+            names = port.dims if len(port.dims) == value.ndim else (f"{port.name}_index",) * value.ndim
+        else:
+            grid, names = component_grid(sim, name), port.dims
+        dims, coords = cfnc.define_dims(grp, port, names, value.shape, grid)
+        var = grp.createVariable(port.name, cfnc.file_dtype(value.dtype), ("time", *dims))
+        cfnc.set_attrs(var, port, coords)
+        return var
+
+    def _particle_var(self, grp, port: Port, value: np.ndarray):
+        if port.name in grp.variables:
+            return grp[port.name]
+        dims, coords = cfnc.define_dims(grp, port, port.dims[1:], value.shape[1:], None)
+        var = grp.createVariable(port.name, cfnc.file_dtype(value.dtype), ("particle", *dims))
+        cfnc.set_attrs(var, port, coords)
+        return var
+
     def write(self, sim: Simulation, frame: int) -> None:
-        t = sim.t
         if self.fields is not None:
+            self.fields["time"][frame] = sim.t
             for name, port in self.field_ports:
                 value = np.asarray(sim.published[name][port.name])
-                grp = self._group(self.fields, name, sim)
-                if port.name not in grp.variables:
-                    if port.kind is DataKind.SCALAR:
-                        extra = ()
-                        if value.ndim == 1:
-                            dname = f"{port.name}_index"
-                            grp.createDimension(dname, value.shape[0])
-                            extra = (dname,)
-                        dims = ("time", *extra)
-                    else:
-                        dims = ("time", *self._ensure_dims(grp, port, value, component_grid(sim, name)))
-                    var = grp.createVariable(port.name, value.dtype, dims)
-                    _attrs(var, port)
-                grp["time"][frame] = t
-                grp[port.name][frame] = value
-            self.fields.frames_written = frame + 1
+                var = self._field_var(sim, name, port, value)
+                var[frame] = cfnc.to_file(value, var.dtype, f"{name}.{port.name}")
+            self.fields.frames_written = np.int32(frame + 1)
             self.fields.sync()
         if self.parts is not None:
-            done: set[str] = set()
+            self.parts["time"][frame] = sim.t
+            counts: dict[str, int] = {}
             for name, port in self.particle_ports:
                 path = f"{name}/{port.group}"
                 value = np.asarray(sim.published[name][port.name])
-                grp = self._group(self.parts, path, sim)
-                if "particle" not in grp.dimensions:
-                    grp.createDimension("particle", None)
-                    cnt = grp.createVariable("particle_count", "i8", ("time",))
-                    cnt.sample_dimension = "particle"
-                    cnt.long_name = "number of particles in this frame"
-                    cnt.units = "1"
-                if port.name not in grp.variables:
-                    dims = ("particle",) + (("xyz",) if value.ndim == 2 else ())
-                    if value.ndim == 2 and "xyz" not in grp.dimensions:
-                        grp.createDimension("xyz", 3)
-                    var = grp.createVariable(port.name, value.dtype, dims)
-                    _attrs(var, port)
-                start = self._particle_offset.get(path, 0)
-                n = value.shape[0]
-                if path not in done:
-                    grp["time"][frame] = t
+                grp = cfnc.group(self.parts, path)
+                cfnc.particle_group(grp)
+                var = self._particle_var(grp, port, value)
+                start, n = self._particle_offset.get(path, 0), value.shape[0]
+                if path not in counts:
+                    if start + n > cfnc.INT32_MAX:
+                        raise SimulationError(
+                            f"{self.parts.filepath()} {path}: more than 2^31 - 1 particles in one file (CF-1.8 "
+                            f"offsets are int32); record them less often (output.every) or fewer (output.record)")
                     grp["particle_count"][frame] = n
+                    grp["particle_offset"][frame] = start
+                    counts[path] = n
                 if n:
-                    grp[port.name][start:start + n] = value
-                done.add(path)
-            for path in done:
-                grp = self._group(self.parts, path, sim)
-                self._particle_offset[path] = self._particle_offset.get(path, 0) + int(grp["particle_count"][frame])
-            self.parts.frames_written = frame + 1
+                    var[start:start + n] = cfnc.to_file(value, var.dtype, f"{name}.{port.name}")
+            for path, n in counts.items():
+                self._particle_offset[path] = self._particle_offset.get(path, 0) + n
+            self.parts.frames_written = np.int32(frame + 1)
             self.parts.sync()
         self.frames = frame + 1
 
@@ -219,13 +212,6 @@ class NetCDFWriter(Observer):
                 setattr(self, attr, None)
                 if completed and self.compress:
                     compress_netcdf(path)
-
-
-def _walk_groups(grp, prefix=""):
-    for name, sub in grp.groups.items():
-        path = f"{prefix}/{name}" if prefix else name
-        yield path, sub
-        yield from _walk_groups(sub, path)
 
 
 def compress_netcdf(path: Path) -> None:
@@ -247,10 +233,12 @@ def _copy_group(src, dst, frames: int) -> None:
     for name, var in src.variables.items():
         out = dst.createVariable(name, var.dtype, var.dimensions, zlib=True, complevel=1, shuffle=True)
         out.setncatts({k: var.getncattr(k) for k in var.ncattrs()})
+        var.set_auto_chartostring(False)   # label variables are copied as the characters they are
+        out.set_auto_chartostring(False)
         if not var.dimensions:
             continue
         first = var.dimensions[0]
-        n = frames if first == "time" else limits.get(first, len(src.dimensions[first]))
+        n = frames if first == "time" else limits.get(first, var.shape[0])
         if n:
             out[:n] = var[:n]
     for name, grp in src.groups.items():

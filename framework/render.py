@@ -16,14 +16,24 @@ import netCDF4
 import numpy as np
 import yaml
 
+from . import cfnetcdf as cfnc
 from .core import DataKind, Grid, KegonError, ScenarioError
 
 POINT_STYLE = {"water": dict(s=0.3, c="#4a90e2", alpha=0.6), "droplets": dict(s=0.2, c="#e8f4ff", alpha=0.5)}
 
 
+def grid_of(grp) -> Grid:
+    """The cell-centred Grid of a netCDF group from its x, y, z coordinate variables."""
+    x, y, z = (np.asarray(grp[d][:], float) for d in ("x", "y", "z"))
+    spacing = tuple(float(c[1] - c[0]) if len(c) > 1 else 1.0 for c in (x, y, z))
+    lo = tuple(float(c[0] - h / 2) for c, h in zip((x, y, z), spacing))
+    return Grid((len(x), len(y), len(z)), lo, spacing)
+
+
 def _frames(run_dir: Path):
-    """(times, volume fields {comp.port: (nc variable, Grid)}, particle groups {comp/group: nc group})."""
-    volumes, points, times = {}, {}, None
+    """(times, volume fields {comp.port: (nc variable, Grid)}, particle groups {comp/group: nc group},
+    the terrain masks {comp.port: (mask, Grid)} that fields.nc holds)."""
+    volumes, points, masks, times = {}, {}, {}, None
     fields = run_dir / "fields.nc"
     if fields.exists():
         nc = netCDF4.Dataset(fields)
@@ -31,12 +41,10 @@ def _frames(run_dir: Path):
         for comp, grp in nc.groups.items():
             for name, var in grp.variables.items():
                 if getattr(var, "kegon_view", "") == "volume":
-                    x, y, z = (grp[d][:] for d in ("x", "y", "z"))
-                    spacing = (x[1] - x[0], y[1] - y[0], z[1] - z[0])
-                    lo = (x[0] - spacing[0] / 2, y[0] - spacing[1] / 2, z[0] - spacing[2] / 2)
-                    grid = Grid((len(x), len(y), len(z)), tuple(map(float, lo)), tuple(map(float, spacing)))
-                    volumes[f"{comp}.{name}"] = (var, grid)
-                    times = grp["time"][:]
+                    volumes[f"{comp}.{name}"] = (var, grid_of(grp))
+                    times = cfnc.times(grp)
+                elif getattr(var, "kegon_view", "") == "solid":
+                    masks[f"{comp}.{name}"] = (np.asarray(var[:], bool), grid_of(grp))
     parts = run_dir / "particles.nc"
     if parts.exists():
         nc = netCDF4.Dataset(parts)
@@ -46,16 +54,21 @@ def _frames(run_dir: Path):
                 for name, var in grp.variables.items():
                     if getattr(var, "kegon_view", "") == "points":
                         points[f"{comp}/{gname}"] = (grp, name)
-                        times = grp["time"][:] if times is None else times
+                        times = cfnc.times(grp) if times is None else times
     if times is None:
         raise ScenarioError(f"{run_dir}: nothing to render (no volume or point outputs recorded)")
-    return np.asarray(times), volumes, points
+    return np.asarray(times), volumes, points, masks
 
 
-def terrain_silhouette(run_dir: Path, grid: Grid | None):
-    """The occupancy of static geometry components on ``grid`` (None when there is none)."""
+def terrain_silhouette(run_dir: Path, grid: Grid | None, masks: dict | None = None):
+    """The terrain's occupancy of ``grid`` (None when there is none): the mask fields.nc holds, else the
+    terrain rebuilt from the run's scenario (run directories written before the mask was recorded)."""
     if grid is None:
         return None
+    for mask, mask_grid in (masks or {}).values():
+        if mask_grid.shape == grid.shape and np.allclose(mask_grid.lo, grid.lo) \
+                and np.allclose(mask_grid.spacing, grid.spacing):
+            return mask
     from . import api
     try:
         setup = api.load(yaml.safe_load((run_dir / "scenario.yaml").read_text()))
@@ -75,11 +88,10 @@ def terrain_silhouette(run_dir: Path, grid: Grid | None):
 
 
 def _particles_at(grp, name, frame):
-    counts = grp["particle_count"][:]
+    offsets, counts = cfnc.frame_ranges(grp)
     if frame >= len(counts):
         return np.zeros((0, 3))
-    start = int(np.sum(counts[:frame]))
-    return grp[name][start:start + int(counts[frame])]
+    return grp[name][int(offsets[frame]):int(offsets[frame] + counts[frame])]
 
 
 def draw(ax, view: str, frame: int, volumes, points, solid, grid: Grid | None, title: str = "") -> None:
@@ -121,9 +133,9 @@ def render(run_dir: str | Path, times: list[float] | None = None, out: str | Pat
     run_dir = Path(run_dir)
     if (run_dir / "sweep.yaml").exists():
         return [contact_sheet(run_dir, out)]
-    t_all, volumes, points = _frames(run_dir)
+    t_all, volumes, points, masks = _frames(run_dir)
     grid = next(iter(volumes.values()))[1] if volumes else None
-    solid = terrain_silhouette(run_dir, grid)
+    solid = terrain_silhouette(run_dir, grid, masks)
     frames = [len(t_all) - 1] if not times else [int(np.argmin(np.abs(t_all - t))) for t in times]
     out_dir = Path(out) if out else run_dir / "render"
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -156,9 +168,9 @@ def contact_sheet(sweep_dir: Path, out: str | Path | None = None) -> Path:
     rows = -(-len(runs) // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(4.5 * cols, 3.2 * rows), dpi=120, squeeze=False)
     for ax, run in zip(axes.flat, runs):
-        t_all, volumes, points = _frames(run)
+        t_all, volumes, points, masks = _frames(run)
         grid = next(iter(volumes.values()))[1] if volumes else None
-        draw(ax, "side", len(t_all) - 1, volumes, points, terrain_silhouette(run, grid), grid,
+        draw(ax, "side", len(t_all) - 1, volumes, points, terrain_silhouette(run, grid, masks), grid,
              f"{run.name}, t = {t_all[-1]:.1f} s")
     for ax in list(axes.flat)[len(runs):]:
         ax.axis("off")

@@ -15,6 +15,7 @@ from typing import Literal
 import netCDF4
 import numpy as np
 
+from . import cfnetcdf as cfnc
 from .core import Component, DataKind, Parameters, Port, ScenarioError, param, readonly
 from .output import NetCDFWriter
 
@@ -24,7 +25,7 @@ class ExchangeRecorder(NetCDFWriter):
 
     def __init__(self, run_dir: Path, ports: list[str] | None = None, resume_k: int | None = None):
         super().__init__(run_dir, record=list(ports or []), resume_frames=None if resume_k is None else resume_k + 1,
-                         stem="exchange-", every_window=True)
+                         stem="exchange-", every_window=True, terrain=False)
         self.consumed = ports is None
 
     def start(self, sim):
@@ -40,10 +41,23 @@ def _files(path: Path, source: str) -> tuple[Path, Path]:
 
 def _port_of(name: str, var) -> Port:
     attrs = {a: var.getncattr(a) for a in var.ncattrs()}
+    cf = {k: attrs[k].tolist() if hasattr(attrs[k], "tolist") else attrs[k]
+          for k in ("flag_values", "flag_meanings") if k in attrs}
     return Port(name, DataKind(attrs.get("kegon_kind", "scalar")), attrs.get("units", "1"),
-                dtype=str(var.dtype), dims=tuple(attrs.get("kegon_dims", "").split()),
+                dtype=cfnc.port_dtype(var).name, dims=tuple(attrs.get("kegon_dims", "").split()),
                 description=attrs.get("long_name", ""), group=attrs.get("kegon_group"),
-                view=attrs.get("kegon_view"), color_by=attrs.get("kegon_color_by"))
+                view=attrs.get("kegon_view"), color_by=attrs.get("kegon_color_by"),
+                labels=_labels(var), attrs=cf)
+
+
+def _labels(var) -> tuple[str, ...]:
+    """The entries of a variable's last dimension, from the label variable its ``coordinates`` name."""
+    grp = var.group()
+    for name in getattr(var, "coordinates", "").split():
+        label = grp.variables.get(name)
+        if label is not None and var.dimensions and label.dimensions[:1] == var.dimensions[-1:]:
+            return tuple(cfnc.read_labels(label))
+    return ()
 
 
 class Replay(Component):
@@ -92,14 +106,14 @@ class Replay(Component):
                     for name, var in grp.variables.items():
                         if "kegon_kind" in var.ncattrs():
                             self._vars[name] = (grp, var)
-        # the time axis and the ragged offsets of each group, read once (not every window)
-        self._times, self._offsets = {}, {}
+        # the time axis and the ragged ranges of each group, read once (not every window)
+        self._times, self._ranges = {}, {}
         for grp, _ in self._vars.values():
             key = grp.path
             if key not in self._times:
-                self._times[key] = np.asarray(grp["time"][:])
+                self._times[key] = cfnc.times(grp)
                 if "particle_count" in grp.variables:
-                    self._offsets[key] = np.concatenate([[0], np.cumsum(grp["particle_count"][:])])
+                    self._ranges[key] = cfnc.frame_ranges(grp)
         self.t = context.t_start
 
     def _index(self, grp) -> int:
@@ -117,11 +131,11 @@ class Replay(Component):
         for name, (grp, var) in self._vars.items():
             i = self._index(grp)
             if var.dimensions and var.dimensions[0] == "particle":
-                offsets = self._offsets[grp.path]
-                data = var[int(offsets[i]):int(offsets[i + 1])]
+                offsets, counts = self._ranges[grp.path]
+                data = var[int(offsets[i]):int(offsets[i] + counts[i])]
             else:
                 data = var[i]
-            out[name] = readonly(np.asarray(data, dtype=var.dtype), copy=False)
+            out[name] = readonly(np.asarray(data, dtype=cfnc.port_dtype(var)), copy=False)
         return out
 
     def get_state(self):

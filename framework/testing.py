@@ -36,6 +36,8 @@ def check_ports(cls: type[Component], params) -> None:
         if port.kind is DataKind.PARTICLES:
             assert port.dims[:1] == ("particle",), f"{port.name}: particle arrays have dim 'particle' first"
             assert port.group, f"{port.name}: particle ports name their group"
+        if port.labels:
+            assert port.dims, f"{port.name}: labels name the entries of the last dimension; declare dims"
     names = [p.name for p in outputs]
     assert len(names) == len(set(names)), f"{cls.__name__}: duplicate output names {names}"
 
@@ -53,8 +55,12 @@ def check_outputs(cls: type[Component], params, outputs: Mapping[str, Any]) -> N
         assert isinstance(value, np.ndarray), f"{port.name}: expected an ndarray, got {type(value)}"
         assert value.dtype == np.dtype(port.dtype), f"{port.name}: dtype {value.dtype}, declared {port.dtype}"
         assert not value.flags.writeable, f"{port.name}: published arrays must be read-only"
+        if port.labels:
+            assert value.ndim and value.shape[-1] == len(port.labels), \
+                f"{port.name}: {len(port.labels)} labels for a last axis of {value.shape[-1:]}"
         if port.kind is DataKind.SCALAR:
             assert value.ndim <= 1, f"{port.name}: a scalar port carries a 0-d (or short 1-d) array"
+            assert value.ndim == 0 or len(port.dims) in (0, 1), f"{port.name}: dims {port.dims} for {value.shape}"
             continue
         assert value.ndim == len(port.dims), f"{port.name}: ndim {value.ndim}, declared dims {port.dims}"
         for axis, dim in enumerate(port.dims):

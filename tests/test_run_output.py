@@ -32,12 +32,17 @@ def test_run_directory_holds_resolved_scenario_provenance_and_summary(tmp_path):
 def test_fields_are_cf_netcdf_readable_with_xarray(tmp_path):
     res = api.run(source_sink(), out=tmp_path / "run", progress=False)
     ds = res.fields("source")
-    assert ds["time"].attrs["units"] == "s" and ds["time"].attrs["standard_name"] == "time"
+    assert ds["time"].attrs["units"] == "seconds since 1970-01-01 00:00:00"
+    assert ds["time"].attrs["standard_name"] == "time"
     assert ds["y"].attrs["units"] == "1" and ds["y"].attrs["long_name"]
-    assert np.allclose(ds["time"].values, np.arange(11) * 0.1)
+    assert np.allclose(ds["time"].values, np.arange(11) * 0.1)   # simulated seconds, not decoded dates
     assert np.allclose(ds["y"].values, np.sin(2 * np.pi * 0.5 * ds["time"].values))  # exact source
     with netCDF4.Dataset(res.run_dir / "fields.nc") as nc:
-        assert nc["source"].dimensions["time"].isunlimited()
+        assert nc.Conventions == "CF-1.8"
+        assert nc.dimensions["time"].isunlimited() and "time" in nc.variables   # once, at the root
+        for grp in nc.groups.values():
+            assert "time" not in grp.dimensions and "time" not in grp.variables
+        assert nc["source"]["y"].dimensions == ("time",)
         assert nc["source"]["y"].filters()["zlib"]  # compressed once complete
 
 

@@ -49,12 +49,13 @@ class CloudMeasures(Component):
     )
     outputs = (
         scalar("cloud_mass", "m3", view="scalar", long_name="total cloud amount, sum of D_c dV"),
-        scalar("cloud_centroid", "m", long_name="centroid of the cloud (x, y, z)"),
+        scalar("cloud_centroid", "m", dims=("xyz",), long_name="centroid of the cloud (x, y, z)"),
         scalar("soaring_height", "m", view="scalar", long_name="height above the basin floor below which "
                "the quantile of the cloud lies"),
         scalar("spreading_share", "1", view="scalar", long_name="share of the cloud downstream of the rock crest"),
         scalar("lee_circulation", "m2 s-1", view="scalar", long_name="circulation in the lee box above the rock"),
-        scalar("outflow_share", "1", long_name="cumulative outflow by face x-, x+, y-, y+, z-, z+"),
+        scalar("outflow_share", "1", dims=("face",), labels=("x-", "x+", "y-", "y+", "z-", "z+"),
+               long_name="cumulative outflow by face x-, x+, y-, y+, z-, z+"),
     )
 
     def setup(self, context):
