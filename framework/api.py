@@ -29,7 +29,7 @@ import yaml
 
 from . import registry
 from . import scenario as scen
-from .core import Parameters, ScenarioError, SimulationError
+from .core import KegonError, Parameters, ScenarioError, SimulationError
 from .graph import Node, Plan, build_plan
 from .output import (Checkpointer, DiagnosticsCSV, NetCDFWriter, Progress, read_checkpoint,
                      write_summary)
@@ -179,6 +179,7 @@ def _execute(setup: Setup, run_dir: Path, observers: list, state: dict | None) -
             sim.set_state(state["sim"])
         sim.run()
         status = "completed"
+        _export_after_run(setup, run_dir)
     except KeyboardInterrupt:
         status, error = "interrupted", "interrupted by the user; resume with --resume " + str(run_dir)
         raise
@@ -188,6 +189,19 @@ def _execute(setup: Setup, run_dir: Path, observers: list, state: dict | None) -
     finally:
         write_summary(run_dir, sim, status, time.perf_counter() - t0, error)
     return Results(run_dir)
+
+
+def _export_after_run(setup: Setup, run_dir: Path) -> None:
+    """``output.export``: the formats of ``kegon export``, written once the run has completed. A failed
+    export is reported; the run's own files are complete and stay so."""
+    formats = list(setup.scenario.output.export)
+    if not formats:
+        return
+    from .export import export
+    try:
+        export(run_dir, formats)
+    except KegonError as exc:
+        print(f"warning: output.export failed (the run itself completed): {exc}", file=sys.stderr)
 
 
 def run(setup: Setup | str | Path | dict | None = None, *, out: str | Path | None = None,

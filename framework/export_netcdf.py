@@ -39,7 +39,7 @@ def flatten_group(src: netCDF4.Dataset, path: str, dst_path: Path, frames: list[
         _copy_var(cfnc.time_variable(grp), dst, "time", ("time",), cfnc.times(grp)[frames])
         selection = _particle_selection(grp, frames)
         for name, dim in grp.dimensions.items():
-            if name != "time":
+            if name != "time" and not (for_vtk and name.endswith("_strlen")):
                 size = len(selection) if name == "particle" else len(dim)
                 dst.createDimension(name, None if dim.isunlimited() else size)
         for name, var in grp.variables.items():
@@ -76,9 +76,15 @@ def _flat_variable(var, dst, frames: list[int], selection: np.ndarray, for_vtk: 
         data = np.asarray(var[:])[selection] if len(selection) else np.zeros((0, *var.shape[1:]), var.dtype)
     else:
         data = np.asarray(var[:])
+    if for_vtk and var.dtype.kind == "S":
+        return   # label variables: VTK's reader takes them for data on other dimensions
+    if for_vtk and var.name in ("x", "y"):
+        # VTK's CF reader takes axis X and Y for longitude and latitude and would wrap the box onto a sphere
+        _copy_var(var, dst, var.name, dims, data, skip=("axis",))
+        return
     lead = 1 if dims[:1] == ("time",) else 0
     if not for_vtk or dims[lead:lead + 3] != GRID:
-        _copy_var(var, dst, var.name, dims, data)
+        _copy_var(var, dst, var.name, dims, data, skip=("coordinates",) if for_vtk else ())
         return
     # (time,) x, y, z (, rest) -> (time,) z, y, x (, rest): VTK's X is the last dimension
     order = list(range(lead)) + [lead + 2, lead + 1, lead] + list(range(lead + 3, data.ndim))
@@ -89,7 +95,7 @@ def _flat_variable(var, dst, frames: list[int], selection: np.ndarray, for_vtk: 
             out = _copy_var(var, dst, f"{var.name}_{axis}", new_dims[:-1], data[..., i], skip=("coordinates",))
             out.long_name = f"{getattr(var, 'long_name', var.name)} ({axis} component)"
         return
-    _copy_var(var, dst, var.name, new_dims, data)
+    _copy_var(var, dst, var.name, new_dims, data, skip=("coordinates",))
 
 
 def _copy_var(var, dst, name: str, dims, data: np.ndarray, skip: tuple[str, ...] = ()):

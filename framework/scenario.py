@@ -70,6 +70,16 @@ class OutputConfig(_Model):
     exchange: bool | list[str] = Field(False, description="record every exchanged port every window "
                                        "(exchange-*.nc) for replay; or a list of 'component.port' to record")
     checkpoint: bool = Field(True, description="write a checkpoint with each frame (for --resume)")
+    export: list[Literal["vtk", "ply", "obj", "vdb", "netcdf-flat"]] = Field(
+        default_factory=list, description="formats `kegon export` writes into RUN_DIR/export when the run "
+        "completes (needs netcdf: true)")
+
+    @model_validator(mode="after")
+    def _export_needs_netcdf(self):
+        if self.export and not self.netcdf:
+            raise ValueError(f"export {list(self.export)} reads the run's netCDF files; set netcdf: true or "
+                             f"export: []")
+        return self
 
 
 class ComponentConfig(_Model):

@@ -89,3 +89,27 @@ def tiny_falls(end=0.4, window=0.04, **output):
             "measures": {"kind": "analysis", "impl": "cloud-measures"},
         },
     }
+
+
+@pytest.fixture(scope="session")
+def tiny_run(tmp_path_factory):
+    """One small run of the whole scene with netCDF output (4 frames, t = 0 .. 0.12 s), shared by the
+    tests that read output: CF layout, export."""
+    from kegon.framework import api
+    data = tiny_falls(end=0.12, window=0.04, netcdf=True)
+    return api.run(data, out=tmp_path_factory.mktemp("tiny") / "run", progress=False)
+
+
+def cf_high_priority_failures(path) -> list[str]:
+    """The messages of every failed high-priority check of the IOOS compliance checker (cf:1.8) on ``path``."""
+    from compliance_checker.suite import CheckSuite
+    suite = CheckSuite()
+    suite.load_all_available_checkers()
+    ds = suite.load_dataset(str(path))
+    try:
+        results, errors = suite.run_all(ds, ["cf:1.8"], skip_checks=[])["cf:1.8"]
+    finally:
+        ds.close()
+    assert not errors, f"checks that crashed on {path}: {errors}"
+    report = suite.build_structure("cf:1.8", results, str(path), 1)
+    return [f"{r.name}: {m}" for r in report["high_priorities"] if r.value[0] < r.value[1] for m in r.msgs]

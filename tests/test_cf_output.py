@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from cf_units import Unit
 
-from conftest import tiny_falls
+from conftest import cf_high_priority_failures
 from kegon.framework import api, cfnetcdf
 from kegon.framework.core import Context, SimulationError
 from kegon.framework.export_netcdf import flatten_group
@@ -14,24 +14,8 @@ from kegon.framework.replay import Replay
 
 
 @pytest.fixture(scope="module")
-def run(tmp_path_factory):
-    data = tiny_falls(end=0.12, window=0.04, netcdf=True)
-    return api.run(data, out=tmp_path_factory.mktemp("cf") / "run", progress=False)
-
-
-def cf_high_priority_failures(path) -> list[str]:
-    """The messages of every failed high-priority check of the compliance checker (cf:1.8) on ``path``."""
-    from compliance_checker.suite import CheckSuite
-    suite = CheckSuite()
-    suite.load_all_available_checkers()
-    ds = suite.load_dataset(str(path))
-    try:
-        results, errors = suite.run_all(ds, ["cf:1.8"], skip_checks=[])["cf:1.8"]
-    finally:
-        ds.close()
-    assert not errors, f"checks that crashed on {path}: {errors}"
-    report = suite.build_structure("cf:1.8", results, str(path), 1)
-    return [f"{r.name}: {m}" for r in report["high_priorities"] if r.value[0] < r.value[1] for m in r.msgs]
+def run(tiny_run):
+    return tiny_run
 
 
 def _groups(path):

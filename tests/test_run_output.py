@@ -15,6 +15,7 @@ import yaml
 from conftest import source_sink, toy_pair
 from kegon.framework import api
 from kegon.framework.core import ScenarioError, SimulationError
+from kegon.framework.export import export
 from kegon.framework.output import read_checkpoint
 
 
@@ -127,6 +128,10 @@ def test_killed_run_keeps_frames_and_resume_gives_the_uninterrupted_result(tmp_p
     assert 8 <= frames < 81, frames
     with netCDF4.Dataset(killed / "fields.nc") as nc:  # every completed frame is readable
         assert np.isfinite(nc["left"]["x"][:frames]).all()
+    # and exports: the flat copy holds exactly the completed frames
+    export(killed, "netcdf-flat", out=tmp_path / "killed-export")
+    with netCDF4.Dataset(tmp_path / "killed-export" / "netcdf-flat" / "fields-left.nc") as nc:
+        assert len(nc["time"]) == nc.frames_written == frames and np.isfinite(nc["x"][:]).all()
     out = _cli("run", "--resume", str(killed), "--quiet")
     assert out.returncode == 0, out.stderr
     data["components"]["left"]["params"]["delay"] = 0.0
