@@ -3,8 +3,8 @@
 Views, comparable with the paper's Fig. 4: *side* looks along +y (x to the right, z up), *front* looks
 along +x (y to the right, z up). Grid fields whose port says ``view: volume`` are integrated along the
 line of sight (column amount, log scale); particle positions whose port says ``view: points`` are
-scattered; the terrain (any static component publishing a geometry with ``occupancy``) is drawn as a
-silhouette. For a sweep directory, ``contact.png`` shows the side view of every variant at its last frame.
+scattered; the terrain (its occupancy mask in ``fields.nc``; for older runs, rebuilt from the scenario) is
+drawn as a silhouette. For a sweep directory, ``contact.png`` shows the side view of every variant at its last frame.
 """
 
 from __future__ import annotations
