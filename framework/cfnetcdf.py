@@ -91,6 +91,14 @@ def times(grp) -> np.ndarray:
     return np.asarray(time_variable(grp)[:], float)
 
 
+def grid_of(grp) -> Grid:
+    """The cell-centred Grid of a group from its ``x``, ``y``, ``z`` coordinate variables."""
+    x, y, z = (np.asarray(grp[d][:], float) for d in ("x", "y", "z"))
+    spacing = tuple(float(c[1] - c[0]) if len(c) > 1 else 1.0 for c in (x, y, z))
+    lo = tuple(float(c[0] - h / 2) for c, h in zip((x, y, z), spacing))
+    return Grid((len(x), len(y), len(z)), lo, spacing)
+
+
 # -- types ---------------------------------------------------------------------------------------------
 
 def file_dtype(dtype) -> np.dtype:

@@ -27,7 +27,6 @@ import json
 import os
 import shutil
 import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
@@ -126,12 +125,11 @@ class RunOutput:
         return cfnc.times(ds)[:n]
 
     def field_sets(self) -> list[FieldSet]:
-        from .render import grid_of
         sets: list[FieldSet] = []
         for comp, grp in (self.fields.groups.items() if self.fields is not None else ()):
             if not all(d in grp.variables for d in ("x", "y", "z")):
                 continue
-            grid = grid_of(grp)
+            grid = cfnc.grid_of(grp)
             fs = next((s for s in sets if _same_grid(s.grid, grid)), None)
             if fs is None:
                 fs = FieldSet(grid)

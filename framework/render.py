@@ -22,14 +22,6 @@ from .core import DataKind, Grid, KegonError, ScenarioError
 POINT_STYLE = {"water": dict(s=0.3, c="#4a90e2", alpha=0.6), "droplets": dict(s=0.2, c="#e8f4ff", alpha=0.5)}
 
 
-def grid_of(grp) -> Grid:
-    """The cell-centred Grid of a netCDF group from its x, y, z coordinate variables."""
-    x, y, z = (np.asarray(grp[d][:], float) for d in ("x", "y", "z"))
-    spacing = tuple(float(c[1] - c[0]) if len(c) > 1 else 1.0 for c in (x, y, z))
-    lo = tuple(float(c[0] - h / 2) for c, h in zip((x, y, z), spacing))
-    return Grid((len(x), len(y), len(z)), lo, spacing)
-
-
 def _frames(run_dir: Path):
     """(times, volume fields {comp.port: (nc variable, Grid)}, particle groups {comp/group: nc group},
     the terrain masks {comp.port: (mask, Grid)} that fields.nc holds)."""
@@ -41,10 +33,10 @@ def _frames(run_dir: Path):
         for comp, grp in nc.groups.items():
             for name, var in grp.variables.items():
                 if getattr(var, "kegon_view", "") == "volume":
-                    volumes[f"{comp}.{name}"] = (var, grid_of(grp))
+                    volumes[f"{comp}.{name}"] = (var, cfnc.grid_of(grp))
                     times = cfnc.times(grp)
                 elif getattr(var, "kegon_view", "") == "solid":
-                    masks[f"{comp}.{name}"] = (np.asarray(var[:], bool), grid_of(grp))
+                    masks[f"{comp}.{name}"] = (np.asarray(var[:], bool), cfnc.grid_of(grp))
     parts = run_dir / "particles.nc"
     if parts.exists():
         nc = netCDF4.Dataset(parts)

@@ -9,7 +9,6 @@ from conftest import cf_high_priority_failures
 from kegon.framework import api, cfnetcdf
 from kegon.framework.core import Context, SimulationError
 from kegon.framework.export_netcdf import flatten_group
-from kegon.framework.render import grid_of
 from kegon.framework.replay import Replay
 
 
@@ -117,7 +116,7 @@ def test_terrain_mesh_and_mask_are_in_the_run_directory(run):
         assert grp["solid_mask"].flag_meanings == "air solid"
         for d in "xyz":
             assert np.array_equal(grp[d][:], nc["cloud"][d][:])
-        grid = grid_of(nc["cloud"])   # the mask is the solid's occupancy of the fields' grid
+        grid = cfnetcdf.grid_of(nc["cloud"])   # the mask is the solid's occupancy of the fields' grid
     assert np.array_equal(mask.astype(bool), solid.occupancy(grid)) and 0 < mask.mean() < 1
 
 
