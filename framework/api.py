@@ -29,7 +29,7 @@ import yaml
 
 from . import registry
 from . import scenario as scen
-from .core import Parameters, ScenarioError, SimulationError
+from .core import KegonError, Parameters, ScenarioError, SimulationError
 from .graph import Node, Plan, build_plan
 from .output import (Checkpointer, DiagnosticsCSV, NetCDFWriter, Progress, read_checkpoint,
                      write_summary)
@@ -150,6 +150,8 @@ def observers_for(setup: Setup, run_dir: Path, *, rerun: bool | None, spawn_view
     obs: list = []
     frames = resume["frames"] if resume else None
     if out.netcdf:
+        from .meshes import MeshWriter
+        obs.append(MeshWriter(run_dir, out.record))
         obs.append(NetCDFWriter(run_dir, out.record, resume_frames=frames))
     if out.exchange:
         from .replay import ExchangeRecorder
@@ -177,6 +179,7 @@ def _execute(setup: Setup, run_dir: Path, observers: list, state: dict | None) -
             sim.set_state(state["sim"])
         sim.run()
         status = "completed"
+        _export_after_run(setup, run_dir)
     except KeyboardInterrupt:
         status, error = "interrupted", "interrupted by the user; resume with --resume " + str(run_dir)
         raise
@@ -186,6 +189,19 @@ def _execute(setup: Setup, run_dir: Path, observers: list, state: dict | None) -
     finally:
         write_summary(run_dir, sim, status, time.perf_counter() - t0, error)
     return Results(run_dir)
+
+
+def _export_after_run(setup: Setup, run_dir: Path) -> None:
+    """``output.export``: the formats of ``kegon export``, written once the run has completed. A failed
+    export is reported; the run's own files are complete and stay so."""
+    formats = list(setup.scenario.output.export)
+    if not formats:
+        return
+    from .export import export
+    try:
+        export(run_dir, formats)
+    except KegonError as exc:
+        print(f"warning: output.export failed (the run itself completed): {exc}", file=sys.stderr)
 
 
 def run(setup: Setup | str | Path | dict | None = None, *, out: str | Path | None = None,
@@ -234,21 +250,20 @@ class Results:
         return yaml.safe_load((self.run_dir / SCENARIO_FILE).read_text())
 
     def fields(self, component: str):
-        """xarray.Dataset of a component's recorded grid fields and scalars over time."""
-        import xarray as xr
-        return xr.load_dataset(self.run_dir / "fields.nc", group=component)
+        """xarray.Dataset of a component's recorded grid fields and scalars over time.
+
+        ``time`` is in simulated seconds (not decoded to dates; its units name a nominal epoch)."""
+        return _group_dataset(self.run_dir / "fields.nc", component)
 
     def particles(self, component: str, group: str):
-        """xarray.Dataset of a particle group's ragged snapshots (particle_count per frame)."""
-        import xarray as xr
-        return xr.load_dataset(self.run_dir / "particles.nc", group=f"{component}/{group}")
+        """xarray.Dataset of a particle set's ragged snapshots (``particle_count``, ``particle_offset``)."""
+        return _group_dataset(self.run_dir / "particles.nc", f"{component}/{group}")
 
     def snapshot(self, component: str, group: str, frame: int) -> dict[str, np.ndarray]:
-        """The particle arrays of one frame."""
+        """The particle arrays of one frame (negative frames count from the end)."""
         ds = self.particles(component, group)
-        counts = ds["particle_count"].values
-        start = int(counts[:frame].sum())
-        n = int(counts[frame])
+        start = int(ds["particle_offset"].values[frame])
+        n = int(ds["particle_count"].values[frame])
         return {name: var.values[start:start + n] for name, var in ds.data_vars.items()
                 if var.dims and var.dims[0] == "particle"}
 
@@ -256,3 +271,13 @@ class Results:
         """pandas.DataFrame of the per-window diagnostics."""
         import pandas as pd
         return pd.read_csv(self.run_dir / "diagnostics.csv")
+
+
+def _group_dataset(path: Path, group: str):
+    """One group of a run's netCDF file with the root's shared ``time`` attached as its coordinate."""
+    import xarray as xr
+    ds = xr.load_dataset(path, group=group, decode_times=False)
+    if "time" in ds.dims and "time" not in ds.variables:
+        with xr.open_dataset(path, decode_times=False) as root:
+            ds = ds.assign_coords(time=root["time"].load())
+    return ds
