@@ -93,13 +93,16 @@ def _make(params=None, solid=None, seed=0):
 
 
 def _spray_inputs(shape=SHAPE, up=2.0):
-    """Spray in a column near the wall (x small) rising, plus a uniform upward buoyancy."""
+    """Spray in a column near the wall (x small) rising and pushing the air forward and up
+    (spray_drag: 20 and 5·up m s-2 on air of 1.2 kg m-3), plus a uniform upward buoyancy."""
     count = np.zeros(shape, np.float32)
     velocity = np.zeros((*shape, 3), np.float32)
+    drag = np.zeros((*shape, 3), np.float32)
     count[2:4, 4:6, 2:5] = 3.0
     velocity[2:4, 4:6, 2:5] = (4.0, 0.0, up)
+    drag[2:4, 4:6, 2:5] = (24.0, 0.0, 6.0 * up)
     buoyancy = np.full(shape, 0.05, np.float32)
-    return {"spray_count": count, "spray_velocity": velocity, "buoyancy": buoyancy}
+    return {"spray_count": count, "spray_velocity": velocity, "spray_drag": drag, "buoyancy": buoyancy}
 
 
 # ------------------------------------------------------------------------------------------------
@@ -202,7 +205,7 @@ def test_no_flow_into_solids_and_no_cloud_inside():
     values = _spray_inputs()
     occupied = comp.context.inputs["solid"].occupancy(comp.grid)
     values["spray_count"][occupied] = 7.0          # spray reported inside the rock is ignored
-    values["spray_velocity"][..., 0] += 3.0        # blow towards the box obstacle
+    values["spray_drag"][..., 0] += 30.0           # blow towards the box obstacle
     for k in range(6):
         comp.set_inputs(values)
         comp.do_step(k * 0.1, 0.1)
@@ -306,6 +309,7 @@ def test_advection_rotation_convergence_study():
 def test_cloud_budget_per_window(conserve):
     comp = _make({"cloud_lifetime": 2.0, "conserve_mass": conserve})
     values = _spray_inputs(up=6.0)
+    values["spray_drag"] *= 0.25                 # a gentle push (5 m s-2 forward, 7.5 up)
     values["buoyancy"][...] = 0.5
     total_out = 0.0
     for k in range(25):
@@ -433,3 +437,49 @@ def test_unconverged_pressure_is_reported_or_raised():
     comp.set_inputs(_spray_inputs())
     with pytest.raises(SimulationError, match="pressure_max_iterations"):
         comp.do_step(0.0, 0.1)
+
+
+# ------------------------------------------------------------------------------------------------
+# the water's push on the air (step 1)
+
+
+def test_the_push_of_the_water_gives_the_air_exactly_its_momentum():
+    """Step 1 alone: a force field f in cells away from solids and the box raises the air's momentum
+    (ρ V Σ over faces) by Σ f V dt exactly, spray_drag explicitly and curtain_drag through
+    Δu = f dt / (ρ + K dt), which for any K dt keeps the air's change below f dt / ρ."""
+    comp = _make()
+    g = comp.mac
+    rng = np.random.default_rng(2)
+    force = np.zeros((*SHAPE, 3))
+    force[3:8, 2:8, 4:8] = rng.normal(0.0, 3.0, (5, 6, 4, 3))      # clear of the slab, box and faces
+    rho, dt, vol = 1.2, 0.05, comp.grid.cell_volume
+    for name, rate in (("spray_drag", 0.0), ("curtain_drag", 0.0), ("curtain_drag", 50.0)):
+        comp.faces = comp.mac.zeros_faces()
+        comp.set_inputs({name: force.astype(np.float32), "curtain_drag_rate": np.full(SHAPE, rate, np.float32)})
+        comp._push(comp.faces, dt)
+        air = np.array([rho * vol * q.sum() for q in comp.faces])
+        want = force.astype(np.float32).astype(float).sum(axis=(0, 1, 2)) * vol * dt / (1.0 + rate * dt / rho)
+        np.testing.assert_allclose(air, want, rtol=1e-10, atol=1e-10 * np.abs(want).sum())
+        comp.forces.clear()
+    assert g.open[0].min() == 0.0                                    # there are closed faces elsewhere
+
+
+def test_spray_velocity_rate_is_the_same_relaxation_for_any_window():
+    """The paper's rule as a rate r: a spray voxel's faces approach the spray velocity by
+    1 − exp(−r t) after time t, whether in one step or ten."""
+    shape = SHAPE
+    count = np.zeros(shape, np.float32)
+    count[6:8, 4:6, 6:8] = 1.0
+    velocity = np.zeros((*shape, 3), np.float32)
+    velocity[6:8, 4:6, 6:8] = (0.0, 0.0, 2.0)
+    values = []
+    for steps in (1, 10):
+        comp = _make({"spray_velocity_rate": 3.0, "pressure_solver": "cg"})
+        comp.set_inputs({"spray_count": count, "spray_velocity": velocity})
+        w = comp.faces[2]
+        for _ in range(steps):
+            K.blend_spray_velocity(w, 2, comp.count, comp.spray, -math.expm1(-3.0 * 0.2 / steps),
+                                   comp.mac.open[2], *comp.spray_box)
+        values.append(w[7, 5, 7])
+    assert values[0] == pytest.approx(2.0 * (1 - math.exp(-0.6)), rel=1e-12)
+    assert values[1] == pytest.approx(values[0], rel=1e-12)

@@ -3,11 +3,14 @@
 The air in the box solid.lo..solid.hi moves by the incompressible Navier–Stokes equations (eqs 21–22),
 advanced by Stam's six steps (the paper's "Algorithm for spray cloud"):
 
-1. u0: where the spray is, the voxel velocity is the droplets' mean velocity (§4.3: "the velocity of the
-   voxel is also defined as the average velocity of the particles"). A face that borders a voxel with
-   spray (n > 0) is blended towards the mean spray velocity of the voxels it borders,
-   u <- u + w (u_spray - u), with w = ``spray_velocity_weight`` (1: set, the paper's choice);
-   elsewhere u0 is the previous step's velocity.
+1. u0 = u + f dt with f the push of the water on the air per unit mass: the spray's ``spray_drag``
+   (already solved with the droplets point-implicitly by the spray: the momentum the droplets lost) and
+   the falling curtain's ``curtain_drag`` f_c, applied implicitly in its sensitivity K
+   (``curtain_drag_rate``), Δu = f_c dt / (ρ + K dt), so that the air never overtakes the water however
+   long the window. Each cell's change is shared half and half by its two faces per axis. The paper's
+   rule (§4.3: "the velocity of the voxel is also defined as the average velocity of the particles")
+   is the option ``spray_velocity_rate`` r: faces bordering voxels with spray relax towards their mean
+   spray velocity by 1 - exp(-r dt) per step (the same for any window; 0, the default, turns it off).
 2. u1 = u0 + f dt, f the buoyancy of the atmosphere (eq 31, vertical, on the z faces).
 3. u2(x) = u1(x - u1 dt): semi-Lagrangian (the paper) or MacCormack with a min/max limiter.
 4. (1 - ν dt ∇²) u3 = u2 (implicit), skipped when ν dt / h² is negligible.
@@ -16,7 +19,8 @@ advanced by Stam's six steps (the paper's "Algorithm for spray cloud"):
 
 The cloud density D_c (eq 20) is then carried by u4, removed at the rate 1/``cloud_lifetime``
 (B4: "remove them after a constant time"; an exponential decay whose e-folding time is the mean
-residence time), and raised to β n in the voxels holding spray: D <- max(D, β n), which makes eq 20
+residence time) and set to zero below ``density_floor`` (the far tail of the advection, which would
+otherwise sink into subnormal floats and slow every step by an order of magnitude), and raised to β n in the voxels holding spray: D <- max(D, β n), which makes eq 20
 hold where the spray is, independently of the time step.
 
 Grid: MAC (staggered). The discrete divergence and gradient are then exact adjoints, the projection is
@@ -81,11 +85,16 @@ class StableFluidsCloud(Component):
     class Parameters(Parameters):
         grid: tuple[int, int, int] = param((80, 80, 80), description="voxels along x, y, z (paper: 80³)")
         beta: float = param(500.0, gt=0, description="β of eq 20: cloud density per spray droplet in a voxel")
-        spray_velocity_weight: float = param(
-            1.0, ge=0, le=1, description="step 1: blend of a spray voxel's faces towards the spray mean "
-                                         "velocity (1 sets it, the paper's u0; 0 ignores the spray)")
+        spray_velocity_rate: float = param(
+            0.0, units="s-1", ge=0, description="step 1, the paper's rule as a rate: faces of voxels with spray "
+                                                "relax towards the spray's mean velocity by 1 - exp(-rate dt) "
+                                                "(0: off; the momentum of spray_drag is the physical push)")
+        air_density: float = param(1.2, units="kg m-3", gt=0,
+                                   description="ρ of the air where the input air_density is not connected")
         cloud_lifetime: float | None = param(
             10.0, units="s", gt=0, description="B4: e-folding time of the cloud's removal (None: never)")
+        density_floor: float = param(1e-6, ge=0, description="D_c below this is set to 0 (and counted as "
+                                     "decay): the far tail of advection, 8 orders below one particle per voxel")
         viscosity: float = param(1.5e-5, units="m2 s-1", ge=0, description="ν of eq 21 (air: 1.5e-5)")
         viscosity_skip: float = param(1e-4, ge=0, description="step 4 is skipped when ν dt / h² is below this")
         viscosity_tolerance: float = param(1e-6, gt=0, lt=1, description="relative residual of step 4")
@@ -135,6 +144,13 @@ class StableFluidsCloud(Component):
         grid_field("spray_velocity", "m s-1", vector=True, required=False,
                    description="mean droplet velocity per voxel (u0 of step 1)"),
         grid_field("buoyancy", "m s-2", required=False, description="vertical acceleration (eq 31)"),
+        grid_field("spray_drag", "N m-3", vector=True, required=False,
+                   description="force of the spray on the air per volume (eq 18's reaction)"),
+        grid_field("curtain_drag", "N m-3", vector=True, required=False,
+                   description="force of the falling stream on the air per volume (eq 16's reaction)"),
+        grid_field("curtain_drag_rate", "kg m-3 s-1", required=False,
+                   description="sensitivity of curtain_drag to the air velocity (applied implicitly)"),
+        grid_field("air_density", "kg m-3", required=False, description="ρ of the air per voxel"),
     )
     outputs = (
         geometry("cloud_grid", "the voxel grid over solid.lo..solid.hi"),
@@ -164,6 +180,10 @@ class StableFluidsCloud(Component):
         self.count = np.zeros(self.mac.shape)
         self.spray = np.zeros((*self.mac.shape, 3))
         self.accel = np.zeros(self.mac.shape)
+        self.rho = np.full(self.mac.shape, p.air_density)
+        self.forces = {}                                   # spray_drag, curtain_drag: (nx, ny, nz, 3)
+        self.curtain_rate = np.zeros(self.mac.shape)
+        self.dv = np.zeros((*self.mac.shape, 3))
         self.has_spray = False
         self.has_buoyancy = False
         self._reset_window()
@@ -195,6 +215,17 @@ class StableFluidsCloud(Component):
         if values.get("buoyancy") is not None:
             self.accel = self._field(values, "buoyancy", shape)
             self.has_buoyancy = bool(self.accel.any())
+        if values.get("air_density") is not None:
+            self.rho = self._field(values, "air_density", shape)
+        for name in ("spray_drag", "curtain_drag"):
+            if values.get(name) is not None:
+                force = self._field(values, name, (*shape, 3))
+                if force.any():
+                    self.forces[name] = force
+                else:
+                    self.forces.pop(name, None)
+        if values.get("curtain_drag_rate") is not None:
+            self.curtain_rate = self._field(values, "curtain_drag_rate", shape)
         self._reset_window()
 
     def mass(self) -> float:
@@ -216,11 +247,14 @@ class StableFluidsCloud(Component):
         """The paper's six steps on the air, then B4–B5 on the cloud."""
         p, g = self.params, self.mac
         u = self.faces
-        # step 1 (u0, §4.3): the voxels holding spray move with the spray's mean velocity
-        if self.has_spray and p.spray_velocity_weight > 0:
+        # step 1 (u0): the water's push on the air, and the paper's spray velocity rule if asked for
+        if self.forces:
+            self._push(u, dt)
+        if self.has_spray and p.spray_velocity_rate > 0:
+            weight = -math.expm1(-p.spray_velocity_rate * dt)
             for axis in range(3):
-                K.blend_spray_velocity(u[axis], axis, self.count, self.spray, p.spray_velocity_weight,
-                                       g.open[axis], *self.spray_box)
+                K.blend_spray_velocity(u[axis], axis, self.count, self.spray, weight, g.open[axis],
+                                       *self.spray_box)
         # step 2 (eq 31): buoyancy of the air density difference, added to f
         if self.has_buoyancy:
             K.add_vertical_force(u[2], self.accel, dt, g.open[2])
@@ -261,9 +295,8 @@ class StableFluidsCloud(Component):
             correction = factor - 1.0
         else:  # what advection created or destroyed besides the outflow (kept in the budget)
             error = mass_advected - (mass_before - outflow)
-        removed = 0.0
-        if p.cloud_lifetime is not None:
-            removed = K.decay(self.density.ravel(), math.exp(-dt / p.cloud_lifetime)) * volume
+        factor = 1.0 if p.cloud_lifetime is None else math.exp(-dt / p.cloud_lifetime)
+        removed = K.decay(self.density.ravel(), factor, p.density_floor) * volume
         # eq 20: D_c = β n where the spray is
         added = 0.0
         if self.has_spray:
@@ -291,6 +324,17 @@ class StableFluidsCloud(Component):
             "max_speed": speed,
             "cfl": speed * dt / h,
         }
+
+    def _push(self, u, dt):
+        """Δu = dt (f_spray / ρ + f_curtain / (ρ + K dt)) per cell, shared by the cell's faces."""
+        dv = self.dv
+        dv[...] = 0.0
+        if "spray_drag" in self.forces:
+            dv += self.forces["spray_drag"] * (dt / self.rho)[..., None]
+        if "curtain_drag" in self.forces:
+            dv += self.forces["curtain_drag"] * (dt / (self.rho + self.curtain_rate * dt))[..., None]
+        for axis in range(3):
+            K.add_cell_velocity_change(u[axis], axis, dv, self.mac.open[axis])
 
     def get_outputs(self):
         velocity = np.empty((*self.mac.shape, 3), dtype=np.float32)

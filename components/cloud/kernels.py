@@ -13,6 +13,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from kegon.framework.numerics import serial_twin
+
 # fastmath flags of the reductions (sums, dot products): reassociation lets the compiler vectorise
 # them (measured 2-3x faster); also used by the advection (the interpolations contract into fused
 # multiply-adds: measured about 12 % faster). No flag that assumes finite values, so NaN and inf
@@ -239,6 +241,33 @@ def blend_spray_velocity(q, axis, count, spray, weight, open_face, lo, hi):
 
 
 @njit(cache=True, parallel=True)
+def add_cell_velocity_change(q, axis, dv, open_face):
+    """Step 2 (f dt): a cell-centred velocity change ``dv`` (nx, ny, nz, 3) onto the open faces along
+    ``axis``: each cell hands half of its change to each of its two faces (a cell beyond the box or in
+    the solid contributes nothing), so Σ over faces = Σ over cells for faces away from solids and box."""
+    fx, fy, fz = q.shape
+    nx, ny, nz = dv.shape[0], dv.shape[1], dv.shape[2]
+    for i in prange(fx):
+        for j in range(fy):
+            for k in range(fz):
+                if open_face[i, j, k] == 0.0:
+                    continue
+                il, jl, kl = np.int64(i), np.int64(j), np.int64(k)
+                if axis == 0:
+                    il = il - 1
+                elif axis == 1:
+                    jl = jl - 1
+                else:
+                    kl = kl - 1
+                change = 0.0
+                if il >= 0 and jl >= 0 and kl >= 0:
+                    change += dv[il, jl, kl, axis]
+                if i < nx and j < ny and k < nz:
+                    change += dv[i, j, k, axis]
+                q[i, j, k] += 0.5 * change
+
+
+@njit(cache=True, parallel=True)
 def add_vertical_force(w, accel, dt, open_face):
     """Step 2: w += a dt on the z faces, a the cell acceleration averaged onto the face (eq 31)."""
     nx, ny, nzf = w.shape
@@ -275,12 +304,18 @@ def raise_to_source(density, count, beta, fluid):
 
 
 @njit(cache=True, parallel=True, fastmath=REDUCE)
-def decay(density, factor):
-    """B4: D <- factor D (removal after a characteristic time); returns the sum removed."""
+def decay(density, factor, floor):
+    """B4: D <- factor D (removal after a characteristic time), and D <- 0 where it falls below ``floor``
+    (the far tail of advection: left alone it reaches subnormal floats, whose arithmetic is about 50x
+    slower); returns the sum removed."""
     removed = 0.0
     for n in prange(density.size):
-        removed += density[n] * (1.0 - factor)
-        density[n] *= factor
+        d = density[n]
+        kept = d * factor
+        if kept < floor:
+            kept = 0.0
+        removed += d - kept
+        density[n] = kept
     return removed
 
 
@@ -856,8 +891,8 @@ def connected_to_boundary(fluid):
 
 # Serial builds of the same operators, for small multigrid levels (a parallel launch there costs more
 # than the work, above all on a loaded machine).
-redblack_sweep_serial = njit(cache=True)(redblack_sweep.py_func)
-mg_residual_serial = njit(cache=True)(mg_residual.py_func)
-first_half_sweep_serial = njit(cache=True)(first_half_sweep.py_func)
-restrict_serial = njit(cache=True)(restrict.py_func)
-prolong_add_serial = njit(cache=True)(prolong_add.py_func)
+redblack_sweep_serial = serial_twin(redblack_sweep)
+mg_residual_serial = serial_twin(mg_residual)
+first_half_sweep_serial = serial_twin(first_half_sweep)
+restrict_serial = serial_twin(restrict)
+prolong_add_serial = serial_twin(prolong_add)
