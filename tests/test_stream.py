@@ -327,3 +327,71 @@ def test_prefill_starts_in_steady_state_on_the_parabola():
     tau = (pos[:, 0] - pos[:, 0].min()) / 2.0 + comp.layer_period   # the youngest layer has age one period
     assert np.allclose(vel[:, 2], -9.81 * tau, atol=1e-3 * 9.81 * tau.max())
     assert (pos[:, 2] > comp.removal_level).all()
+
+
+# -- what the stream hands on: impacts and the push on the air -------------------------------------------
+
+def test_impacts_are_the_parcels_that_reached_the_pool_on_the_removal_level():
+    """Every parcel removed by 'basin' in a window is an impact of that window, moved back along its
+    velocity onto the removal level, with its velocity and the parcel mass; their total is the mass
+    that left by 'basin'."""
+    solid = WallAndFloor(height=10.0, length=30.0, width=20.0, depth=5.0, pool_level=1.0)
+    comp = make(SPHStream, solid)
+    total = 0
+    for k in range(150):
+        before = comp.diagnostics()["removed_basin"]
+        comp.set_inputs({})
+        step_window(comp, 0.01 * k, 0.01)
+        out = comp.get_outputs()
+        n = comp.diagnostics()["removed_basin"] - before
+        assert len(out["impact_mass"]) == n
+        total += n
+        if n:
+            assert np.allclose(out["impact_position"][:, 2], comp.removal_level)
+            assert np.all(out["impact_velocity"][:, 2] < -10.0)     # a 9 m fall: about 13 m/s
+            assert np.allclose(out["impact_mass"], comp.mass)
+    assert total > 0
+    assert comp.diagnostics()["impact_mass_total"] == pytest.approx(total * comp.mass, rel=1e-12)
+
+
+def _coupled(cls, air, grid, **params):
+    from kegon.framework.core import Grid  # noqa: F401  (grid built by the caller)
+    comp = cls(cls.Parameters(flow_rate=0.0, air_coupling="two-way", drag_diameter=0.05, **params), "stream")
+    comp.setup(Context("stream", np.random.default_rng(0), 0.01, inputs={"solid": tall_air(), "cloud_grid": grid}))
+    return comp
+
+
+@pytest.mark.parametrize("cls", IMPLS)
+def test_the_air_takes_the_momentum_the_parcels_lose_to_drag(cls):
+    """Parcels falling through a wind: over each window Σ m Δu − N m g T = −Σ curtain_drag V T (eq 16
+    and its reaction), so water plus air gain only gravity; parcels moving with the air feel no drag."""
+    from kegon.framework.core import Grid
+    grid = Grid.over_box((0.0, -200.0, -10.0), (400.0, 200.0, 400.0), (8, 8, 8))
+    wind = np.broadcast_to(np.array([5.0, -2.0, 1.0], np.float32), (*grid.shape, 3)).copy()
+    comp = _coupled(cls, wind, grid)
+    rng = np.random.default_rng(1)
+    comp.add_particles(rng.uniform([100, -50, 150], [300, 50, 350], (40, 3)), rng.normal(0, 10, (40, 3)))
+    for k in range(20):
+        comp.set_inputs({"air_velocity": wind})
+        v0 = comp.get_outputs()["water_velocity"].astype(np.float64)
+        step_window(comp, 0.01 * k, 0.01)
+        out = comp.get_outputs()
+        assert comp.present == 40
+        dp = comp.mass * (out["water_velocity"].astype(np.float64) - v0).sum(axis=0)
+        gravity = 40 * comp.mass * np.array([0, 0, -G]) * 0.01
+        reaction = out["curtain_drag"].astype(np.float64).sum(axis=(0, 1, 2)) * grid.cell_volume * 0.01
+        # what the parcels lost to drag (their change minus gravity; the other SPH forces sum to ~0
+        # between 40 parcels far apart) is what the air got, to float32 rounding
+        np.testing.assert_allclose(dp - gravity, -reaction, rtol=2e-3, atol=1e-3 * np.abs(reaction).sum())
+        assert np.all(out["curtain_drag_rate"] >= 0)
+    still = _coupled(cls, wind, grid)
+    still.add_particles(np.array([[200.0, 0.0, 300.0]]), np.array([[5.0, -2.0, 1.0]]))
+    still.set_inputs({"air_velocity": wind})
+    still.do_step(0.0, 1e-6)
+    assert np.allclose(still.a_drag, 0.0, atol=1e-4)
+
+
+def test_two_way_coupling_without_a_cloud_grid_is_a_scenario_error():
+    comp = SPHStream(SPHStream.Parameters(air_coupling="two-way"), "stream")
+    with pytest.raises(ScenarioError, match="cloud_grid"):
+        comp.setup(Context("stream", np.random.default_rng(0), 0.01, inputs={"solid": tall_air()}))

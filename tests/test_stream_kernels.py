@@ -60,7 +60,7 @@ def accel_of(pos, vel, rho, gas_k=100.0, rho0=1000.0, nu=0.0, mass=1.0):
     acc = np.empty((3, n), np.float32)
     kernels.sph_acceleration(np.ascontiguousarray(pos[:, order], dtype=np.float32),
                              np.ascontiguousarray(vel[:, order], dtype=np.float32), inv_rho, p_over_rho,
-                             cells, cell_start, dims, lo, mass, RE, C_GRAD, nu, np.zeros(3), 0.0,
+                             cells, cell_start, dims, lo, mass, RE, C_GRAD, nu, np.zeros(3),
                              np.full(n, RE, np.float32), np.zeros((3, n), np.float32), acc)
     out = np.empty((3, n))
     out[:, order] = acc

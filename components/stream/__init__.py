@@ -42,6 +42,16 @@ Design choices
   as the nearest plane.
 - Mass: the parcel mass m is chosen so that a simple cubic lattice of the given spacing has density ρ0
   under eq 11; the emitted mass flux is exactly ρ0·flow_rate.
+- The air (eq 16): −k_d |u − u_a| (u − u_a) with k_d = 3 ρ_a C_r / (4 ρ0 D), D = ``drag_diameter`` (default
+  the parcel's own sphere; a high fall breaks up into drops, whose drag per kg is larger by the ratio of
+  the diameters). With ``air_coupling: two-way`` u_a is the cloud's air (lagged, trilinear at the
+  parcel) and the reaction of every half kick, −m a_d dt/2, is summed on the cloud's cells: published as
+  ``curtain_drag`` [N m-3], the window's mean force, with its sensitivity ``curtain_drag_rate``
+  Σ m 2 k_d |u − u_a| / V, so that the cloud can apply it implicitly. What the parcels lose, the air gains:
+  water and air exchange momentum, they do not create it (tests). Otherwise u_a = 0 (still air) and the
+  air feels nothing (the paper: the stream is computed first, algorithm A).
+- Impacts: the parcels removed by 'basin' in a window, moved back along their velocity onto the removal
+  level, with their velocity and mass (port group ``impacts``): the plunge pool's source of spray.
 - Removal causes: 'basin' (below the removal level, the pool surface by default), 'domain' (outside
   solid.lo..hi), 'solid' (still inside the solid after three pushes: never silently kept inside).
 - Particle cap: at max_particles a lip layer that does not fit whole is not emitted (counted as
@@ -57,8 +67,8 @@ import numpy as np
 from pydantic import model_validator
 
 from kegon.framework.core import (
-    GRAVITY, Component, Grid, Parameters, ScenarioError, SimulationError, geometry, param, particles,
-    readonly)
+    GRAVITY, Component, Grid, Parameters, ScenarioError, SimulationError, geometry, grid_field, param,
+    particles, readonly)
 
 from . import kernels
 
@@ -97,6 +107,11 @@ class StreamParameters(Parameters):
                                  description="closest approach to the solid, in units of spacing")
     restitution: float = param(0.0, units="1", ge=0, le=1.0,
                                description="share of the normal velocity kept after touching the solid")
+    air_coupling: Literal["none", "two-way"] = param(
+        "none", description="'none': eq 16 against still air and no effect on the air (the paper's "
+                            "algorithm A, computed first); 'two-way': eq 16 against the cloud's air velocity "
+                            "(input air_velocity on the input cloud_grid), its reaction published as "
+                            "curtain_drag for the cloud: the falling curtain drags the air along")
 
     @model_validator(mode="after")
     def _check_alphas(self):
@@ -127,7 +142,30 @@ class StreamBase(Component):
         particles("isolated_id", "1", group="isolated", dtype="int64"),
         particles("isolated_position", "m", group="isolated", vector=True, dtype="float32", view="points"),
         particles("isolated_velocity", "m s-1", group="isolated", vector=True, dtype="float32"),
+        particles("isolated_mass", "kg", group="isolated", dtype="float32", description="water mass of the parcel"),
+        particles("impact_position", "m", group="impacts", vector=True, dtype="float32", view="points",
+                  description="where a parcel reached the pool this window (on the removal level)"),
+        particles("impact_velocity", "m s-1", group="impacts", vector=True, dtype="float32",
+                  description="its velocity as it reached the pool"),
+        particles("impact_mass", "kg", group="impacts", dtype="float32", description="its water mass"),
     )
+    coupling_inputs = (
+        geometry("cloud_grid", "the cloud's grid: air_velocity lives there and curtain_drag is deposited there"),
+        grid_field("air_velocity", "m s-1", vector=True, lag=True, initial=0.0, required=False,
+                   description="u_a of eq 16 at the cloud's cell centres (still air when not connected)"),
+    )
+    coupling_outputs = (
+        grid_field("curtain_drag", "N m-3", vector=True, long_name="force of the falling water on the air per volume",
+                   description="the reaction of eq 16, averaged over the window"),
+        grid_field("curtain_drag_rate", "kg m-3 s-1", long_name="sensitivity of curtain_drag to the air velocity",
+                   description="Σ m 2 k_d |u − u_a| / V: the cloud applies curtain_drag implicitly with it"),
+    )
+
+    @classmethod
+    def ports(cls, params):
+        if params.air_coupling == "two-way":
+            return cls.inputs + cls.coupling_inputs, cls.outputs + cls.coupling_outputs
+        return tuple(cls.inputs), tuple(cls.outputs)
 
     # -- setup -------------------------------------------------------------------------------------
     def setup(self, context):
@@ -155,6 +193,7 @@ class StreamBase(Component):
         self._setup_emission()
         self._check_scene()
         self._setup_boundary_grid()
+        self._setup_air(context.inputs.get("cloud_grid"))
 
         n = 0  # positions, velocities, accelerations are stored (3, n): rows contiguous for the kernels
         self.pos = np.zeros((3, n), _F32)
@@ -164,10 +203,14 @@ class StreamBase(Component):
         self.cls = np.zeros(n, np.int8)
         self.ids = np.zeros(n, np.int64)
         self.n_neighbours = np.zeros(n, np.int32)
+        self.a_drag = np.zeros((3, n), _F32)     # eq 16 part of acc (kept for the reaction on the air)
+        self.drag_rate = np.zeros(n, _F32)       # 2 k_d |u − u_a| [s-1]
+        self._reset_window()
         self.next_id = 0
         self.layers_emitted = 0
         self.counts = {"emitted": 0, "added": 0, "refused": 0,
                        "removed_basin": 0, "removed_domain": 0, "removed_solid": 0}
+        self.impact_total = 0.0  # kg that reached the pool (cumulative)
         self.vmax = 0.0
         self.amax = 0.0
         self.window_substeps = 0
@@ -245,20 +288,60 @@ class StreamBase(Component):
         # |interpolated − true distance| ≤ the cell diagonal (the distance is 1-Lipschitz)
         self.sdf_error = float(np.linalg.norm(grid.spacing))
 
+    def _setup_air(self, grid):
+        """The air the parcels drag (eq 16): the cloud's grid when coupled two-way, else still air."""
+        self.coupled = self.params.air_coupling == "two-way"
+        if self.coupled and not isinstance(grid, Grid):
+            raise ScenarioError(f"stream '{self.name}': air_coupling 'two-way' needs the static input cloud_grid "
+                                f"(a core.Grid; got {type(grid).__name__}): connect a cloud component's cloud_grid")
+        self.air_grid = grid if self.coupled else Grid((1, 1, 1), (0.0, 0.0, 0.0), (1.0, 1.0, 1.0))
+        self.air_lo = np.asarray(self.air_grid.lo, np.float64)
+        self.air_inv_h = 1.0 / np.asarray(self.air_grid.spacing, np.float64)
+        self.still_air = np.zeros((1, 1, 1, 3), _F32)
+        self.air = self.still_air
+
+    def _reset_window(self):
+        """Start the accumulators of a coupling window: the curtain's push on the air and the impacts."""
+        shape = tuple(self.air_grid.shape) if self.coupled else (1, 1, 1)
+        self.reaction = np.zeros((*shape, 3))    # Σ over half kicks of −m a_drag dt/2 [kg m s-1]
+        self.reaction_rate = np.zeros(shape)      # Σ m rate dt/2 [kg]
+        self.window_time = 0.0
+        self.impacts = {"position": np.zeros((0, 3), _F32), "velocity": np.zeros((0, 3), _F32)}
+
     # -- the step ----------------------------------------------------------------------------------
     def set_inputs(self, values):
         super().set_inputs(values)
         self.window_substeps = 0  # a new coupling window begins
+        self._reset_window()
+        air = values.get("air_velocity")
+        if self.coupled and air is not None:
+            air = np.asarray(air)
+            shape = (*self.air_grid.shape, 3)
+            if air.ndim == 0:
+                air = np.full(shape, float(air), _F32)
+            if air.shape != shape:
+                raise SimulationError(f"stream '{self.name}': air_velocity has shape {air.shape}, expected {shape} "
+                                      "(the cloud_grid's cells x 3); connect the cloud's air_velocity")
+            self.air = np.ascontiguousarray(air, dtype=_F32)
 
     def do_step(self, t, dt):
         self._check_time_step(dt)
         kernels.kick(self.vel, self.acc, 0.5 * dt)   # velocity Verlet: half kick with a(t)
+        self._push_air(0.5 * dt)                     # ... whose eq 16 part the air feels back
         kernels.drift(self.pos, self.vel, dt)        # x += u dt
         self._emit_at_lip(t + dt)                    # A2: add water parcels at the lip
         self._update_particles()                     # A2–A4: boundaries, removal, ρ, classes, a(t+dt)
         kernels.kick(self.vel, self.acc, 0.5 * dt)   # half kick with a(t + dt)
+        self._push_air(0.5 * dt)
         self.vmax, self.amax = kernels.max_norms(self.vel, self.acc) if self.present else (0.0, 0.0)
         self.window_substeps += 1
+        self.window_time += dt
+
+    def _push_air(self, dt):
+        """The reaction of eq 16 over a half kick, onto the cells of the cloud grid."""
+        if self.coupled and self.present:
+            kernels.deposit_reaction(self.pos, self.a_drag, self.drag_rate, self.mass * dt, self.air_lo,
+                                     self.air_inv_h, self.reaction, self.reaction_rate)
 
     def _update_particles(self):
         wall_d, wall_n, stuck = self._enforce_boundaries()
@@ -273,8 +356,12 @@ class StreamBase(Component):
         # A3, eqs 1–3: main, free surface, isolated by density
         kernels.classify(self.rho, self.params.rest_density, self.params.alpha_sur,
                          self.params.alpha_iso, self.cls)
-        # A4: accelerations at the new positions
+        # A4: accelerations at the new positions; eq 16 against the air (still air unless coupled)
         self._accelerations(cells, cell_start, dims, wall_d, wall_n)
+        self.a_drag = np.empty((3, self.present), _F32)
+        self.drag_rate = np.empty(self.present, _F32)
+        kernels.air_drag(self.pos, self.vel, self.air, self.air_lo, self.air_inv_h, self.drag_k, self.acc,
+                         self.a_drag, self.drag_rate)
 
     def _accelerations(self, cells, cell_start, dims, wall_d, wall_n):
         raise NotImplementedError
@@ -318,6 +405,8 @@ class StreamBase(Component):
         self.cls = np.concatenate([self.cls, np.zeros(n, np.int8)])
         self.ids = np.concatenate([self.ids, np.arange(self.next_id, self.next_id + n, dtype=np.int64)])
         self.n_neighbours = np.concatenate([self.n_neighbours, np.zeros(n, np.int32)])
+        self.a_drag = np.concatenate([self.a_drag, np.zeros((3, n), _F32)], axis=1)
+        self.drag_rate = np.concatenate([self.drag_rate, np.zeros(n, _F32)])
         self.next_id += n
 
     def add_particles(self, positions, velocities=None):
@@ -372,11 +461,25 @@ class StreamBase(Component):
         basin = keep & (pos[2] < self.removal_level)
         keep &= ~basin
         self.counts["removed_basin"] += int(basin.sum())
+        if basin.any():
+            self._record_impacts(np.flatnonzero(basin))
         outside = keep & (np.any(pos < self.domain_lo[:, None], axis=0) |
                           np.any(pos > self.domain_hi[:, None], axis=0))
         keep &= ~outside
         self.counts["removed_domain"] += int(outside.sum())
         return keep
+
+    def _record_impacts(self, idx):
+        """Parcels that reached the pool: moved back along their velocity onto the removal level."""
+        pos = self.pos[:, idx].T.astype(np.float64)
+        vel = self.vel[:, idx].T.astype(np.float64)
+        below = self.removal_level - pos[:, 2]                      # ≥ 0
+        vz = np.minimum(vel[:, 2], -1e-9)                           # they came down
+        pos -= vel * (below / -vz)[:, None]
+        pos[:, 2] = self.removal_level
+        for key, value in (("position", pos), ("velocity", vel)):
+            self.impacts[key] = np.concatenate([self.impacts[key], value.astype(_F32)])
+        self.impact_total += float(idx.size * self.mass)
 
     # -- neighbour search --------------------------------------------------------------------------
     def _sort_by_cell(self, keep, wall_d, wall_n):
@@ -388,6 +491,7 @@ class StreamBase(Component):
                 setattr(self, name, np.zeros((3, 0), _F32))
             self.rho, self.cls = np.zeros(0, _F32), np.zeros(0, np.int8)
             self.ids, self.n_neighbours = np.zeros(0, np.int64), np.zeros(0, np.int32)
+            self.a_drag, self.drag_rate = np.zeros((3, 0), _F32), np.zeros(0, _F32)
             return None, None, None, wall_d[:0], wall_n[:, :0]
         lo, hi = kernels.bounds(self.pos[:, keep]) if n_keep < len(keep) else kernels.bounds(self.pos)
         inv_cell = 1.0 / self.re
@@ -463,14 +567,30 @@ class StreamBase(Component):
             "isolated_id": readonly(self.ids[iso], copy=False),
             "isolated_position": rows(self.pos[:, iso]),
             "isolated_velocity": rows(self.vel[:, iso]),
+            "isolated_mass": readonly(np.full(int(iso.sum()), self.mass, _F32), copy=False),
+            "impact_position": readonly(self.impacts["position"]),
+            "impact_velocity": readonly(self.impacts["velocity"]),
+            "impact_mass": readonly(np.full(len(self.impacts["position"]), self.mass, _F32), copy=False),
+            **self._air_outputs(),
         }
 
-    _ARRAYS = ("pos", "vel", "acc", "rho", "cls", "ids", "n_neighbours")
+    def _air_outputs(self):
+        """curtain_drag [N m-3] and curtain_drag_rate [kg m-3 s-1]: the window's means per cell volume."""
+        if not self.coupled:
+            return {}
+        per = 1.0 / (max(self.window_time, 1e-300) * self.air_grid.cell_volume)
+        return {"curtain_drag": readonly((self.reaction * per).astype(_F32), copy=False),
+                "curtain_drag_rate": readonly((self.reaction_rate * per).astype(_F32), copy=False)}
+
+    _ARRAYS = ("pos", "vel", "acc", "rho", "cls", "ids", "n_neighbours", "a_drag", "drag_rate")
 
     def get_state(self):
         state = {name: getattr(self, name).copy() for name in self._ARRAYS}
         state.update(next_id=self.next_id, layers_emitted=self.layers_emitted, counts=dict(self.counts),
-                     vmax=self.vmax, amax=self.amax, rng=self.context.rng.bit_generator.state)
+                     vmax=self.vmax, amax=self.amax, rng=self.context.rng.bit_generator.state,
+                     impact_total=self.impact_total, window_time=self.window_time,
+                     reaction=self.reaction.copy(), reaction_rate=self.reaction_rate.copy(),
+                     impacts={k: v.copy() for k, v in self.impacts.items()}, air=self.air.copy())
         return state
 
     def set_state(self, state):
@@ -481,6 +601,12 @@ class StreamBase(Component):
         self.counts = dict(state["counts"])
         self.vmax, self.amax = float(state["vmax"]), float(state["amax"])
         self.context.rng.bit_generator.state = state["rng"]
+        self.impact_total = float(state["impact_total"])
+        self.window_time = float(state["window_time"])
+        self.reaction = np.array(state["reaction"], copy=True)
+        self.reaction_rate = np.array(state["reaction_rate"], copy=True)
+        self.impacts = {k: np.array(v, copy=True) for k, v in state["impacts"].items()}
+        self.air = np.array(state["air"], copy=True)
 
     @property
     def present(self) -> int:
@@ -509,6 +635,8 @@ class StreamBase(Component):
             if self.present else 0.0,
             "mean_neighbours": float(self.n_neighbours.mean()) if self.present else 0.0,
             "max_speed": float(self.vmax), "stable_dt": float(self.stable_dt()),
+            "parcel_mass": float(self.mass), "impact_mass_total": float(self.impact_total),
+            "impacts": float(len(self.impacts["position"])),
         }
 
 
@@ -543,11 +671,11 @@ class SPHStream(StreamBase):
         inv_rho = np.empty_like(self.rho)
         p_over_rho = np.empty_like(self.rho)
         kernels.pressure_terms(self.rho, self.gas_k, self.params.rest_density, inv_rho, p_over_rho)
-        # eqs 12–16: pressure (averaged), viscosity, gravity and air resistance, the wall's push
+        # eqs 12–15: pressure (averaged), viscosity, gravity, the wall's push
         accelerate = (kernels.sph_acceleration_parallel if self.present >= self.parallel_from
                       else kernels.sph_acceleration)
         accelerate(self.pos, self.vel, inv_rho, p_over_rho, cells, cell_start, dims, self.cell_lo, self.mass,
-                   self.re, self.c_grad, self.params.viscosity, self.gravity, self.drag_k, wall_d, wall_n, self.acc)
+                   self.re, self.c_grad, self.params.viscosity, self.gravity, wall_d, wall_n, self.acc)
 
     def _signal_speed(self, speed):
         return self.params.sound_speed + speed
@@ -570,8 +698,8 @@ class BallisticStream(StreamBase):
     impl = "ballistic"
 
     def _accelerations(self, cells, cell_start, dims, wall_d, wall_n):
-        # eqs 15–16: gravity and air resistance only
-        kernels.external_acceleration(self.vel, self.gravity, self.drag_k, self.acc)
+        # eq 15: gravity (the air resistance of eq 16 is added for every stream)
+        kernels.gravity_only(self.gravity, self.acc)
 
     def _signal_speed(self, speed):
         return speed

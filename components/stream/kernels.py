@@ -21,6 +21,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from kegon.framework.numerics import flat_cell, sample_vector
+
 # Reassociation (to vectorise the neighbour sums) without approximate functions (no 'afn', 'arcp'):
 # sqrt and division stay correctly rounded.
 _FAST = {"nnan", "ninf", "nsz", "reassoc", "contract"}
@@ -222,14 +224,55 @@ def pressure_terms(rho, gas_k, rho0, inv_rho, p_over_rho):
 
 
 @njit(cache=True)
-def external_acceleration(vel, gravity, drag_k, acc):
-    """eqs 15–16 only: a = g − k_d |u| u (the ballistic parcels)."""
+def gravity_only(gravity, acc):
+    """eq 15 without the air: a = g (the ballistic parcels; :func:`air_drag` adds eq 16)."""
+    for i in range(acc.shape[1]):
+        acc[0, i] = gravity[0]
+        acc[1, i] = gravity[1]
+        acc[2, i] = gravity[2]
+
+
+@njit(cache=True)
+def air_drag(pos, vel, air, lo, inv_h, drag_k, acc, a_drag, rate):
+    """eq 16 against the air: a_d = −k_d |u − u_a| (u − u_a), added to ``acc`` and kept in ``a_drag``.
+
+    u_a is the trilinear sample of the cell-centred air velocity ``air`` (nx, ny, nz, 3) [m s-1] on the
+    grid of corner ``lo``, held at the outer centres (a (1, 1, 1, 3) zero field is still air).
+    ``rate`` receives 2 k_d |u − u_a| [s-1], the largest eigenvalue of −∂a_d/∂u_a: how strongly the
+    parcel's drag answers a change of the air velocity (the air side uses it to stay stable).
+    """
     for i in range(vel.shape[1]):
-        ux, uy, uz = vel[0, i], vel[1, i], vel[2, i]
-        drag = -drag_k * math.sqrt(ux * ux + uy * uy + uz * uz)
-        acc[0, i] = gravity[0] + drag * ux
-        acc[1, i] = gravity[1] + drag * uy
-        acc[2, i] = gravity[2] + drag * uz
+        ua, va, wa = sample_vector(air, pos[0, i], pos[1, i], pos[2, i], lo, inv_h, True)
+        wx = vel[0, i] - ua
+        wy = vel[1, i] - va
+        wz = vel[2, i] - wa
+        k = drag_k * math.sqrt(wx * wx + wy * wy + wz * wz)
+        a_drag[0, i] = -k * wx
+        a_drag[1, i] = -k * wy
+        a_drag[2, i] = -k * wz
+        acc[0, i] += a_drag[0, i]
+        acc[1, i] += a_drag[1, i]
+        acc[2, i] += a_drag[2, i]
+        rate[i] = 2.0 * k
+
+
+@njit(cache=True)
+def deposit_reaction(pos, a_drag, rate, weight, lo, inv_h, momentum, rate_sum):
+    """The air's share of a half kick: momentum[c] −= weight · a_drag (the reaction of eq 16 [kg m s-1])
+    and rate_sum[c] += weight · rate [kg], for each parcel's cell c of the grid (parcels outside it are
+    skipped). ``weight`` is the parcel mass times the kick's time [kg s]. Serial in parcel order, so
+    the sums are the same bits for any thread count. ``momentum`` (nx, ny, nz, 3), ``rate_sum`` (nx, ny, nz)."""
+    nx, ny, nz = rate_sum.shape
+    mflat = momentum.reshape(-1, 3)
+    rflat = rate_sum.reshape(-1)
+    for i in range(pos.shape[1]):
+        c = flat_cell(pos[0, i], pos[1, i], pos[2, i], lo, inv_h, nx, ny, nz)
+        if c < 0:
+            continue
+        mflat[c, 0] -= weight * a_drag[0, i]
+        mflat[c, 1] -= weight * a_drag[1, i]
+        mflat[c, 2] -= weight * a_drag[2, i]
+        rflat[c] += weight * rate[i]
 
 
 # -- time integration (velocity Verlet: kick, drift, forces, kick) ------------------------------------
@@ -367,7 +410,7 @@ density.__doc__ = density_parallel.__doc__ = _DENSITY_DOC
 
 @njit(inline="always", fastmath=_FAST)
 def _sph_cell(c, pos, vel, inv_rho, p_over_rho, cell_start, nx, ny, nz, lo, mass, re, c_grad, nu, gravity,
-              drag_k, wall_d, wall_n, acc):
+              wall_d, wall_n, acc):
     idx = np.empty(_block_size(c, cell_start, nx, ny, nz), np.int64)
     m = _block_candidates(c, cell_start, nx, ny, nz, pos, lo, re, idx)
     buf = np.empty((8, m), np.float32)
@@ -413,17 +456,16 @@ def _sph_cell(c, pos, vel, inv_rho, p_over_rho, cell_start, nx, ny, nz, lo, mass
             lvy += g * (bv[k] - uy)
             lvz += g * (bw[k] - uz)
         scale_p = -mass * c_grad * inv_rho[i]
-        drag = -drag_k * math.sqrt(ux * ux + uy * uy + uz * uz)
         wall = p_over_rho[i] * wall_pressure_integral(wall_d[i], re)
-        acc[0, i] = scale_p * gpx + scale_v * lvx + gravity[0] + drag * ux + wall * wall_n[0, i]
-        acc[1, i] = scale_p * gpy + scale_v * lvy + gravity[1] + drag * uy + wall * wall_n[1, i]
-        acc[2, i] = scale_p * gpz + scale_v * lvz + gravity[2] + drag * uz + wall * wall_n[2, i]
+        acc[0, i] = scale_p * gpx + scale_v * lvx + gravity[0] + wall * wall_n[0, i]
+        acc[1, i] = scale_p * gpy + scale_v * lvy + gravity[1] + wall * wall_n[1, i]
+        acc[2, i] = scale_p * gpz + scale_v * lvz + gravity[2] + wall * wall_n[2, i]
 
 
 _SPH_DOC = """a_i = −∇p_i/ρ_i + ν∇²u_i + f_i, with (p and 1/ρ from :func:`pressure_terms`)
     eq 12: ∇p_i = Σ_j m (p_i + p_j)/(2 ρ_j) ∇W_p(x_i − x_j)  (the averaged pressure);
     eq 13: ν∇²u_i = ν Σ_j m (u_j − u_i)/ρ_j ∇²W_v(x_i − x_j);
-    eqs 15–16: f = g − k_d |u| u with k_d = ½π(D/2)² ρ_a C_r / (ρ_p V_p);
+    eq 15: f = g (the air resistance of eq 16 is added by :func:`air_drag`);
     the wall (signed distance d, normal n) pushes with (p_i/ρ_i) Φ(d) n.
     Branch-free: q = max(r_e − r, 0) vanishes outside the support, and the self term vanishes
     because r_ii = 0."""
@@ -431,18 +473,18 @@ _SPH_DOC = """a_i = −∇p_i/ρ_i + ν∇²u_i + f_i, with (p and 1/ρ from :fu
 
 @njit(cache=True, fastmath=_FAST)
 def sph_acceleration(pos, vel, inv_rho, p_over_rho, cells, cell_start, dims, lo, mass, re, c_grad, nu, gravity,
-                     drag_k, wall_d, wall_n, acc):
+                     wall_d, wall_n, acc):
     for k in range(cells.shape[0]):
         _sph_cell(cells[k], pos, vel, inv_rho, p_over_rho, cell_start, dims[0], dims[1], dims[2], lo, mass, re,
-                  c_grad, nu, gravity, drag_k, wall_d, wall_n, acc)
+                  c_grad, nu, gravity, wall_d, wall_n, acc)
 
 
 @njit(cache=True, parallel=True, fastmath=_FAST)
 def sph_acceleration_parallel(pos, vel, inv_rho, p_over_rho, cells, cell_start, dims, lo, mass, re, c_grad, nu,
-                              gravity, drag_k, wall_d, wall_n, acc):
+                              gravity, wall_d, wall_n, acc):
     for k in prange(cells.shape[0]):
         _sph_cell(cells[k], pos, vel, inv_rho, p_over_rho, cell_start, dims[0], dims[1], dims[2], lo, mass, re,
-                  c_grad, nu, gravity, drag_k, wall_d, wall_n, acc)
+                  c_grad, nu, gravity, wall_d, wall_n, acc)
 
 
 sph_acceleration.__doc__ = sph_acceleration_parallel.__doc__ = _SPH_DOC
