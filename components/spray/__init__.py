@@ -1,22 +1,26 @@
-"""Splashing spray (paper section 4.2): droplets shed by isolated stream particles, moved by drag.
+"""Splashing spray (paper section 4.2): super-droplets from the stream and the plunge pool, moved by drag.
 
-``drag-particles`` (:class:`DragParticleSpray`) follows the paper's algorithm B2-B3:
+``drag-particles`` (:class:`DragParticleSpray`) follows the paper's algorithm B2–B3 with the water's mass
+and momentum kept:
 
-- B2, generation: each isolated stream particle (port ``isolated_id``, a stable id) sheds
-  ``droplets_per_particle`` droplets once, at its position, with its velocity plus an isotropic Gaussian
-  jitter; the id is then spent and never sheds again. Diameters are fixed or log-normal.
-- B3, motion: eq 17 with the drag of eq 18 against the air velocity u_a (trilinear in the cloud's
-  cell-centred ``air_velocity``; zero when that port is not connected) and the buoyancy-corrected
-  gravity of eq 19, integrated by an unconditionally stable semi-implicit update (see ``kernels``).
-- removal after ``lifetime``, on leaving the cloud grid's box, on entering terrain (signed distance < 0),
-  below the pool surface (optional), and by the particle cap; each cause is counted.
-- for the cloud (section 4.3): per-voxel droplet count n(x) and the mean droplet velocity of each voxel
-  on the cloud grid (nearest-cell deposit; Σ n = droplet count and Σ n·ū = Σ u).
+- B2, generation (``sources``): each isolated stream parcel (a stable id) sheds once, and every parcel
+  that reaches the pool this window (port group ``impacts``) throws up splash drops and mist. Droplets
+  are super-droplets: each carries the water mass it stands for.
+- B3, motion (``kernels``, ``drag``): eq 17 with eq 18's drag, its coefficient a function of the
+  Reynolds number, and eq 19's buoyancy-corrected gravity, against the cloud's air (input
+  ``air_velocity``, trilinear at the droplet). With ``air_coupling: two-way`` the droplets and the air
+  of each voxel are advanced together (point-implicit): the air takes exactly the momentum the
+  droplets lose, published as the force per volume ``spray_drag`` for the cloud.
+- removal after the lifetime of the droplet's kind, on leaving the cloud grid's box, on entering
+  terrain (signed distance < 0), below the pool surface (optional), and by the particle cap; each cause
+  is counted, in droplets and in kg.
+- for the cloud (section 4.3): eq 20's n(x) per voxel (``spray_count``: the droplets' cross-section in
+  units of ``count_cross_section``, so that the cloud does not depend on how many super-droplets carry
+  the water), their mean velocity and their water per voxel.
 """
 
 from __future__ import annotations
 
-import math
 from typing import Literal
 
 import numpy as np
@@ -35,96 +39,168 @@ from kegon.framework.core import (
     readonly,
 )
 
-from . import kernels
+from . import kernels, sources
+from .drag import LAWS
 
 _CAUSES = {kernels.DOMAIN: "domain", kernels.TERRAIN: "terrain", kernels.POOL: "pool",
            kernels.LIFETIME: "lifetime"}
+_KINDS = {sources.SHED: "shed", sources.SPLASH: "splash", sources.MIST: "mist"}
+_ARRAYS = ("pos", "vel", "age", "diam", "mass", "kind_of")  # the live droplets (views into the storage)
+
+
+class SprayParameters(Parameters):
+    """Droplet sources, motion, removal and coupling of the drag-particles spray."""
+
+    # shedding by isolated parcels (the paper)
+    droplets_per_particle: int = param(8, ge=1, le=4096, description="super-droplets shed by each isolated "
+                                                                     "parcel")
+    shed_mass_fraction: float = param(0.01, ge=0.0, le=1.0,
+                                      description="share of an isolated parcel's water it sheds as spray (the "
+                                                  "stream keeps the parcel: it is computed first)")
+    jitter: float = param(1.0, units="m s-1", ge=0.0,
+                          description="standard deviation of each velocity component added at shedding")
+    diameter_distribution: Literal["fixed", "log-normal"] = param(
+        "log-normal", description="shed droplet diameter: all `diameter`, or log-normal with median `diameter` "
+                                  "and log standard deviation `diameter_sigma`")
+    diameter: float = param(2e-4, units="m", ge=1e-6, le=1e-2, description="shed droplet diameter (median)")
+    diameter_sigma: float = param(0.5, ge=0.0, le=3.0, description="standard deviation of ln D (log-normal)")
+    # splash from the plunge pool
+    splash_mass_fraction: float = param(
+        0.05, ge=0.0, le=1.0, description="share of the water reaching the pool that is thrown up as spray at "
+                                          "impact speeds well above splash_speed_threshold (an assumption of "
+                                          "this model, not a measured value)")
+    splash_speed_threshold: float = param(3.0, units="m s-1", ge=0.0,
+                                          description="impact speed below which nothing splashes; the share "
+                                                      "grows as 1 - (threshold / speed)^2")
+    mist_mass_fraction: float = param(0.05, ge=0.0, le=1.0,
+                                      description="share of the splashed water that is fine mist, the rest is "
+                                                  "splash drops")
+    splash_droplet_mass: float = param(0.5, units="kg", gt=0.0,
+                                       description="water carried by one splash super-droplet (a numerical "
+                                                   "choice: fewer, heavier super-droplets are cheaper)")
+    mist_droplet_mass: float = param(0.02, units="kg", gt=0.0, description="water carried by one mist "
+                                                                         "super-droplet (numerical)")
+    splash_diameter_mean: float = param(1.5e-3, units="m", ge=1e-6, le=1e-2,
+                                        description="mean splash drop diameter (gamma distribution)")
+    splash_diameter_shape: float = param(3.0, gt=0.0, le=100.0, description="gamma shape of the splash drops")
+    mist_diameter: float = param(2e-5, units="m", ge=1e-6, le=1e-2, description="median mist diameter")
+    mist_diameter_sigma: float = param(0.5, ge=0.0, le=3.0, description="standard deviation of ln D of the mist")
+    launch_speed_min: float = param(0.1, ge=0.0, le=2.0, description="launch speed / impact speed, lowest")
+    launch_speed_max: float = param(0.5, ge=0.0, le=2.0, description="launch speed / impact speed, highest")
+    launch_elevation_min: float = param(20.0, units="degree", ge=0.0, le=90.0,
+                                        description="launch elevation above the horizontal, lowest")
+    launch_elevation_max: float = param(80.0, units="degree", ge=0.0, le=90.0,
+                                        description="launch elevation above the horizontal, highest")
+    diameter_min: float = param(1e-6, units="m", ge=1e-6, description="drawn diameters are clipped here")
+    diameter_max: float = param(5e-3, units="m", le=1e-2, description="drawn diameters are clipped here")
+    # motion
+    particle_density: float = param(1000.0, units="kg m-3", gt=0.0, description="ρ_p, water")
+    air_density: float = param(1.2, units="kg m-3", gt=0.0,
+                               description="ρ_a in eqs 18-19 where the input air_density is not connected")
+    air_viscosity: float = param(1.81e-5, units="Pa s", gt=0.0, description="μ of air (1.81e-5 at 20 degC)")
+    drag_law: Literal["morrison", "constant"] = param(
+        "morrison", description="C_r of eq 18: Morrison's (2013) fit of a sphere's drag curve (right at every "
+                                "size), or the constant drag_coefficient (the paper)")
+    drag_coefficient: float = param(0.47, gt=0.0, le=10.0, description="C_r with drag_law 'constant'")
+    gravity: float = param(9.81, units="m s-2", ge=0.0, description="|g|, acting along -z")
+    air_coupling: Literal["two-way", "one-way"] = param(
+        "two-way", description="'two-way': droplets and air exchange momentum (spray_drag); 'one-way': the "
+                               "droplets feel the air, the air does not feel them")
+    exchange: Literal["point-implicit", "explicit"] = param(
+        "point-implicit", description="two-way: droplets and the air of a voxel solved together (stable for any "
+                                      "window and load), or the air updated after the droplets (the same "
+                                      "momentum; overshoots where the water outweighs the air)")
+    count_cross_section: float = param(
+        0.25, units="m2", gt=0.0, description="droplet cross-section that counts as one particle in eq 20's n; "
+                                              "0.25 m2 in a 5 m voxel is an extinction of 4e-3 m-1, 1 km "
+                                              "visibility: fog")
+    # removal
+    lifetime: float = param(3.0, units="s", gt=0.0, description="shed and splash droplets are removed at this age")
+    mist_lifetime: float = param(10.0, units="s", gt=0.0, description="mist droplets are removed at this age")
+    max_particles: int = param(262_144, ge=1, le=2**26, description="droplet capacity")
+    cap_policy: Literal["drop-oldest", "skip-new"] = param(
+        "drop-oldest", description="when new droplets would exceed max_particles: remove the oldest droplets to "
+                                   "make room, or do not create the excess new ones (counted as removed by 'cap')")
+    terrain_test: Literal["grid", "exact"] = param(
+        "grid", description="terrain hits from the solid's signed distance sampled once on the cloud grid and "
+                            "interpolated ('grid', fast), or queried at every droplet every step ('exact')")
+    remove_below_pool: bool = param(True, description="remove droplets that fall below solid.pool_level "
+                                                      "(counted as 'pool')")
+    max_step: float | None = param(None, units="s", gt=0.0,
+                                   description="largest substep, for accuracy only: the update is stable for any "
+                                               "step")
+
+    @model_validator(mode="after")
+    def _check(self):
+        problems = []
+        if self.air_density >= self.particle_density:
+            problems.append(f"air_density ({self.air_density} kg m-3) must be below particle_density "
+                            f"({self.particle_density} kg m-3): droplets are heavier than air")
+        if self.diameter_min > self.diameter_max:
+            problems.append(f"diameter_min ({self.diameter_min} m) must not exceed diameter_max "
+                            f"({self.diameter_max} m)")
+        for name in ("diameter", "splash_diameter_mean", "mist_diameter"):
+            value = getattr(self, name)
+            if not self.diameter_min <= value <= self.diameter_max:
+                problems.append(f"{name} ({value} m) must lie in [diameter_min, diameter_max] = "
+                                f"[{self.diameter_min}, {self.diameter_max}] m")
+        for low, high in (("launch_speed_min", "launch_speed_max"), ("launch_elevation_min", "launch_elevation_max")):
+            if getattr(self, low) > getattr(self, high):
+                problems.append(f"{low} ({getattr(self, low)}) must not exceed {high} ({getattr(self, high)})")
+        if problems:
+            raise ValueError("; ".join(problems))
+        return self
 
 
 class DragParticleSpray(Component):
-    """Spray droplets shed by isolated stream particles, moved by quadratic drag and gravity.
+    """Spray super-droplets from isolated parcels and plunge-pool impacts, moved by drag against the air.
 
-    Memory per droplet of capacity: position, velocity, age, diameter (8 float64) and its cell (int64)
-    = 72 B, held for 1.25 x max_particles (slack so that dropping the oldest need not move the block
-    every step), plus 1 B of removal cause: about 91 B, i.e. 24 MB for 262,144. Per cloud cell: the
-    deposit accumulators (int32 count + 3 float64) and a zero air field (3 float32) = 40 B, 20 MB at 80³.
+    Memory per droplet of capacity: position, velocity, age, diameter, mass (9 float64), kind (int8) and
+    cell (int64) = 81 B, held for 1.25 x max_particles (slack so that dropping the oldest need not move
+    the block every step), plus the step's work arrays (air velocity, rate, δ: 56 B): about 160 B, 42 MB
+    for 262,144. Per cloud cell: the exchange and deposit accumulators (13 float64) and the window's δ
+    (3 float64): 128 B, 65 MB at 80³.
     """
 
     kind = "spray"
     impl = "drag-particles"
-
-    class Parameters(Parameters):
-        droplets_per_particle: int = param(8, description="droplets shed by each isolated particle", ge=1,
-                                           le=4096)
-        jitter: float = param(1.0, units="m s-1", ge=0.0,
-                              description="standard deviation of each velocity component added at shedding")
-        diameter_distribution: Literal["fixed", "log-normal"] = param(
-            "log-normal", description="droplet diameter D_p: all equal to `diameter`, or log-normal with "
-                                      "median `diameter` and log standard deviation `diameter_sigma`")
-        diameter: float = param(2e-4, units="m", ge=1e-6, le=1e-2,
-                                description="droplet diameter (the median for log-normal)")
-        diameter_sigma: float = param(0.5, ge=0.0, le=3.0,
-                                      description="standard deviation of ln D_p (log-normal only)")
-        diameter_min: float = param(1e-6, units="m", ge=1e-6, description="log-normal draws are clipped here")
-        diameter_max: float = param(5e-3, units="m", le=1e-2, description="log-normal draws are clipped here")
-        particle_density: float = param(1000.0, units="kg m-3", gt=0.0, description="ρ_p, water")
-        air_density: float = param(1.2, units="kg m-3", gt=0.0,
-                                   description="ρ_a in eqs 18-19 (uniform; the atmosphere's field is not used)")
-        drag_coefficient: float = param(0.47, gt=0.0, le=10.0, description="C_r of eq 18 (0.47: a sphere)")
-        gravity: float = param(9.81, units="m s-2", ge=0.0, description="|g|, acting along -z")
-        lifetime: float = param(3.0, units="s", gt=0.0, description="droplets are removed at this age")
-        max_particles: int = param(262_144, ge=1, le=2**26, description="droplet capacity")
-        cap_policy: Literal["drop-oldest", "skip-new"] = param(
-            "drop-oldest", description="when shedding would exceed max_particles: remove the oldest "
-                                       "droplets to make room, or do not create the excess new ones "
-                                       "(both are counted as generated and removed by 'cap')")
-        terrain_test: Literal["grid", "exact"] = param(
-            "grid", description="terrain hits from the solid's signed distance sampled once on the cloud "
-                                "grid and interpolated trilinearly ('grid', fast), or queried at every "
-                                "droplet every step ('exact')")
-        remove_below_pool: bool = param(True, description="remove droplets that fall below solid.pool_level "
-                                                          "(they join the pool; counted as 'pool')")
-        max_step: float | None = param(None, units="s", gt=0.0,
-                                       description="largest substep, for accuracy only: the update is "
-                                                   "stable for any step")
-
-        @model_validator(mode="after")
-        def _check(self):
-            problems = []
-            if self.air_density >= self.particle_density:
-                problems.append(f"air_density ({self.air_density} kg m-3) must be below particle_density "
-                                f"({self.particle_density} kg m-3): droplets are heavier than air")
-            if self.diameter_min > self.diameter_max:
-                problems.append(f"diameter_min ({self.diameter_min} m) must not exceed diameter_max "
-                                f"({self.diameter_max} m)")
-            elif self.diameter_distribution == "log-normal" and not (
-                    self.diameter_min <= self.diameter <= self.diameter_max):
-                problems.append(f"diameter ({self.diameter} m) must lie in [diameter_min, diameter_max] = "
-                                f"[{self.diameter_min}, {self.diameter_max}] m")
-            if problems:
-                raise ValueError("; ".join(problems))
-            return self
+    Parameters = SprayParameters
 
     inputs = (
-        particles("isolated_id", group="isolated", dtype="int64",
-                  description="stable ids of the stream's isolated particles"),
+        particles("isolated_id", group="isolated", dtype="int64", description="stable ids of the stream's "
+                                                                              "isolated parcels"),
         particles("isolated_position", "m", group="isolated", vector=True),
         particles("isolated_velocity", "m s-1", group="isolated", vector=True),
+        particles("isolated_mass", "kg", group="isolated", required=False,
+                  description="water of each isolated parcel (not connected: a shed droplet is one drop)"),
+        particles("impact_position", "m", group="impacts", vector=True, required=False,
+                  description="where stream parcels reached the pool this window"),
+        particles("impact_velocity", "m s-1", group="impacts", vector=True, required=False),
+        particles("impact_mass", "kg", group="impacts", required=False),
         geometry("cloud_grid", "the cloud's cell-centred core.Grid: the spray's domain and deposit grid"),
         grid_field("air_velocity", "m s-1", vector=True, lag=True, initial=0.0, required=False,
                    description="u_a of eq 18 at the cloud's cell centres (zero when not connected)"),
+        grid_field("air_density", "kg m-3", required=False,
+                   description="ρ_a per voxel: drag and the air's mass (the parameter where not connected)"),
         geometry("solid", "terrain (core.SolidGeometry): droplets entering it are removed", required=False),
     )
     outputs = (
-        grid_field("spray_count", "1", description="droplets per voxel of the cloud grid, n(x)",
-                   long_name="spray droplet count per voxel"),
+        grid_field("spray_count", "1", long_name="spray particles per voxel n(x) of eq 20",
+                   description="the droplets' cross-section per voxel in units of count_cross_section"),
         grid_field("spray_velocity", "m s-1", vector=True, long_name="mean spray droplet velocity per voxel",
-                   description="mean velocity of the droplets in each voxel (0 where empty)"),
+                   description="mass-weighted mean velocity of the droplets in each voxel (0 where empty)"),
+        grid_field("spray_drag", "N m-3", vector=True, long_name="force of the spray on the air per volume",
+                   description="the reaction of eq 18 averaged over the window (zero with one-way coupling)"),
+        grid_field("droplet_water", "kg m-3", long_name="spray water per volume"),
         particles("droplet_position", "m", group="droplets", vector=True, dtype="float32", view="points",
-                  color_by="droplet_diameter"),
+                  color_by="droplet_kind"),
         particles("droplet_velocity", "m s-1", group="droplets", vector=True, dtype="float32"),
         particles("droplet_age", "s", group="droplets", dtype="float32"),
         particles("droplet_diameter", "m", group="droplets", dtype="float32"),
+        particles("droplet_mass", "kg", group="droplets", dtype="float32",
+                  description="water carried by the super-droplet"),
+        particles("droplet_kind", "1", group="droplets", dtype="int8", description="0 shed, 1 splash, 2 mist",
+                  attrs={"flag_values": tuple(_KINDS), "flag_meanings": " ".join(_KINDS.values())}),
     )
 
     # live droplets (views into the storage), oldest first
@@ -132,6 +208,8 @@ class DragParticleSpray(Component):
     vel = property(lambda self: self._vel[self.head:self.head + self.n], doc="velocities (n, 3) [m s-1]")
     age = property(lambda self: self._age[self.head:self.head + self.n], doc="ages (n,) [s]")
     diam = property(lambda self: self._diam[self.head:self.head + self.n], doc="diameters D_p (n,) [m]")
+    mass = property(lambda self: self._mass[self.head:self.head + self.n], doc="water per super-droplet [kg]")
+    kind_of = property(lambda self: self._kind[self.head:self.head + self.n], doc="kinds (n,) int8")
     cell = property(lambda self: self._cell[self.head:self.head + self.n], doc="flat cloud-grid cells (n,)")
 
     # -- lifecycle ---------------------------------------------------------------------------------
@@ -141,80 +219,113 @@ class DragParticleSpray(Component):
         grid = context.inputs.get("cloud_grid")
         if not isinstance(grid, Grid):
             raise ScenarioError(f"{self.name}: input 'cloud_grid' must be a core.Grid, got "
-                                  f"{type(grid).__name__}; connect the cloud's cloud_grid output")
+                                f"{type(grid).__name__}; connect the cloud's cloud_grid output")
         self.grid = grid
+        self.shape = np.asarray(grid.shape, np.int64)
         self.lo = np.asarray(grid.lo, float)
         self.inv_h = 1.0 / np.asarray(grid.spacing, float)
         self.rng = context.rng
         self.solid = context.inputs.get("solid")
-
-        # eqs 17-19 divided by the droplet mass: drag rate k |w| / D_p and buoyancy-corrected gravity
-        self.drag_k = 3.0 * p.air_density * p.drag_coefficient / (4.0 * p.particle_density)
         self.g_eff = np.array([0.0, 0.0, -p.gravity * (p.particle_density - p.air_density) / p.particle_density])
+        self.law = LAWS[p.drag_law]
+        self.lifetimes = np.array([p.lifetime, p.lifetime, p.mist_lifetime]) * (1.0 - 1e-9)  # absorb rounding
+        self._setup_terrain()
 
-        # terrain: signed distance sampled once at the cloud's cell centres (terrain_test = "grid")
-        self.pool_level = -math.inf
+        cap = p.max_particles
+        room = cap + max(cap // 4, 1)
+        self._pos, self._vel = np.zeros((room, 3)), np.zeros((room, 3))
+        self._age, self._diam, self._mass = np.zeros(room), np.zeros(room), np.zeros(room)
+        self._kind = np.zeros(room, np.int8)
+        self._cell = np.zeros(room, np.int64)   # each droplet's grid cell (derived: not in the state)
+        self.cause = np.zeros(cap, np.int8)
+        self._ua, self._lam, self._delta = np.zeros((cap, 3)), np.zeros(cap), np.zeros((cap, 3))
+        self.head, self.n = 0, 0
+        self.spent = np.zeros(0, np.int64)      # sorted ids of isolated parcels that have shed
+        self.generated = np.zeros(3, np.int64)  # per kind (shed, splash, mist)
+        self.generated_mass = np.zeros(3)
+        self.removed = np.zeros(kernels.N_CAUSES, np.int64)
+        self.removed_mass = np.zeros(kernels.N_CAUSES)
+        self.removed_cap, self.removed_cap_mass = 0, 0.0
+        self.splashed = 0.0                     # expected splash water of the impacts so far [kg]
+        cells = int(np.prod(grid.shape))
+        self.m_air = np.full(cells, p.air_density * grid.cell_volume)
+        self.rho_air = np.full(cells, p.air_density)
+        self.zero_air = np.zeros((*grid.shape, 3), np.float32)
+        self.air = self.zero_air
+        self._beta, self._s, self._dcell = np.zeros(cells), np.zeros((cells, 3)), np.zeros((cells, 3))
+        self._count_acc, self._mass_acc, self._mom_acc = np.zeros(cells), np.zeros(cells), np.zeros((cells, 3))
+        self.dair = np.zeros((cells, 3))        # the window's air velocity change per cell [m s-1]
+        self.window_time = 0.0
+        self.pending = False
+        self._outputs = None
+
+    def _setup_terrain(self):
+        """The terrain's signed distance sampled once at the cloud's cell centres (terrain_test 'grid')."""
+        p, g = self.params, self.grid
+        self.pool_level = -np.inf
         self.sdf = np.zeros((1, 1, 1), np.float32)
         if self.solid is not None:
             if p.remove_below_pool:
                 self.pool_level = float(self.solid.pool_level)
             if p.terrain_test == "grid":
-                self.sdf = self._sdf_at_centres()
+                x, y, z = np.meshgrid(g.centers(0), g.centers(1), g.centers(2), indexing="ij")
+                d, _ = self.solid.signed_distance(np.stack([x.ravel(), y.ravel(), z.ravel()], axis=1))
+                self.sdf = np.ascontiguousarray(np.asarray(d, np.float32).reshape(g.shape))
         # cells where the sampled distance may be negative (only there is it interpolated)
-        self.sdf_cells = (kernels.terrain_cells(self.sdf) if self.sdf.shape == tuple(grid.shape)
-                          else np.zeros(int(np.prod(grid.shape)), np.int8))
-
-        # droplet storage: the live droplets are the block [head, head + n), oldest first; dropping the
-        # oldest moves head, and the block is moved back to 0 only when the slack behind it is used up
-        cap = p.max_particles
-        room = cap + max(cap // 4, 1)
-        self._pos = np.zeros((room, 3))
-        self._vel = np.zeros((room, 3))
-        self._age = np.zeros(room)
-        self._diam = np.zeros(room)
-        self._cell = np.zeros(room, np.int64)   # each droplet's grid cell (derived: not in the state)
-        self.cause = np.zeros(cap, np.int8)
-        self.head = 0
-        self.n = 0
-        self.spent = np.zeros(0, np.int64)      # sorted ids of isolated particles that have shed
-        self.generated = 0
-        self.removed = np.zeros(kernels.N_CAUSES, np.int64)
-        self.removed_cap = 0
-        self.zero_air = np.zeros((*grid.shape, 3), np.float32)
-        self.air = self.zero_air
-        self.pending_shed = False
-        cells = int(np.prod(grid.shape))
-        self._count_acc = np.zeros(cells, np.int32)       # deposit accumulators, zero between deposits
-        self._momentum_acc = np.zeros((cells, 3))
-        self._outputs = None
+        self.sdf_cells = (kernels.terrain_cells(self.sdf) if self.sdf.shape == tuple(g.shape)
+                          else np.zeros(int(np.prod(g.shape)), np.int8))
 
     def set_inputs(self, values):
         super().set_inputs(values)
         if "air_velocity" in values:
             self.air = self._air_field(values["air_velocity"])
-        if "isolated_id" in values:
-            self.pending_shed = True
+        if values.get("air_density") is not None:
+            rho = np.asarray(values["air_density"], float)
+            if rho.shape != tuple(self.grid.shape):
+                raise SimulationError(f"{self.name}: air_density has shape {rho.shape}, expected "
+                                      f"{tuple(self.grid.shape)} (the cloud_grid's cells)")
+            self.rho_air = np.ascontiguousarray(rho.ravel())
+            self.m_air = self.rho_air * self.grid.cell_volume
+        self.pending = True          # this window's isolated parcels and impacts are still to be used
+        self.dair = np.zeros_like(self.dair)
+        self.window_time = 0.0
+        self._outputs = None
 
     def do_step(self, t, dt):
-        p = self.params
         if dt < 0:
             raise SimulationError(f"{self.name}: negative time step dt={dt} s")
-        # B2: isolated particles not yet spent shed their droplets (once per window's input)
-        if self.pending_shed:
-            self._shed()
-            self.pending_shed = False
-        # B3, eq 17: drag against u_a (eq 18) and buoyancy-corrected gravity (eq 19); flag removals
-        terrain_on_grid = self.solid is not None and p.terrain_test == "grid"
-        lifetime = p.lifetime * (1.0 - 1e-9)  # ages are sums of steps: absorb their rounding
-        kernels.advance_droplets(self.pos, self.vel, self.age, self.diam, self.n, self.air, self.sdf,
-                                 self.sdf_cells, terrain_on_grid, self.lo, self.inv_h, self.drag_k, self.g_eff,
-                                 float(dt), lifetime, self.pool_level, self.cell, self.cause)
-        if self.solid is not None and p.terrain_test == "exact":
-            self._flag_terrain_exact()
-        # removal: lifetime, domain, terrain, pool (the survivors keep their order)
-        self.n = kernels.compact(self.pos, self.vel, self.age, self.diam, self.cell, self.n, self.cause,
-                                 self.removed)
+        # B2: new droplets from the isolated parcels and the impacts (once per window's input)
+        if self.pending:
+            self._generate()
+            self.pending = False
+        # B3, eqs 17-19 with the air of each voxel (point-implicit), then removals
+        self._step_droplets(float(dt))
+        self.window_time += dt
         self._outputs = None
+
+    def _step_droplets(self, dt):
+        p, n = self.params, self.n
+        if n == 0:
+            return
+        ua, lam, delta = self._ua[:n], self._lam[:n], self._delta[:n]
+        kernels.rates(self.pos, self.vel, self.diam, self.cell, n, self.air, self.dair, self.rho_air, self.lo,
+                      self.inv_h, p.air_viscosity, p.particle_density, self.law, p.drag_coefficient, self.g_eff,
+                      dt, ua, lam)
+        if p.air_coupling == "two-way":
+            kernels.exchange(self.vel, self.mass, self.cell, n, ua, lam, self.g_eff, dt, self.m_air,
+                             p.exchange == "point-implicit", self._beta, self._s, self._dcell, self.dair, delta)
+        else:
+            delta[...] = 0.0
+        terrain_on_grid = self.solid is not None and p.terrain_test == "grid"
+        kernels.move(self.pos, self.vel, self.age, self.kind_of, n, ua, lam, delta, self.sdf, self.sdf_cells,
+                     terrain_on_grid, self.lo, self.inv_h, self.shape, self.g_eff, dt, self.lifetimes,
+                     self.pool_level, self.cell, self.cause)
+        if self.solid is not None and p.terrain_test == "exact":
+            d, _ = self.solid.signed_distance(self.pos)
+            hit = (np.asarray(d) < 0.0) & (self.cause[:n] == kernels.KEEP)
+            self.cause[:n][hit] = kernels.TERRAIN
+        self.n = kernels.compact(self.pos, self.vel, self.age, self.diam, self.mass, self.kind_of, self.cell, n,
+                                 self.cause, self.removed, self.removed_mass)
 
     def get_outputs(self):
         if self._outputs is None:
@@ -222,10 +333,13 @@ class DragParticleSpray(Component):
         return dict(self._outputs)
 
     def get_state(self):
-        return {"position": self.pos.copy(), "velocity": self.vel.copy(), "age": self.age.copy(),
-                "diameter": self.diam.copy(), "spent": self.spent.copy(), "generated": self.generated,
-                "removed": self.removed.copy(), "removed_cap": self.removed_cap,
-                "rng": self.rng.bit_generator.state}
+        state = {name: getattr(self, name).copy() for name in _ARRAYS}
+        state.update(spent=self.spent.copy(), generated=self.generated.copy(),
+                     generated_mass=self.generated_mass.copy(), removed=self.removed.copy(),
+                     removed_mass=self.removed_mass.copy(), removed_cap=self.removed_cap,
+                     removed_cap_mass=self.removed_cap_mass, splashed=self.splashed, dair=self.dair.copy(),
+                     window_time=self.window_time, rng=self.rng.bit_generator.state)
+        return state
 
     def set_state(self, state):
         n = len(state["age"])
@@ -233,39 +347,63 @@ class DragParticleSpray(Component):
             raise SimulationError(f"{self.name}: state holds {n} droplets, more than max_particles="
                                   f"{self.params.max_particles}; raise max_particles")
         self.head, self.n = 0, n
-        self._pos[:n] = state["position"]
-        self._vel[:n] = state["velocity"]
-        self._age[:n] = state["age"]
-        self._diam[:n] = state["diameter"]
+        for name in _ARRAYS:
+            getattr(self, name)[...] = state[name]
         kernels.cell_index(self.pos, n, self.lo, self.inv_h, *self.grid.shape, self.cell)
         self.spent = np.array(state["spent"], np.int64)
-        self.generated = int(state["generated"])
-        self.removed = np.array(state["removed"], np.int64)
-        self.removed_cap = int(state["removed_cap"])
+        for name in ("generated", "generated_mass", "removed", "removed_mass", "dair"):
+            setattr(self, name, np.array(state[name], copy=True))
+        self.removed_cap, self.removed_cap_mass = int(state["removed_cap"]), float(state["removed_cap_mass"])
+        self.splashed, self.window_time = float(state["splashed"]), float(state["window_time"])
         self.rng.bit_generator.state = state["rng"]
         self._outputs = None
 
     def max_dt(self):
-        return self.params.max_step  # None: the drag update is unconditionally stable
+        return self.params.max_step  # None: the update is unconditionally stable
 
     def diagnostics(self):
-        """Cumulative droplet budget: generated - Σ removed = present."""
-        out = {"generated": float(self.generated), "present": float(self.n),
-               "removed_cap": float(self.removed_cap), "spent_sources": float(self.spent.size)}
+        """Cumulative budgets (droplets and kg): generated − Σ removed = present; the window's momentum
+        given to the air [kg m s-1]."""
+        mass = float(self.mass.sum())
+        out = {"generated": float(self.generated.sum()), "present": float(self.n),
+               "generated_mass": float(self.generated_mass.sum()), "present_mass": mass,
+               "removed_cap": float(self.removed_cap), "removed_cap_mass": float(self.removed_cap_mass),
+               "spent_sources": float(self.spent.size), "splashed_mass": self.splashed}
+        for code, kind in _KINDS.items():
+            out[f"generated_{kind}"] = float(self.generated[code])
+            out[f"generated_{kind}_mass"] = float(self.generated_mass[code])
+            out[f"present_{kind}"] = float(np.count_nonzero(self.kind_of == code))
         for code, cause in _CAUSES.items():
             out[f"removed_{cause}"] = float(self.removed[code])
+            out[f"removed_{cause}_mass"] = float(self.removed_mass[code])
+        impulse = (self.dair * self.m_air[:, None]).sum(axis=0)
+        for a, axis in enumerate("xyz"):
+            out[f"air_momentum_{axis}"] = float(impulse[a])
         return out
 
     # -- B2: generation ----------------------------------------------------------------------------
+    def _generate(self):
+        values = self.input_values
+        batches = [self._shed()]
+        if values.get("impact_mass") is not None:
+            batch, water = sources.splash(self.params, self.rng, np.asarray(values["impact_position"]).reshape(-1, 3),
+                                          np.asarray(values["impact_velocity"]).reshape(-1, 3),
+                                          np.asarray(values["impact_mass"]).ravel())
+            self.splashed += water
+            batches.append(batch)
+        self._insert(sources.Batch.concat(batches))
+
     def _shed(self):
-        ids = np.asarray(self.input_values.get("isolated_id", np.zeros(0, np.int64)), np.int64).ravel()
+        values = self.input_values
+        ids = np.asarray(values.get("isolated_id", np.zeros(0, np.int64)), np.int64).ravel()
         if ids.size == 0:
-            return
-        position = np.asarray(self.input_values["isolated_position"], float).reshape(-1, 3)
-        velocity = np.asarray(self.input_values["isolated_velocity"], float).reshape(-1, 3)
-        if not (len(position) == len(velocity) == len(ids)):
-            raise SimulationError(f"{self.name}: isolated_id, isolated_position and isolated_velocity have "
-                                  f"{len(ids)}, {len(position)}, {len(velocity)} rows; they must agree")
+            return sources.Batch.empty()
+        position = np.asarray(values["isolated_position"], float).reshape(-1, 3)
+        velocity = np.asarray(values["isolated_velocity"], float).reshape(-1, 3)
+        mass = values.get("isolated_mass")
+        if not (len(position) == len(velocity) == len(ids)) or (mass is not None and len(mass) != len(ids)):
+            raise SimulationError(f"{self.name}: the isolated group's arrays have {len(ids)}, {len(position)}, "
+                                  f"{len(velocity)} rows (id, position, velocity); they must agree")
         # new sources: ids not spent yet, each once, in id order (independent of the stream's ordering)
         order = np.argsort(ids, kind="stable")
         sorted_ids = ids[order]
@@ -277,56 +415,61 @@ class DragParticleSpray(Component):
         seen[seen] = self.spent[at[seen]] == new_ids[seen]
         new_ids, first, at = new_ids[~seen], first[~seen], at[~seen]
         if new_ids.size == 0:
-            return
+            return sources.Batch.empty()
         self.spent = np.insert(self.spent, at, new_ids)  # stays sorted
+        parcel_mass = None if mass is None else np.asarray(mass, float).ravel()[first]
+        return sources.shed(self.params, self.rng, position[first], velocity[first], parcel_mass)
 
-        p = self.params
-        k = p.droplets_per_particle
-        m = new_ids.size * k
-        src = np.repeat(first, k)
-        new_pos = position[src]
-        new_vel = velocity[src] + p.jitter * self.rng.standard_normal((m, 3))
-        new_diam = self._draw_diameters(m)
-        self.generated += m
-        self._insert(new_pos, new_vel, new_diam)
-
-    def _draw_diameters(self, m):
-        p = self.params
-        if p.diameter_distribution == "fixed":
-            return np.full(m, p.diameter)
-        d = p.diameter * np.exp(p.diameter_sigma * self.rng.standard_normal(m))
-        return np.clip(d, p.diameter_min, p.diameter_max)
-
-    def _insert(self, new_pos, new_vel, new_diam):
-        """Append droplets (age 0) after the live ones, applying the cap policy."""
-        cap, n, m = self.params.max_particles, self.n, len(new_diam)
+    def _insert(self, batch):
+        """Append droplets (age 0) after the live ones, applying the cap policy; droplets born outside
+        the grid are removed at once (cause 'domain')."""
+        if not len(batch):
+            return
+        np.add.at(self.generated, batch.kind, 1)
+        np.add.at(self.generated_mass, batch.kind, batch.mass)
+        cells = np.empty(len(batch), np.int64)
+        kernels.cell_index(batch.position, len(batch), self.lo, self.inv_h, *self.grid.shape, cells)
+        outside = cells < 0
+        if outside.any():
+            self.removed[kernels.DOMAIN] += int(outside.sum())
+            self.removed_mass[kernels.DOMAIN] += float(batch.mass[outside].sum())
+        keep = ~outside
+        arrays = [batch.position[keep], batch.velocity[keep], batch.diameter[keep], batch.mass[keep],
+                  batch.kind[keep], cells[keep]]
+        cap, n, m = self.params.max_particles, self.n, len(arrays[0])
         excess = n + m - cap
         if excess > 0:
-            self.removed_cap += excess
             if self.params.cap_policy == "skip-new":
+                self._count_cap(arrays[3][m - excess:])
+                arrays = [a[:m - excess] for a in arrays]
                 m -= excess
-                new_pos, new_vel, new_diam = new_pos[:m], new_vel[:m], new_diam[:m]
             else:  # drop-oldest: the live block is in creation order, the oldest first
                 old = min(excess, n)
+                self._count_cap(self.mass[:old])
                 self.head += old
                 n -= old
                 if excess > old:  # more new droplets than the capacity: keep the last ones
                     drop = excess - old
-                    new_pos, new_vel, new_diam = new_pos[drop:], new_vel[drop:], new_diam[drop:]
+                    self._count_cap(arrays[3][:drop])
+                    arrays = [a[drop:] for a in arrays]
                     m -= drop
         self.n = n
+        storage = (self._pos, self._vel, self._age, self._diam, self._mass, self._kind, self._cell)
         if self.head + n + m > len(self._age):  # no room behind the block: move it to the front
-            for a in (self._pos, self._vel, self._age, self._diam, self._cell):
+            for a in storage:
                 a[:n] = a[self.head:self.head + n]  # numpy copies overlapping ranges correctly
             self.head = 0
         end = self.head + n
-        self._pos[end:end + m] = new_pos
-        self._vel[end:end + m] = new_vel
-        self._age[end:end + m] = 0.0
-        self._diam[end:end + m] = new_diam
+        pos, vel, diam, mass, kind, cell = arrays
+        for target, value in zip(storage, (pos, vel, 0.0, diam, mass, kind, cell)):
+            target[end:end + m] = value
         self.n = n + m
 
-    # -- inputs and terrain ------------------------------------------------------------------------
+    def _count_cap(self, masses):
+        self.removed_cap += len(masses)
+        self.removed_cap_mass += float(np.sum(masses))
+
+    # -- inputs ------------------------------------------------------------------------------------
     def _air_field(self, value):
         shape = (*self.grid.shape, 3)
         arr = np.asarray(value)
@@ -337,36 +480,30 @@ class DragParticleSpray(Component):
                                   f"cloud_grid's cells x 3); connect the cloud's air_velocity on the same grid")
         return np.ascontiguousarray(arr, dtype=np.float32)
 
-    def _sdf_at_centres(self):
-        g = self.grid
-        x, y, z = np.meshgrid(g.centers(0), g.centers(1), g.centers(2), indexing="ij")
-        pts = np.stack([x.ravel(), y.ravel(), z.ravel()], axis=1)
-        d, _ = self.solid.signed_distance(pts)
-        return np.ascontiguousarray(np.asarray(d, np.float32).reshape(g.shape))
-
-    def _flag_terrain_exact(self):
-        n = self.n
-        if n == 0:
-            return
-        d, _ = self.solid.signed_distance(self.pos)
-        hit = (np.asarray(d) < 0.0) & (self.cause[:n] == kernels.KEEP)
-        self.cause[:n][hit] = kernels.TERRAIN
-
     # -- outputs for the cloud ---------------------------------------------------------------------
     def _deposit_and_publish(self):
-        n = self.n
-        count = np.zeros(self.grid.shape, np.float32)
-        mean_velocity = np.zeros((*self.grid.shape, 3), np.float32)
-        inside = kernels.deposit(self.vel, self.cell, n, self._count_acc, self._momentum_acc, count,
-                                 mean_velocity)
+        p, n, shape = self.params, self.n, tuple(self.grid.shape)
+        count, water = np.zeros(shape, np.float32), np.zeros(shape, np.float32)
+        mean_velocity = np.zeros((*shape, 3), np.float32)
+        inside = kernels.deposit(self.vel, self.diam, self.mass, self.cell, n, p.particle_density,
+                                 1.0 / p.count_cross_section, self._count_acc, self._mass_acc, self._mom_acc,
+                                 count, mean_velocity, water)
         if inside != n:
             raise SimulationError(f"{self.name}: {n - inside} of {n} droplets lie outside the cloud grid "
                                   f"after removal; this is a bug in the domain test")
+        water /= np.float32(self.grid.cell_volume)
+        # the mean force over the window: the air's momentum change m_air δ over (window · V)
+        per = 1.0 / (max(self.window_time, 1e-300) * self.grid.cell_volume)
+        drag = (self.dair * (self.m_air * per)[:, None]).reshape(*shape, 3).astype(np.float32)
         return {
             "spray_count": readonly(count, copy=False),
             "spray_velocity": readonly(mean_velocity, copy=False),
+            "spray_drag": readonly(drag, copy=False),
+            "droplet_water": readonly(water, copy=False),
             "droplet_position": readonly(self.pos.astype(np.float32), copy=False),
             "droplet_velocity": readonly(self.vel.astype(np.float32), copy=False),
             "droplet_age": readonly(self.age.astype(np.float32), copy=False),
             "droplet_diameter": readonly(self.diam.astype(np.float32), copy=False),
+            "droplet_mass": readonly(self.mass.astype(np.float32), copy=False),
+            "droplet_kind": readonly(self.kind_of.copy(), copy=False),
         }

@@ -3,7 +3,8 @@
 The scene: an 80³ cloud grid over a 160 m box with a swirling air velocity field, a floor plane as the
 terrain (grid-sampled signed distance), N droplets filled at the start, and each step a trickle of new
 isolated particles (1 % of N droplets) shed into the full capacity (cap policy drop-oldest), so the
-step does generation, drag with trilinear air sampling, removal, compaction and the deposit. By default
+step does generation, drag with trilinear air sampling and the point-implicit exchange with the air,
+removal, compaction and the deposit. By default
 the sources are spread uniformly over the box (8 droplets each, stored together): memory access is far
 less coherent than in real spray, so this is a pessimistic case; ``--sources sheet`` puts them in a
 falling sheet 10 m x 40 m x 140 m instead.
@@ -56,7 +57,9 @@ def _sources(rng, ids, lo, hi, layout="uniform"):
         position = rng.uniform(lo + (10.0, 60.0, 10.0), lo + (20.0, 100.0, 150.0), (n, 3))
     else:
         position = rng.uniform(lo + 10.0, hi - 10.0, (n, 3))
-    return {"isolated_id": ids, "isolated_position": position, "isolated_velocity": rng.normal(0.0, 5.0, (n, 3))}
+    # 8 kg: the paper-scale stream's 0.2 m parcels, so that the droplets' push on the air is of that scale
+    return {"isolated_id": ids, "isolated_position": position, "isolated_velocity": rng.normal(0.0, 5.0, (n, 3)),
+            "isolated_mass": np.full(n, 8.0)}
 
 
 def run(particles: int, steps: int, grid_n: int = 80, dt: float = 0.002, seed: int = 0,
