@@ -104,6 +104,9 @@ class SweepConfig(_Model):
         "auto", description="sources computed once and replayed in every variant: auto (those the sweep "
         "changes neither directly nor through their static inputs), none, or a list of names (you state that "
         "the sweep's changes do not reach them)")
+    seeds: Literal["shared", "spawn"] = Field(
+        "shared", description="shared: every variant runs with the scenario's seed, so that the variants differ "
+        "only by what is swept; spawn: an independent seed per variant")
 
 
 class Scenario(_Model):

@@ -11,7 +11,7 @@ to compare, each a list of ``--set`` overrides::
     settings:
       - {name: jacobi-40, set: [components.cloud.params.pressure_solver=jacobi]}
     compare:
-      measures: [measures.soaring_height, measures.spreading_share, measures.cloud_mass]
+      measures: [measures.soaring_height, measures.beyond_crest_share, measures.visible_mass]
       field: cloud.cloud_density
 
 Each setting runs alone in a fresh process (one at a time, so that timings do not disturb each other),

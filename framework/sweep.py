@@ -4,7 +4,9 @@ A LocalCluster by default; ``--scheduler ADDRESS`` uses an existing cluster, so 
 runs on many machines. The runner is written against ``concurrent.futures.Executor``.
 
 - Variants: every combination (``mode: grid``) or element-wise (``mode: zip``) of the swept values;
-  each gets its own run directory ``<out>/<variant>/`` and its own seed (SeedSequence.spawn).
+  each gets its own run directory ``<out>/<variant>/``. Every variant runs with the scenario's seed
+  (``sweep.seeds: shared``), so that they differ only by what is swept; ``seeds: spawn`` gives each
+  its own (SeedSequence.spawn), and sweeping ``seed`` itself repeats a variant with other draws.
 - Components fed by nothing (sources, e.g. the stream) whose parameters are not swept are computed
   once and replayed in every variant (``sweep.replay: auto``); the runner says so. A source that
   receives static inputs which the sweep changes (the stream sees the terrain) is replayed only
@@ -95,7 +97,8 @@ def _variant_data(setup: api.Setup, values: dict[str, Any], seed: int, replay_di
     data.pop("sweep", None)
     for path, value in values.items():
         set_dotted(data, path.split("."), value)
-    data["seed"] = seed
+    if "seed" not in values:
+        data["seed"] = seed
     for name in sources:
         data["components"][name] = {"kind": data["components"][name]["kind"], "impl": "replay",
                                     "params": {"path": str(replay_dir), "component": name}}
@@ -179,7 +182,10 @@ def sweep(source: str | Path, *, out: str | Path | None = None, overrides: list[
             api.run(_source_run(setup, sources), out=replay_dir, progress=progress, force=True)
         else:
             say(f"  reusing {replay_dir}")
-    seeds = [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(setup.scenario.seed).spawn(len(values))]
+    if setup.scenario.sweep.seeds == "spawn":
+        seeds = [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(setup.scenario.seed).spawn(len(values))]
+    else:
+        seeds = [setup.scenario.seed] * len(values)
     jobs = []
     for i, vals in enumerate(values):
         name = variant_name(i, vals)

@@ -18,17 +18,18 @@ components:
     params: {rock: {toe_x: 70.0, width: 110.0, height: 40.0, slope_deg: 60.0}}
   atmosphere:
     impl: vapor-density
-    params: {buoyancy_model: balanced, surface_temperature: -5.0, surface_vapor_pressure: 3.2,
-             cloud_temperature_offset: 6.0}
+    params: {buoyancy_model: balanced, surface_temperature: -5.0, surface_vapor_pressure: 3.2}
   stream:
     impl: sph
-    params: {spacing: 0.5, flow_rate: 24.0, lip_width: 8.0, entry_velocity: 2.0, max_particles: 40000}
+    params: {spacing: 0.5, flow_rate: 24.0, lip_width: 8.0, entry_velocity: 2.0, max_particles: 40000,
+             prefill: true, air_coupling: two-way}
   spray:
     impl: drag-particles
-    params: {droplets_per_particle: 16, diameter: 5.0e-4, lifetime: 3.0, max_particles: 100000}
+    params: {droplets_per_particle: 16, diameter: 5.0e-4, lifetime: 3.0, max_particles: 100000,
+             air_viscosity: 1.69e-5}
   cloud:
     impl: stable-fluids
-    params: {grid: [48, 32, 40], beta: 500.0, spray_velocity_weight: 0.5, cloud_lifetime: 10.0}
+    params: {grid: [48, 32, 40], beta: 500.0, cloud_lifetime: 10.0}
   measures:
     kind: analysis
     impl: cloud-measures

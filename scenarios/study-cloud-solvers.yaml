@@ -21,6 +21,6 @@ settings:
   - {name: 48x32x40-maccormack, set: [components.cloud.params.advection=maccormack]}
   - {name: 64x44x54-mgpcg-1e-5, set: ["components.cloud.params.grid=[64,44,54]"]}
 compare:
-  measures: [measures.cloud_mass, measures.soaring_height, measures.spreading_share]
-  absolute: [measures.spreading_share]
+  measures: [measures.visible_mass, measures.soaring_height, measures.crest_transport, measures.beyond_crest_share]
+  absolute: [measures.beyond_crest_share]
   field: cloud.cloud_density

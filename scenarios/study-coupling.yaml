@@ -16,6 +16,6 @@ settings:
   - {name: implicit-20ms, set: [time.window=0.02, coupling.scheme=implicit, coupling.tolerance=1e-3,
                                 coupling.max_iterations=4]}
 compare:
-  measures: [measures.cloud_mass, measures.soaring_height, measures.spreading_share]
-  absolute: [measures.spreading_share]
+  measures: [measures.visible_mass, measures.soaring_height, measures.crest_transport, measures.beyond_crest_share]
+  absolute: [measures.beyond_crest_share]
   field: cloud.cloud_density

@@ -17,6 +17,6 @@ settings:
   - {name: ballistic-0.3m, set: [components.stream.impl=ballistic, components.stream.params.spacing=0.3]}
   - {name: sph-0.5m-spray-cap-5000, set: [components.spray.params.max_particles=5000]}
 compare:
-  measures: [measures.cloud_mass, measures.soaring_height, measures.spreading_share]
-  absolute: [measures.spreading_share]
+  measures: [measures.visible_mass, measures.soaring_height, measures.crest_transport, measures.beyond_crest_share]
+  absolute: [measures.beyond_crest_share]
   field: cloud.cloud_density

@@ -113,6 +113,31 @@ def test_balanced_model_in_a_cloud():
     assert cold.get_outputs()["buoyancy"][1, 1, k] < 0.0
 
 
+def test_liquid_water_weighs_the_air_down():
+    """The balanced model with the input liquid_water L [kg m-3]: the voxel weighs ρ + L, so b = −g L / (ρ + L)
+    without cloud, and the moist density plus L inside a cloud; the default temperature offset is 0."""
+    assert Params().cloud_temperature_offset == 0.0
+    comp = make(SMALL, buoyancy_model="balanced", surface_temperature=15.0, surface_vapor_pressure=8.0)
+    cloud = np.zeros(SMALL.shape, np.float32)
+    cloud[1, 1, 3] = 2000.0
+    liquid = np.zeros(SMALL.shape, np.float32)
+    liquid[0, 0, 5] = 2e-3                      # 2 g m-3, a dense fog, in clear air
+    liquid[1, 1, 3] = 5e-3                      # and in the saturated voxel
+    comp.set_inputs({"cloud_density": cloud, "liquid_water": liquid})
+    comp.do_step(0.0, 0.01)
+    out = comp.get_outputs()
+    t_c, p, e, rho_a = comp.column()
+    rho = rho_a[5] + 2e-3
+    assert out["air_density"][0, 0, 5] == pytest.approx(rho, rel=1e-6)
+    assert out["buoyancy"][0, 0, 5] == pytest.approx(G * (rho_a[5] - rho) / rho, rel=1e-4)
+    rho_v = moist_air_density(t_c[3], p[3], saturation_vapor_pressure(t_c[3])) + 5e-3
+    assert out["air_density"][1, 1, 3] == pytest.approx(rho_v, rel=1e-6)
+    assert out["buoyancy"][1, 1, 3] < 0.0      # 5 g m-3 of water outweighs the vapour's lift (4.1 g m-3 here)
+    with pytest.raises(SimulationError, match="liquid_water"):
+        comp.set_inputs({"liquid_water": -liquid})
+        comp.do_step(0.0, 0.01)
+
+
 def test_paper_eq31_between_a_voxel_and_the_one_above():
     comp = make(SMALL, buoyancy_model="paper", lapse_rate=0.0065)
     out = comp.get_outputs()

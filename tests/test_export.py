@@ -106,7 +106,9 @@ def test_pvd_series_give_paraview_the_time_steps(exported):
     assert np.allclose(whole.time_values, TIMES)
     whole.set_active_time_point(3)
     parts = whole.read()
-    assert len(parts) == 5   # fields, three particle sets, terrain
+    with netCDF4.Dataset(run.run_dir / "particles.nc") as nc:
+        sets = sum(len(group.groups) for group in nc.groups.values())
+    assert sets == 4 and len(parts) == 1 + sets + 1   # fields, the particle sets, terrain
     assert {type(p).__name__ for p in parts} == {"ImageData", "PolyData"}
     files = {d.get("file") for d in ET.parse(out / "vtk" / "run.pvd").getroot().iter("DataSet")}
     assert all((out / "vtk" / f).exists() for f in files)

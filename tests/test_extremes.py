@@ -32,7 +32,7 @@ def bounded(sim):
             if isinstance(value, np.ndarray) and value.dtype.kind == "f":
                 assert np.isfinite(value).all(), f"{name}.{port}"
     m = sim.published["measures"]
-    assert 0 <= float(m["spreading_share"]) <= 1
+    assert 0 <= float(m["beyond_crest_share"]) <= 1
     assert -1 <= float(m["soaring_height"]) <= 300
     vel = sim.published["cloud"]["air_velocity"]
     assert np.abs(vel).max() < 200.0, "air faster than the falling water: energy grew"
@@ -71,6 +71,23 @@ def test_caps_reached():
     assert sim.published["stream"]["water_id"].size <= 6
     assert sim.published["spray"]["droplet_position"].shape[0] <= 10
     assert sim.record.diagnostics["spray"]["removed_cap"] > 0
+
+
+@pytest.mark.parametrize("diameter", [1e-6, 5e-3])
+@pytest.mark.parametrize("factor", [1.0, 10.0])
+def test_every_droplet_one_micron_or_five_millimetres(diameter, factor):
+    """All droplets (shed, splash, mist) of one size, 1 µm (response time 3 ns) or 5 mm (about 1 s),
+    at the nominal window and 10 times it: bounded, and the air no faster than the water."""
+    window = NOMINAL_WINDOW * factor
+    data = tiny_falls(end=max(0.4, 4 * window), window=window)
+    data["components"]["spray"]["params"].update({
+        "diameter_distribution": "fixed", "diameter": diameter, "splash_diameter_mean": diameter,
+        "splash_diameter_shape": 100.0, "mist_diameter": diameter, "mist_diameter_sigma": 0.0,
+        "diameter_min": 1e-6, "diameter_max": 5e-3})
+    sim = run(data)
+    bounded(sim)
+    drops = sim.published["spray"]["droplet_diameter"]
+    assert drops.size > 0 and np.allclose(drops, diameter, rtol=0.5)
 
 
 @pytest.mark.parametrize("rock", [{"height": 0.0}, {"slope_deg": 90.0}, {"slope_deg": 1.0, "height": 1.0}])
@@ -136,10 +153,10 @@ def _spray_cloud(positions, velocities, jitter=1.0):
     spray.setup(Context("spray", rng, 0.04, inputs={"cloud_grid": grid, "solid": solid}))
     n = len(positions)
     spray.set_inputs({"isolated_id": np.arange(n, dtype=np.int64), "isolated_position": positions,
-                      "isolated_velocity": velocities})
+                      "isolated_velocity": velocities, "isolated_mass": np.full(n, 100.0)})
     spray.do_step(0.0, 0.04)
     out = spray.get_outputs()
-    cloud.set_inputs({"spray_count": out["spray_count"], "spray_velocity": out["spray_velocity"]})
+    cloud.set_inputs({name: out[name] for name in ("spray_count", "spray_velocity", "spray_drag")})
     cloud.do_step(0.0, 0.04)
     return spray, cloud, out, cloud.get_outputs(), solid, grid
 
@@ -149,7 +166,8 @@ def test_all_spray_in_one_voxel():
     pos = np.tile([[67.5, 86.0, 68.0]], (n, 1))     # near the top of a 15 x 13.3 x 14.3 m voxel
     vel = np.tile([[0.0, 0.0, -40.0]], (n, 1))      # 1.6 m down in the 40 ms window: the same voxel
     spray, cloud, out, cl, _, _ = _spray_cloud(pos, vel, jitter=0.0)
-    assert np.count_nonzero(out["spray_count"]) == 1 and out["spray_count"].sum() == 2 * n
+    assert np.count_nonzero(out["spray_count"]) == 1 and out["droplet_water"].sum() > 0
+    # 5 t of water (1 % of 5,000 parcels of 100 kg) in 2,860 m3 of air (3.4 t): the air follows the drops
     assert np.isfinite(cl["air_velocity"]).all() and np.isfinite(cl["cloud_density"]).all()
     assert np.abs(cl["air_velocity"]).max() <= 40.0 * (1 + 1e-6)   # no faster than the spray
 

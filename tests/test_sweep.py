@@ -52,14 +52,27 @@ def test_failed_variant_is_reported_and_rerun_skips_the_completed(tmp_path):
     assert rows[0]["status"] == "completed" and rows[1]["status"] == "failed"
 
 
-def test_variants_get_independent_reproducible_seeds(tmp_path):
+@pytest.mark.parametrize("mode", ["shared", "spawn"])
+def test_variants_share_the_seed_or_get_independent_reproducible_ones(tmp_path, mode):
     data = toy_pair(window=0.5, end=1.0)
-    data["sweep"] = {"parameters": {"components.left.params.a": [-1.0, -2.0]}, "mode": "zip"}
+    data["seed"] = 7
+    data["sweep"] = {"parameters": {"components.left.params.a": [-1.0, -2.0]}, "mode": "zip", "seeds": mode}
     path = tmp_path / "s.yaml"
     path.write_text(yaml.safe_dump(data))
     out = sweep(path, out=tmp_path / "sweep", workers=1, progress=False)
     seeds = [yaml.safe_load((out / r["variant"] / "scenario.yaml").read_text())["seed"]
              for r in read_rows(out / "measures.csv")]
-    assert len(set(seeds)) == 2
-    expected = [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(0).spawn(2)]
+    expected = ([7, 7] if mode == "shared"
+                else [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(7).spawn(2)])
     assert seeds == expected
+
+
+def test_sweeping_the_seed_repeats_a_variant_with_other_draws(tmp_path):
+    data = toy_pair(window=0.5, end=1.0)
+    data["sweep"] = {"parameters": {"seed": [3, 4]}}
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(data))
+    out = sweep(path, out=tmp_path / "sweep", workers=1, progress=False)
+    seeds = [yaml.safe_load((out / r["variant"] / "scenario.yaml").read_text())["seed"]
+             for r in read_rows(out / "measures.csv")]
+    assert seeds == [3, 4]

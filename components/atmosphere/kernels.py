@@ -13,23 +13,26 @@ from numba import njit, prange
 
 
 @njit(cache=True, parallel=True)
-def balanced_buoyancy(cloud, saturation_cloud, dt_cloud, t_c, p, e, rho_ambient,
+def balanced_buoyancy(cloud, liquid, saturation_cloud, dt_cloud, t_c, p, e, rho_ambient,
                       rho0, t0, p0, eps, mag_a, mag_b, mag_c, g, rho_out, b_out):
     """Cloud-laden air against the ambient air at the same height.
 
     Cloud fraction f = clip(D_c / saturation_cloud, 0, 1). The voxel's air has temperature
     T + f dt_cloud and vapour pressure e + f (e_s(T + f dt_cloud) - e) (never below e: the cloud does
-    not dry the air), at the ambient pressure; its density is eq 30. Buoyancy (positive up) is
-    g (rho_ambient - rho) / rho. Where f = 0 the voxel is the ambient air: rho = rho_ambient, b = 0.
+    not dry the air), at the ambient pressure; its density is eq 30, plus the liquid water ``liquid``
+    [kg m-3] it carries. Buoyancy (positive up) is g (rho_ambient - rho) / rho. Where f = 0 and there
+    is no liquid the voxel is the ambient air: rho = rho_ambient, b = 0.
     """
     nx, ny, nz = cloud.shape
     for i in prange(nx):
         for j in range(ny):
             for k in range(nz):
                 f = cloud[i, j, k] / saturation_cloud
+                water = liquid[i, j, k]
                 if f <= 0.0:
-                    rho_out[i, j, k] = rho_ambient[k]
-                    b_out[i, j, k] = 0.0
+                    rho = rho_ambient[k] + water
+                    rho_out[i, j, k] = rho
+                    b_out[i, j, k] = g * (rho_ambient[k] - rho) / rho
                     continue
                 if f > 1.0:
                     f = 1.0
@@ -41,6 +44,6 @@ def balanced_buoyancy(cloud, saturation_cloud, dt_cloud, t_c, p, e, rho_ambient,
                     ev += f * (es - ev)
                 if ev > p[k]:
                     ev = p[k]
-                rho = rho0 * t0 / (t0 + t) * p[k] / p0 * (1.0 - eps * ev / p[k])
+                rho = rho0 * t0 / (t0 + t) * p[k] / p0 * (1.0 - eps * ev / p[k]) + water
                 rho_out[i, j, k] = rho
                 b_out[i, j, k] = g * (rho_ambient[k] - rho) / rho

@@ -37,14 +37,17 @@ class VaporDensityAtmosphere(Component):
       g (rho_ambient - rho_voxel) / rho_voxel. Cloud fraction f = min(1, D_c / saturation_cloud_density)
       from the input ``cloud_density`` (the paper's D_c = beta n); the voxel's air is the ambient air
       brought towards saturation, e + f (e_s - e) (Magnus formula), and warmed by
-      f * cloud_temperature_offset, at the ambient pressure. No cloud means exactly no buoyancy.
-      ``air_density`` is that voxel density (eq 30).
+      f * cloud_temperature_offset (default 0: an explicit option, standing in for heat the spray
+      brings or takes), at the ambient pressure, plus the optional input ``liquid_water`` [kg m-3] (cloud
+      water the voxel carries that is not a spray droplet: the spray's droplets hand their weight to the
+      air through their drag, so connecting their water here would count it twice). No cloud and no
+      liquid means exactly no buoyancy. ``air_density`` is that voxel density (eq 30 plus the liquid).
 
     Optional scalar inputs ``surface_temperature`` [degC], ``surface_pressure`` [hPa] and
     ``surface_vapor_pressure`` [hPa] override the parameters of the same names while connected (an
     FMU may drive them); impossible values (T <= -273.15 degC, p <= 0, e < 0 or e >= p) raise a
-    SimulationError. Liquid water loading and evaporative cooling of the spray are not modelled (the
-    offset parameter stands in for the latter).
+    SimulationError. Evaporative cooling of the spray is not modelled (the offset parameter can stand in
+    for it).
     """
 
     kind = "atmosphere"
@@ -93,6 +96,8 @@ class VaporDensityAtmosphere(Component):
         geometry("cloud_grid", description="the cloud's grid: density and buoyancy live on its cells"),
         grid_field("cloud_density", "1", lag=True, initial=0.0, required=False,
                    description="spray cloud density D_c = beta n (balanced model only)"),
+        grid_field("liquid_water", "kg m-3", required=False,
+                   description="cloud water per volume not carried by spray droplets (balanced model only)"),
         scalar("surface_temperature", "degC", required=False, description="overrides the parameter"),
         scalar("surface_pressure", "hPa", required=False, description="overrides the parameter"),
         scalar("surface_vapor_pressure", "hPa", required=False, description="overrides the parameter"),
@@ -172,7 +177,7 @@ class VaporDensityAtmosphere(Component):
             density = np.empty(shape, dtype=np.float32)
             buoyancy = np.empty(shape, dtype=np.float32)
             # eq 30 in cloud voxels (saturated towards the cloud fraction), buoyancy against the column
-            kernels.balanced_buoyancy(cloud, self.params.saturation_cloud_density,
+            kernels.balanced_buoyancy(cloud, self._liquid(shape), self.params.saturation_cloud_density,
                                       self.params.cloud_temperature_offset, t_c, p, e, rho,
                                       formulas.DRY_AIR_DENSITY_STP, formulas.CELSIUS_OFFSET,
                                       formulas.REFERENCE_PRESSURE, formulas.VAPOR_COEFFICIENT,
@@ -206,6 +211,16 @@ class VaporDensityAtmosphere(Component):
                                   + ": check the inputs (or parameters) surface_temperature, surface_pressure "
                                     "and surface_vapor_pressure and what drives them")
         return t, p, e
+
+    def _liquid(self, shape) -> np.ndarray:
+        value = self.input_values.get("liquid_water")
+        if value is None:
+            return np.zeros(shape, dtype=np.float32)
+        liquid = np.asarray(value, dtype=np.float32)
+        if liquid.shape != shape or not np.all(liquid >= 0):
+            raise SimulationError(f"atmosphere {self.name!r}: input liquid_water must be >= 0 on the cloud_grid "
+                                  f"{shape}, got shape {liquid.shape} (min {liquid.min() if liquid.size else 0})")
+        return np.ascontiguousarray(liquid)
 
     def _cloud(self, shape) -> np.ndarray:
         value = self.input_values.get("cloud_density")

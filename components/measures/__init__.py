@@ -1,21 +1,35 @@
 """Measures of the spray cloud, per window (the paper's Fig. 4 described in numbers).
 
-Definitions (D_c the cloud density on the cloud grid, dV the cell volume, u the air velocity):
+Only *visible* cloud counts: a voxel is visible where D_c ≥ ``visible_density`` (default 500: β times one
+spray particle, the eq 20 density of one particle per voxel). Below that a value is the numerical tail
+of advection (D_c falls by orders of magnitude per voxel beyond the cloud's edge), not cloud. The
+*source region* is the curtain and the plunge, x < ``source_x`` (default: halfway between the wall face
+and the rock's toe): cloud there is where the spray is made, not where the rock sends it.
 
-- ``cloud_mass`` M = Σ D_c dV  [m3; D_c is dimensionless, the paper's β n];
-- ``cloud_centroid`` = Σ D_c x dV / M  [m];
-- ``soaring_height``: the height above the basin floor below which 90 % (``quantile``) of the cloud in
-  front of the rock lies: the cloud with front_x ≤ x ≤ x_crest, front_x halfway between the wall face
-  and the rock's toe by default, so that the cloud in the falling curtain itself does not count;
-- ``spreading_share``: the part of M downstream of the rock crest, x > x_crest (the front top edge of
-  the rock; the rock's toe when there is no rock; the middle of the domain without a rock) [1];
-- ``lee_circulation``: the circulation Γ = ∮ u·dl around the box x ∈ [x_crest, x_crest + lee_length],
-  z ∈ [z_top, z_top + lee_height] above the rock top, oriented with the +y normal, averaged over y
-  [m2 s-1]; computed as the area integral of ω_y = ∂u/∂z − ∂w/∂x. Positive Γ is a roll that rises on
-  its upstream (−x) side and moves forward (+x) at its top: the rotation over the rock;
-- ``outflow_share``: the cumulative cloud amount that left through each face of the domain,
-  (x-, x+, y-, y+, z-, z+), over the cumulative total [1], from the upwind flux Σ D_c max(u·n, 0) dA dt
-  of the cells next to each face, every window.
+Definitions (D_c the cloud density on the cloud grid, dV the cell volume, u the air velocity, x_face(z)
+the x of the rock's front face at height z, x_crest its front top edge, z_top the rock top):
+
+- ``cloud_mass`` M = Σ D_c dV over all voxels [m3; D_c is dimensionless, the paper's β n];
+  ``cloud_centroid`` = Σ D_c x dV / M [m];
+- ``visible_mass``: Σ D_c dV over the visible voxels outside the source region [m3];
+- ``soaring_height``: height above the basin floor below which ``quantile`` (0.9) of the visible cloud
+  in the band in front of the face lies: x_face(z) − ``face_band`` ≤ x ≤ x_face(z) for z below the
+  rock top, the same band in front of the crest above it [m] (0 where the band holds no visible cloud);
+- ``crest_flux``: the visible cloud carried through the vertical plane x = x_crest above the rock top,
+  Σ D_c u_x dA with D_c upwind of the plane and u_x the mean of the two cells beside it, positive
+  downstream [m3 s-1]; ``crest_transport`` its time integral since the start [m3]. One visible voxel
+  carried over is visible_density · dV (62,500 m3 for 5 m voxels): below that the transport is zero;
+- ``beyond_crest_share``: the visible cloud at x > x_crest over the visible cloud outside the source
+  region [1];
+- ``lee_circulation``: Γ = ∮ u·dl around the box x ∈ [x_crest, x_crest + lee_length],
+  z ∈ [z_top, z_top + lee_height], averaged over y, computed as the area integral of
+  ω_y = ∂u/∂z − ∂w/∂x [m2 s-1]; positive is a roll that rises on its upstream (−x) side: the rotation over
+  the rock;
+- ``outflow_share``: the cumulative cloud that left through each face of the domain, (x-, x+, y-, y+, z-,
+  z+), over the cumulative total [1], from the upwind flux Σ D_c max(u·n, 0) dA dt of the boundary cells.
+
+Without a rock the crest is the middle of the domain (x), the face band is the band in front of it and
+the rock top is the floor.
 """
 
 from __future__ import annotations
@@ -28,33 +42,41 @@ FACES = ("x-", "x+", "y-", "y+", "z-", "z+")
 
 
 class CloudMeasures(Component):
-    """Cloud mass, centroid, soaring height, spreading over the rock, lee circulation, outflow by face."""
+    """Visible cloud: soaring along the rock face, flux over the crest, share beyond it, lee circulation."""
 
     kind = "analysis"
     impl = "cloud-measures"
 
     class Parameters(Parameters):
-        quantile: float = param(0.9, gt=0, lt=1, description="soaring height: share of the cloud below it")
+        visible_density: float = param(500.0, units="1", gt=0,
+                                       description="D_c at and above which a voxel is visible cloud (500: β "
+                                                   "times one spray particle per voxel)")
+        quantile: float = param(0.9, gt=0, lt=1, description="soaring height: share of the visible cloud below it")
+        face_band: float = param(10.0, units="m", gt=0,
+                                 description="soaring height: width of the band in front of the rock face")
+        source_x: float | None = param(None, units="m", description="the source region (curtain, plunge) is "
+                                       "x < source_x (default: halfway between the wall face and the rock's toe)")
         lee_length: float = param(60.0, units="m", gt=0, description="x extent of the lee box behind the crest")
         lee_height: float = param(40.0, units="m", gt=0, description="z extent of the lee box above the rock top")
-        crest_x: float | None = param(None, units="m", description="x of the rock crest (default: from the terrain)")
-        front_x: float | None = param(None, units="m", description="soaring height counts the cloud from here to "
-                                      "the crest (default: halfway between the wall face and the rock's toe)")
 
     inputs = (
         geometry("cloud_grid", "the cloud's grid"),
-        geometry("solid", "the terrain: floor level and rock crest"),
+        geometry("solid", "the terrain: floor level, wall face, rock toe, crest and top"),
         grid_field("cloud_density", "1", description="D_c"),
         grid_field("air_velocity", "m s-1", vector=True, required=False),
     )
     outputs = (
         scalar("cloud_mass", "m3", view="scalar", long_name="total cloud amount, sum of D_c dV"),
         scalar("cloud_centroid", "m", dims=("xyz",), long_name="centroid of the cloud (x, y, z)"),
-        scalar("soaring_height", "m", view="scalar", long_name="height above the basin floor below which "
-               "the quantile of the cloud lies"),
-        scalar("spreading_share", "1", view="scalar", long_name="share of the cloud downstream of the rock crest"),
+        scalar("visible_mass", "m3", view="scalar", long_name="visible cloud outside the source region"),
+        scalar("soaring_height", "m", view="scalar", long_name="height above the basin floor below which the "
+               "quantile of the visible cloud in front of the rock face lies"),
+        scalar("crest_flux", "m3 s-1", view="scalar", long_name="visible cloud carried over the crest per second"),
+        scalar("crest_transport", "m3", view="scalar", long_name="visible cloud carried over the crest so far"),
+        scalar("beyond_crest_share", "1", view="scalar",
+               long_name="share of the visible cloud downstream of the rock crest"),
         scalar("lee_circulation", "m2 s-1", view="scalar", long_name="circulation in the lee box above the rock"),
-        scalar("outflow_share", "1", dims=("face",), labels=("x-", "x+", "y-", "y+", "z-", "z+"),
+        scalar("outflow_share", "1", dims=("face",), labels=FACES,
                long_name="cumulative outflow by face x-, x+, y-, y+, z-, z+"),
     )
 
@@ -62,31 +84,48 @@ class CloudMeasures(Component):
         super().setup(context)
         self.grid: Grid = context.inputs["cloud_grid"]
         solid = context.inputs["solid"]
-        rock = getattr(solid, "rock", None) or {}
-        self.floor = float(getattr(solid, "floor_level", self.grid.lo[2]))
-        lo, hi = np.asarray(solid.lo, float), np.asarray(solid.hi, float)
-        if self.params.crest_x is not None:
-            self.crest_x = self.params.crest_x
-        elif rock:
-            self.crest_x = float(rock["front_top_x"])
-        else:
-            self.crest_x = float(0.5 * (lo[0] + hi[0]))
-        self.top_z = float(rock.get("top_z", self.floor)) if rock else self.floor
-        if self.params.front_x is not None:
-            self.front_x = self.params.front_x
-        else:
-            wall = float(getattr(solid, "wall_face_x", lo[0]))
-            toe = float(rock.get("toe_x", self.crest_x)) if rock else self.crest_x
-            self.front_x = 0.5 * (wall + toe)
+        self._landmarks(solid)
         self.outflow = np.zeros(6)
-        self.values = self._measure(np.zeros(self.grid.shape, np.float32), None)
+        self.transport = 0.0
+        self.values = self._measure(np.zeros(self.grid.shape), None, 0.0)
+
+    def _landmarks(self, solid):
+        """Floor, wall face, rock toe, crest, top and slope from the terrain (a plain box without them)."""
+        lo, hi = np.asarray(solid.lo, float), np.asarray(solid.hi, float)
+        rock = getattr(solid, "rock", None) or {}
+        self.floor = float(getattr(solid, "floor_level", lo[2]))
+        wall = float(getattr(solid, "wall_face_x", lo[0]))
+        if rock:
+            self.toe, self.crest = float(rock["toe_x"]), float(rock["front_top_x"])
+            self.top = float(rock["top_z"])
+        else:
+            self.toe = self.crest = float(0.5 * (lo[0] + hi[0]))
+            self.top = self.floor
+        p = self.params
+        self.source_x = p.source_x if p.source_x is not None else 0.5 * (wall + self.toe)
+        g = self.grid
+        x, z = g.centers(0), g.centers(2)
+        height = self.top - self.floor
+        run = self.crest - self.toe
+        # x of the face at each cell height (the crest above the top, the toe below the floor)
+        frac = np.clip((z - self.floor) / height, 0.0, 1.0) if height > 0 else np.ones_like(z)
+        face = self.toe + frac * run
+        self.band = (x[:, None] <= face[None, :]) & (x[:, None] >= face[None, :] - p.face_band)  # (nx, nz)
+        self.outside_source = x >= self.source_x
+        self.beyond = x > self.crest
+        # the crest plane: between cells i0 and i0 + 1 with the face at x_crest nearest
+        self.plane = int(np.clip(round((self.crest - g.lo[0]) / g.spacing[0]), 1, g.shape[0] - 1))
+        self.above_top = z > self.top
 
     def do_step(self, t, dt):
         density = np.asarray(self.input_values["cloud_density"], np.float64)
         velocity = self.input_values.get("air_velocity")
         if velocity is not None:
-            self.outflow += self._face_flux(density, np.asarray(velocity, np.float64)) * dt
-        self.values = self._measure(density, velocity)
+            velocity = np.asarray(velocity, np.float64)
+            self.outflow += self._face_flux(density, velocity) * dt
+        flux = self._crest_flux(density, velocity) if velocity is not None else 0.0
+        self.transport += flux * dt
+        self.values = self._measure(density, velocity, flux)
 
     def _face_flux(self, d, u) -> np.ndarray:
         dx, dy, dz = self.grid.spacing
@@ -98,27 +137,35 @@ class CloudMeasures(Component):
         ]
         return np.array(flux) * np.array(area)
 
-    def _measure(self, d: np.ndarray, u) -> dict[str, np.ndarray]:
+    def _crest_flux(self, d, u) -> float:
+        """Σ D_c u_x dA of the visible cloud through the plane x = x_crest above the rock top [m3 s-1]."""
+        i = self.plane
+        ux = 0.5 * (u[i - 1, :, :, 0] + u[i, :, :, 0])                  # (ny, nz)
+        upwind = np.where(ux > 0, d[i - 1], d[i])
+        upwind = np.where(upwind >= self.params.visible_density, upwind, 0.0)
+        dy, dz = self.grid.spacing[1], self.grid.spacing[2]
+        return float((upwind * ux)[:, self.above_top].sum() * dy * dz)
+
+    def _measure(self, d: np.ndarray, u, flux: float) -> dict[str, np.ndarray]:
         g = self.grid
         dv = g.cell_volume
         x, y, z = (g.centers(i) for i in range(3))
         mass = float(d.sum()) * dv
-        by_x, by_y, by_z = d.sum(axis=(1, 2)), d.sum(axis=(0, 2)), d.sum(axis=(0, 1))
+        centroid = np.zeros(3)
         if mass > 0:
-            centroid = np.array([by_x @ x, by_y @ y, by_z @ z]) * dv / mass
-            front = (x >= self.front_x) & (x <= self.crest_x)
-            soaring = self._quantile_height(d[front].sum(axis=(0, 1))) if front.any() else 0.0
-            spreading = float(by_x[x > self.crest_x].sum()) * dv / mass
-        else:
-            centroid = np.full(3, np.nan)
-            soaring, spreading = 0.0, 0.0
-        circulation = self._lee_circulation(u) if u is not None else 0.0
+            centroid = np.array([d.sum(axis=(1, 2)) @ x, d.sum(axis=(0, 2)) @ y, d.sum(axis=(0, 1)) @ z]) * dv / mass
+        visible = np.where(d >= self.params.visible_density, d, 0.0)
+        by_x = visible.sum(axis=(1, 2)) * dv
+        visible_mass = float(by_x[self.outside_source].sum())
+        beyond = float(by_x[self.beyond].sum()) / visible_mass if visible_mass > 0 else 0.0
+        in_band = (visible.sum(axis=1) * self.band).sum(axis=0)          # (nz,)
+        soaring = self._quantile_height(in_band)
         total = self.outflow.sum()
         share = self.outflow / total if total > 0 else np.zeros(6)
-        if mass == 0:
-            centroid = np.zeros(3)
-        return {"cloud_mass": mass, "cloud_centroid": centroid, "soaring_height": soaring,
-                "spreading_share": spreading, "lee_circulation": circulation, "outflow_share": share}
+        return {"cloud_mass": mass, "cloud_centroid": centroid, "visible_mass": visible_mass,
+                "soaring_height": soaring, "crest_flux": flux, "crest_transport": self.transport,
+                "beyond_crest_share": beyond,
+                "lee_circulation": self._lee_circulation(u) if u is not None else 0.0, "outflow_share": share}
 
     def _quantile_height(self, by_z: np.ndarray) -> float:
         """Height above the floor below which the quantile of a vertical distribution lies."""
@@ -131,14 +178,13 @@ class CloudMeasures(Component):
         # interpolate inside the layer where the cumulative share crosses the quantile
         below = cdf[k - 1] if k > 0 else 0.0
         frac = (self.params.quantile - below) / max(cdf[k] - below, 1e-300)
-        return g.lo[2] + (k + frac) * g.spacing[2] - self.floor
+        return max(g.lo[2] + (k + frac) * g.spacing[2] - self.floor, 0.0)
 
     def _lee_circulation(self, u) -> float:
         g = self.grid
-        u = np.asarray(u, np.float64)
         x, z = g.centers(0), g.centers(2)
-        sx = (x >= self.crest_x) & (x <= self.crest_x + self.params.lee_length)
-        sz = (z >= self.top_z) & (z <= self.top_z + self.params.lee_height)
+        sx = (x >= self.crest) & (x <= self.crest + self.params.lee_length)
+        sz = (z >= self.top) & (z <= self.top + self.params.lee_height)
         if sx.sum() < 2 or sz.sum() < 2:
             return 0.0
         ux = u[..., 0].mean(axis=1)  # (nx, nz), averaged over y
@@ -150,8 +196,11 @@ class CloudMeasures(Component):
         return {k: readonly(np.asarray(v, np.float64)) for k, v in self.values.items()}
 
     def get_state(self):
-        return {"outflow": self.outflow.copy(), "values": {k: np.copy(v) for k, v in self.values.items()}}
+        return {"outflow": self.outflow.copy(), "transport": self.transport,
+                "values": {k: np.copy(v) for k, v in self.values.items()}}
 
     def set_state(self, state):
-        self.outflow = state["outflow"].copy()
+        self.outflow = np.array(state["outflow"], copy=True)
+        self.transport = float(state["transport"])
         self.values = {k: np.copy(v) for k, v in state["values"].items()}
+
