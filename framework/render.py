@@ -2,9 +2,14 @@
 
 Views, comparable with the paper's Fig. 4: *side* looks along +y (x to the right, z up), *front* looks
 along +x (y to the right, z up). Grid fields whose port says ``view: volume`` are integrated along the
-line of sight (column amount, log scale); particle positions whose port says ``view: points`` are
-scattered; the terrain (its occupancy mask in ``fields.nc``; for older runs, rebuilt from the scenario) is
-drawn as a silhouette. For a sweep directory, ``contact.png`` shows the side view of every variant at its last frame.
+line of sight and divided by the visibility threshold (the column ∫ D_c dl / 500, in metres: the
+path length of visible cloud it equals) on one fixed logarithmic colour scale with its colour bar, so
+that images of different runs compare; a white outline marks where the line of sight meets visible
+cloud (D_c ≥ 500 somewhere along it). Particle positions whose port says ``view: points`` are
+scattered; the terrain (its occupancy mask in ``fields.nc``; for older runs, rebuilt from the scenario)
+is drawn as a silhouette. For a sweep directory, ``contact.png`` shows the side view of every variant
+at its last frame on the shared scale, and ``difference.png`` each variant's column minus the first
+variant's.
 """
 
 from __future__ import annotations
@@ -19,7 +24,10 @@ import yaml
 from . import cfnetcdf as cfnc
 from .core import DataKind, Grid, KegonError, ScenarioError
 
-POINT_STYLE = {"water": dict(s=0.3, c="#4a90e2", alpha=0.6), "droplets": dict(s=0.2, c="#e8f4ff", alpha=0.5)}
+POINT_STYLE = {"water": dict(s=0.3, c="#4a90e2", alpha=0.6), "droplets": dict(s=0.2, c="#e8f4ff", alpha=0.5),
+               "impacts": dict(s=0.0, alpha=0.0)}
+VISIBLE = 500.0            # D_c of one spray particle per voxel (β): the visibility threshold
+COLUMN_RANGE = (1.0, 1e4)  # the colour scale of ∫ D_c dl / VISIBLE [m]
 
 
 def _frames(run_dir: Path):
@@ -86,34 +94,54 @@ def _particles_at(grp, name, frame):
     return grp[name][int(offsets[frame]):int(offsets[frame] + counts[frame])]
 
 
-def draw(ax, view: str, frame: int, volumes, points, solid, grid: Grid | None, title: str = "") -> None:
+def column(var, grid: Grid, frame: int, along: int) -> tuple[np.ndarray, np.ndarray]:
+    """(∫ D_c dl / VISIBLE [m] along axis ``along``, whether the line of sight meets visible cloud)."""
+    field = np.asarray(var[frame], float)
+    return field.sum(axis=along) * grid.spacing[along] / VISIBLE, (field >= VISIBLE).any(axis=along)
+
+
+def _terrain(ax, solid, along, extent, view):
+    filled = solid.mean(axis=along) > (0.5 if view == "side" else 0.999)
+    rgba = np.zeros((*filled.T.shape, 4))
+    rgba[filled.T] = (0.42, 0.36, 0.30, 1.0)
+    ax.imshow(rgba, origin="lower", extent=extent, aspect="equal", interpolation="nearest")
+
+
+def draw(ax, view: str, frame: int, volumes, points, solid, grid: Grid | None, title: str = ""):
+    """One view; returns the image of the cloud column (for a colour bar) or None."""
+    from matplotlib.colors import LogNorm
     a, b = (0, 2) if view == "side" else (1, 2)   # horizontal and vertical axes
     along = 1 if view == "side" else 0
     ax.set_facecolor("#20303f")
+    image = None
     if grid is not None:
         extent = (grid.lo[a], grid.hi[a], grid.lo[b], grid.hi[b])
         for var, g in volumes.values():
             if frame < len(var):
-                column = np.asarray(var[frame], float).sum(axis=along) * g.spacing[along]
-                vmax = max(float(column.max()), 1e-12)
-                shown = np.log10(np.maximum(column, vmax * 1e-4) / vmax)
-                ax.imshow(shown.T, origin="lower", extent=extent, cmap="bone", vmin=-4, vmax=0,
-                          interpolation="bilinear", aspect="equal")
+                amount, visible = column(var, g, frame, along)
+                shown = np.ma.masked_less(amount, COLUMN_RANGE[0] * 1e-3)
+                image = ax.imshow(shown.T, origin="lower", extent=extent, cmap="bone",
+                                  norm=LogNorm(*COLUMN_RANGE, clip=True), interpolation="nearest", aspect="equal")
+                if visible.any():
+                    ax.contour(visible.T.astype(float), levels=[0.5], colors="w", linewidths=0.6, extent=extent)
         if solid is not None:
-            filled = solid.mean(axis=along) > (0.5 if view == "side" else 0.999)
-            rgba = np.zeros((*filled.T.shape, 4))
-            rgba[filled.T] = (0.42, 0.36, 0.30, 1.0)
-            ax.imshow(rgba, origin="lower", extent=extent, aspect="equal", interpolation="nearest")
+            _terrain(ax, solid, along, extent, view)
         ax.set_xlim(grid.lo[a], grid.hi[a])
         ax.set_ylim(grid.lo[b], grid.hi[b])
     for key, (grp, name) in points.items():
         pos = _particles_at(grp, name, frame)
-        if len(pos):
-            style = POINT_STYLE.get(key.split("/")[-1], dict(s=0.3, c="w", alpha=0.5))
+        style = POINT_STYLE.get(key.split("/")[-1], dict(s=0.3, c="w", alpha=0.5))
+        if len(pos) and style.get("s", 1) > 0:
             ax.scatter(pos[:, a], pos[:, b], linewidths=0, **style)
     ax.set_xlabel("x [m]" if a == 0 else "y [m]")
     ax.set_ylabel("z [m]")
     ax.set_title(title, fontsize=8)
+    return image
+
+
+def _colorbar(fig, image, axes, label="cloud column ∫ D_c dl / 500 [m] (white: visible)"):
+    if image is not None:
+        fig.colorbar(image, ax=axes, shrink=0.85, label=label)
 
 
 def render(run_dir: str | Path, times: list[float] | None = None, out: str | Path | None = None) -> list[Path]:
@@ -134,9 +162,9 @@ def render(run_dir: str | Path, times: list[float] | None = None, out: str | Pat
     paths = []
     for f in frames:
         fig, axes = plt.subplots(1, 2, figsize=(11, 4.6), dpi=130, gridspec_kw={"width_ratios": [1.5, 1]})
-        for ax, view in zip(axes, ("side", "front")):
-            draw(ax, view, f, volumes, points, solid, grid, f"{view} view, t = {t_all[f]:.2f} s")
-        fig.tight_layout()
+        images = [draw(ax, view, f, volumes, points, solid, grid, f"{view} view, t = {t_all[f]:.2f} s")
+                  for ax, view in zip(axes, ("side", "front"))]
+        _colorbar(fig, images[0], list(axes))
         path = out_dir / f"views_t{t_all[f]:07.2f}.png"
         fig.savefig(path)
         plt.close(fig)
@@ -144,33 +172,64 @@ def render(run_dir: str | Path, times: list[float] | None = None, out: str | Pat
     return paths
 
 
-def contact_sheet(sweep_dir: Path, out: str | Path | None = None) -> Path:
-    """Side views of every completed variant of a sweep at its last frame."""
+def _completed(sweep_dir: Path) -> list[Path]:
     import json
+    return sorted(p for p in sweep_dir.iterdir() if p.is_dir() and (p / "summary.json").exists()
+                  and p.name != "sources" and json.loads((p / "summary.json").read_text())["status"] == "completed")
 
+
+def contact_sheet(sweep_dir: Path, out: str | Path | None = None) -> Path:
+    """Side views of every completed variant of a sweep at its last frame, on one colour scale, and
+    (``difference.png`` beside it) each variant's cloud column minus the first variant's."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.colors import SymLogNorm
 
-    runs = sorted(p for p in sweep_dir.iterdir() if p.is_dir() and (p / "summary.json").exists()
-                  and p.name != "sources" and json.loads((p / "summary.json").read_text())["status"] == "completed")
+    runs = _completed(sweep_dir)
     if not runs:
         raise ScenarioError(f"{sweep_dir}: no completed variant to render")
     cols = min(3, len(runs))
     rows = -(-len(runs) // cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(4.5 * cols, 3.2 * rows), dpi=120, squeeze=False)
-    for ax, run in zip(axes.flat, runs):
+    sheets = {name: plt.subplots(rows, cols, figsize=(4.8 * cols, 3.0 * rows + 0.6), dpi=120, squeeze=False)
+              for name in ("contact", "difference")}
+    first, image, delta_image = None, None, None
+    for k, run in enumerate(runs):
         t_all, volumes, points, masks = _frames(run)
         grid = next(iter(volumes.values()))[1] if volumes else None
-        draw(ax, "side", len(t_all) - 1, volumes, points, terrain_silhouette(run, grid, masks), grid,
-             f"{run.name}, t = {t_all[-1]:.1f} s")
-    for ax in list(axes.flat)[len(runs):]:
-        ax.axis("off")
-    fig.tight_layout()
-    path = Path(out) if out else sweep_dir / "contact.png"
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+        solid = terrain_silhouette(run, grid, masks)
+        frame, title = len(t_all) - 1, f"{run.name}, t = {t_all[-1]:.1f} s"
+        ax = sheets["contact"][1].flat[k]
+        image = draw(ax, "side", frame, volumes, points, solid, grid, title) or image
+        if not volumes:
+            continue
+        var, g = next(iter(volumes.values()))
+        amount, _ = column(var, g, frame, 1)
+        first = amount if first is None else first
+        ax = sheets["difference"][1].flat[k]
+        extent = (g.lo[0], g.hi[0], g.lo[2], g.hi[2])
+        delta_image = ax.imshow((amount - first).T, origin="lower", extent=extent, cmap="RdBu_r",
+                                norm=SymLogNorm(linthresh=1.0, vmin=-COLUMN_RANGE[1], vmax=COLUMN_RANGE[1]),
+                                interpolation="nearest", aspect="equal")
+        if solid is not None:
+            _terrain(ax, solid, 1, extent, "side")
+        ax.set_title(f"{run.name} − {runs[0].name}" if k else f"{run.name} (the reference)", fontsize=8)
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("z [m]")
+    paths = []
+    for name, (fig, axes) in sheets.items():
+        for ax in list(axes.flat)[len(runs):]:
+            ax.axis("off")
+        if name == "contact":
+            _colorbar(fig, image, list(axes.flat))
+        else:
+            _colorbar(fig, delta_image, list(axes.flat), label="difference of ∫ D_c dl / 500 [m]")
+        path = (Path(out) if out else sweep_dir / "contact.png")
+        path = path if name == "contact" else path.with_name("difference.png")
+        fig.savefig(path)
+        plt.close(fig)
+        paths.append(path)
+    return paths[0]
 
 
 def main(argv: list[str]) -> int:

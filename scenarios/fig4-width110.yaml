@@ -1,11 +1,11 @@
-# The paper's Fig. 4 b1-b3: the rock's top 110 m wide, three heights. Toe (70 m) and back face
-# (205 m) stay, so the front face steepens with the height: slope = atan(h / 25 m).
+# The paper's Fig. 4 b1-b3: the rock's top 110 m wide, three heights. Toe (45 m) and back face
+# (180 m) stay, so the front face steepens with the height: slope = atan(h / 25 m). Every variant
+# computes its own stream (coupled both ways with the air); the variants share the seed.
 extends: kegon-falls.yaml
 name: fig4-width110
 output: {every: 1.0}
 sweep:
   mode: zip
-  replay: [stream]
   parameters:
     components.terrain.params.rock.height: [20.0, 40.0, 60.0]
     components.terrain.params.rock.slope_deg: [38.66, 57.99, 67.38]
