@@ -11,18 +11,22 @@ import copy
 from pathlib import Path
 from typing import Any, Literal
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from . import registry
 from .core import Parameters, ScenarioError
+from .rundir import NAME_PATTERN, name_problem
+from .yamlload import load_value, load_yaml
 
 SCHEMA_VERSION = 1
 SCHEMES = ("gauss-seidel", "jacobi", "implicit")
+MAX_WINDOWS = 100_000_000  # coupling windows in one run
+MAX_SUBSTEPS = 100_000     # substeps of one component in one window
+MAX_EXTENDS = 16           # depth of an ``extends:`` chain
 
 
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class TimeConfig(_Model):
@@ -40,6 +44,9 @@ class TimeConfig(_Model):
             raise ValueError(f"window ({self.window} s) is longer than the run ({span} s); "
                              f"use a window of at most {span} s")
         n = span / self.window
+        if n > MAX_WINDOWS:
+            raise ValueError(f"the run is {n:.3g} windows of {self.window:g} s; at most {MAX_WINDOWS:.0e} "
+                             f"are allowed: lengthen the window or shorten the run")
         if abs(n - round(n)) > 1e-6 * max(1.0, n):
             raise ValueError(f"the run ({span} s) is not a whole number of windows ({self.window} s); "
                              f"nearest whole: end = {self.start + max(1, round(n)) * self.window:g}")
@@ -98,7 +105,8 @@ class SweepConfig(_Model):
 
 class Scenario(_Model):
     schema_version: Literal[1] = Field(..., description="version of this file format")
-    name: str = "scenario"
+    name: str = Field("scenario", pattern=NAME_PATTERN, description="names the run directory "
+                      "(runs/<name>-<time>): letters, digits, '.', '_' and '-', not starting with '.'")
     description: str = ""
     seed: int = Field(0, ge=0)
     time: TimeConfig
@@ -120,42 +128,6 @@ class Scenario(_Model):
 
 
 # ---------------------------------------------------------------------------------------------------
-# YAML with line numbers
-
-def _compose(text: str, source: str):
-    try:
-        return yaml.compose(text, Loader=yaml.SafeLoader)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"{source}:{mark.line + 1}" if mark else source
-        raise ScenarioError(f"{where}: not valid YAML: {getattr(exc, 'problem', exc)}") from None
-
-
-def load_yaml(text: str, source: str = "<string>") -> tuple[Any, dict[tuple, int]]:
-    """Parse YAML; return the data and a map from key paths to 1-based line numbers."""
-    node = _compose(text, source)
-    lines: dict[tuple, int] = {}
-    if node is None:
-        return {}, lines
-    constructor = yaml.SafeLoader("")
-
-    def walk(n, path):
-        lines[path] = n.start_mark.line + 1
-        if isinstance(n, yaml.MappingNode):
-            out = {}
-            for k, v in n.value:
-                key = constructor.construct_object(k)
-                out[key] = walk(v, (*path, key))
-                lines[(*path, key)] = k.start_mark.line + 1
-            return out
-        if isinstance(n, yaml.SequenceNode):
-            return [walk(v, (*path, i)) for i, v in enumerate(n.value)]
-        return constructor.construct_object(n)
-
-    return walk(node, ()), lines
-
-
-# ---------------------------------------------------------------------------------------------------
 # overrides
 
 def parse_override(text: str) -> tuple[list[str], Any]:
@@ -163,9 +135,11 @@ def parse_override(text: str) -> tuple[list[str], Any]:
         raise ScenarioError(f"--set {text!r}: expected dotted.path=value")
     path, _, raw = text.partition("=")
     try:
-        value = yaml.safe_load(raw) if raw.strip() else None
-    except yaml.YAMLError:
-        value = raw
+        value = load_value(raw, f"--set {text!r}") if raw.strip() else None
+    except ScenarioError as exc:
+        if "not valid YAML" not in exc.problems[0]:
+            raise  # a refused tag, a bomb: never taken as text
+        value = raw  # not YAML: the text itself (--set name=my run)
     keys = [k for k in path.strip().split(".") if k]
     if not keys:
         raise ScenarioError(f"--set {text!r}: empty path")
@@ -248,6 +222,63 @@ def _allowed_keys(model: type[BaseModel], loc) -> list[str]:
     return sorted((f.alias or name) for name, f in current.model_fields.items())
 
 
+def _internal(where: str, exc: Exception) -> str:
+    """The last resort for an input that a check did not foresee: still a message, never a traceback."""
+    return f"{where}: internal error while checking ({type(exc).__name__}: {exc}); please report it"
+
+
+def _apply_overrides(data: dict, overrides) -> tuple[set[str], list[str]]:
+    overridden: set[str] = set()
+    problems: list[str] = []
+    for text in overrides:
+        try:
+            keys, value = parse_override(text)
+            set_dotted(data, keys, value)
+            overridden.add(".".join(keys))
+        except ScenarioError as exc:
+            problems.extend(exc.problems)
+        except (KeyError, IndexError, ValueError, TypeError, AttributeError):
+            problems.append(f"--set {text!r}: the path does not exist in the scenario")
+    return overridden, problems
+
+
+def _line(lines: dict, source: str, path: tuple) -> str:
+    return f"{source}:{lines[path]}" if path in lines else source
+
+
+def _component_params(data: dict, lines, source, overridden) -> tuple[dict[str, Parameters], list[str]]:
+    """Each component's parameters, validated by its implementation's own model."""
+    params: dict[str, Parameters] = {}
+    problems: list[str] = []
+    components = data.get("components") if isinstance(data.get("components"), dict) else {}
+    for name, cfg in components.items():
+        if not isinstance(cfg, dict) or not isinstance(name, str):
+            continue  # reported by the scenario model
+        kind, impl = cfg.get("kind") or name, cfg.get("impl")
+        if not isinstance(kind, str) or not isinstance(impl, str) or not isinstance(cfg.get("params", {}), dict):
+            continue  # reported by the scenario model: impl and kind are names, params a mapping
+        where = _line(lines, source, ("components", name, "impl"))
+        try:
+            cls = registry.lookup(kind, impl)
+        except ScenarioError as exc:
+            problems.append(f"{where}: components.{name}.impl: {exc}")
+            continue
+        except Exception as exc:  # an installed implementation that cannot be imported
+            problems.append(f"{where}: components.{name}.impl: {impl!r} cannot be loaded: "
+                            f"{type(exc).__name__}: {exc}")
+            continue
+        raw = dict(cfg.get("params") or {})
+        if cfg.get("path") is not None:
+            raw.setdefault("path", cfg["path"])
+        try:
+            params[name] = cls.Parameters.model_validate(raw)
+        except ValidationError as exc:
+            problems.extend(_errors(exc, cls.Parameters, ("components", name, "params"), lines, source, overridden))
+        except Exception as exc:
+            problems.append(_internal(f"{where}: components.{name}.params", exc))
+    return params, problems
+
+
 def validate(data: Any, *, lines: dict | None = None, source: str = "<scenario>",
              overrides: list[str] = ()) -> tuple[Scenario, dict[str, Parameters]]:
     """Validate raw scenario data; returns the scenario and each component's validated parameters.
@@ -257,57 +288,51 @@ def validate(data: Any, *, lines: dict | None = None, source: str = "<scenario>"
     lines = lines or {}
     data = copy.deepcopy(data) if data is not None else {}
     if not isinstance(data, dict):
-        raise ScenarioError(f"{source}: a scenario is a mapping of keys (schema_version, time, components, ...)")
-    overridden = set()
-    problems: list[str] = []
-    for text in overrides:
-        try:
-            keys, value = parse_override(text)
-            set_dotted(data, keys, value)
-            overridden.add(".".join(keys))
-        except ScenarioError as exc:
-            problems.extend(exc.problems)
-        except (KeyError, IndexError, ValueError, TypeError):
-            problems.append(f"--set {text!r}: the path does not exist in the scenario")
+        raise ScenarioError(f"{source}: a scenario is a mapping of keys (schema_version, time, components, ...), "
+                            f"not a {type(data).__name__}")
+    overridden, problems = _apply_overrides(data, overrides)
     if data.get("schema_version") not in (None, SCHEMA_VERSION):
         problems.append(f"{source}: schema_version: {data['schema_version']!r} is not supported; "
                         f"this kegon reads schema_version {SCHEMA_VERSION}")
         raise ScenarioError(problems)
+    scenario = None
     try:
         scenario = Scenario.model_validate(data)
     except ValidationError as exc:
         problems.extend(_errors(exc, Scenario, (), lines, source, overridden))
-        # still check what we can of the component parameters
-        scenario = None
-    params: dict[str, Parameters] = {}
-    components = data.get("components") if isinstance(data.get("components"), dict) else {}
-    for name, cfg in components.items():
-        if not isinstance(cfg, dict) or "impl" not in cfg:
-            continue  # reported by the scenario model
-        kind = cfg.get("kind") or name
-        try:
-            cls = registry.lookup(kind, cfg["impl"])
-        except ScenarioError as exc:
-            where = f"{source}:{lines[('components', name, 'impl')]}" if ('components', name, 'impl') in lines else source
-            problems.append(f"{where}: components.{name}.impl: {exc}")
-            continue
-        raw = dict(cfg.get("params") or {})
-        if cfg.get("path") is not None:
-            raw.setdefault("path", cfg["path"])
-        try:
-            params[name] = cls.Parameters.model_validate(raw)
-        except ValidationError as exc:
-            problems.extend(_errors(exc, cls.Parameters, ("components", name, "params"), lines, source, overridden))
+    except Exception as exc:
+        problems.append(_internal(source, exc))
+    params, more = _component_params(data, lines, source, overridden)  # still checked when the rest is bad
+    problems.extend(more)
     if scenario is not None:
         problems.extend(_check_names(scenario, lines, source))
+        problems.extend(_check_substeps(scenario, params, lines, source))
     if problems:
         raise ScenarioError(problems)
     return scenario, params
 
 
+def _check_substeps(s: Scenario, params: dict[str, Parameters], lines, source) -> list[str]:
+    """A component's declared largest step must leave a bounded number of substeps per window."""
+    out = []
+    for name, p in params.items():
+        step = getattr(p, "max_step", None)
+        if isinstance(step, (int, float)) and step > 0 and s.time.window / step > MAX_SUBSTEPS:
+            path = ("components", name, "params", "max_step")
+            out.append(f"{_line(lines, source, path)}: components.{name}.params.max_step: {step:g} s gives "
+                       f"{s.time.window / step:.3g} substeps per {s.time.window:g} s window; at most "
+                       f"{MAX_SUBSTEPS} are allowed")
+    return out
+
+
 def _check_names(s: Scenario, lines, source) -> list[str]:
     out = []
     names = set(s.components)
+    for name in s.components:
+        problem = name_problem(name)
+        if problem:
+            out.append(f"{_line(lines, source, ('components', name))}: components: {problem}; a component "
+                       f"name names its group in fields.nc and its entities in run.rrd")
     if s.coupling.order is not None:
         for i, n in enumerate(s.coupling.order):
             if n not in names:
@@ -343,17 +368,35 @@ def merge(base: dict, child: dict) -> dict:
     return out
 
 
+def _text(path: Path) -> str:
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise ScenarioError(f"{path}: not a text file (not UTF-8); a scenario is YAML text") from None
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot be read: {exc.strerror or exc}") from None
+
+
 def read(path: Path, seen: tuple = ()) -> tuple[Any, dict[tuple, int]]:
     """YAML data of a scenario file with ``extends: other.yaml`` resolved (relative to the file)."""
     if not path.is_file():
         raise ScenarioError(f"{path}: no such scenario file")
-    data, lines = load_yaml(path.read_text(), str(path))
+    data, lines = load_yaml(_text(path), str(path))
     if isinstance(data, dict) and "extends" in data:
-        base = Path(str(data.pop("extends")))
+        ref = data.pop("extends")
+        if not isinstance(ref, str) or not ref.strip():
+            raise ScenarioError(f"{path}: extends: give the file name of the scenario this one extends "
+                                f"(got {ref!r})")
+        base = Path(ref)
         base = base if base.is_absolute() else path.parent / base
-        if base.resolve() in seen:
+        if base.resolve() in seen or base.resolve() == path.resolve():
             raise ScenarioError(f"{path}: extends: {base} extends itself")
+        if len(seen) >= MAX_EXTENDS:
+            raise ScenarioError(f"{path}: extends: a chain of more than {MAX_EXTENDS} files")
         parent, _ = read(base, (*seen, path.resolve()))
+        if not isinstance(parent, dict):
+            raise ScenarioError(f"{path}: extends: {base} is not a scenario (it holds a "
+                                f"{type(parent).__name__}, not a mapping of keys)")
         data = merge(parent, data)
     return data, lines
 
