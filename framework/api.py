@@ -16,7 +16,8 @@ import datetime as _dt
 import json
 import os
 import platform
-import shutil
+import shlex
+import signal
 import socket
 import subprocess
 import sys
@@ -27,15 +28,16 @@ from typing import Any
 import numpy as np
 import yaml
 
-from . import registry
+from . import checkpoint, registry, rundir
 from . import scenario as scen
-from .core import Parameters, ScenarioError, SimulationError
+from .checkpoint import Checkpointer
+from .core import Interrupted, Parameters, ScenarioError, SimulationError
 from .graph import Node, Plan, build_plan
-from .output import (Checkpointer, DiagnosticsCSV, NetCDFWriter, Progress, read_checkpoint,
-                     write_summary)
+from .interrupt import stop_on_signals
+from .output import DiagnosticsCSV, NetCDFWriter, Progress, write_summary
 from .scheduler import Simulation
 
-SCENARIO_FILE = "scenario.yaml"
+SCENARIO_FILE = rundir.SCENARIO
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,17 +73,26 @@ def load(source: str | Path | dict | None = None, overrides: list[str] = (), sch
     if source is None:
         source = scen.default_path()
     scenario, params = scen.load(source, overrides)
-    nodes = {}
+    nodes, notes = {}, []
     for name, cfg in scenario.components.items():
         kind = scenario.kind_of(name)
         cls = registry.lookup(kind, cfg.impl)
         try:
             inputs, outputs = cls.ports(params[name])
+            notes += [f"{name}: {n}" for n in cls.port_notes(params[name])]
         except ScenarioError as exc:
             raise ScenarioError([f"components.{name}: {p}" for p in exc.problems]) from None
+        except Exception as exc:  # a component's ports read a file (fmu, replay): never a traceback
+            raise ScenarioError(f"components.{name}: its ports cannot be read: {type(exc).__name__}: {exc}") from None
         nodes[name] = Node(name, kind, cfg.impl, cls, params[name], inputs, outputs)
-    plan = build_plan(nodes, scenario.connections, scenario.output.record, scenario.coupling.order,
-                      scenario.coupling.scheme)
+    try:
+        plan = build_plan(nodes, scenario.connections, scenario.output.record, scenario.coupling.order,
+                          scenario.coupling.scheme)
+    except ScenarioError:
+        raise
+    except Exception as exc:
+        raise ScenarioError(scen._internal("the component graph", exc)) from None
+    plan = dataclasses.replace(plan, notes=plan.notes + tuple(notes))
     return Setup(scenario, params, plan, str(source) if not isinstance(source, dict) else "<dict>")
 
 
@@ -127,25 +138,21 @@ def provenance(setup: Setup) -> dict[str, Any]:
 
 
 def default_run_dir(name: str) -> Path:
-    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    return Path("runs") / f"{name}-{stamp}"
+    """``runs/<name>-<timestamp>``: always inside ``runs/``."""
+    return rundir.default_run_dir(name)
 
 
-def prepare_run_dir(out: str | Path | None, setup: Setup, force: bool) -> Path:
-    run_dir = Path(out) if out is not None else default_run_dir(setup.scenario.name)
-    if run_dir.exists() and any(run_dir.iterdir()):
-        if not force:
-            raise ScenarioError(f"--out {run_dir}: the run directory exists and is not empty; "
-                                f"choose another --out, or pass --force to overwrite it")
-        shutil.rmtree(run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir / SCENARIO_FILE).write_text(yaml.safe_dump(setup.resolved(), sort_keys=False))
-    (run_dir / "provenance.json").write_text(json.dumps(provenance(setup), indent=2))
-    return run_dir
+def resume_command(run_dir: str | Path) -> str:
+    return f"kegon run --resume {shlex.quote(str(run_dir))}"
+
+
+def _write_start(run_dir: Path, setup: Setup) -> None:
+    rundir.atomic_write(run_dir / SCENARIO_FILE, yaml.safe_dump(setup.resolved(), sort_keys=False).encode())
+    rundir.atomic_write(run_dir / rundir.PROVENANCE, json.dumps(provenance(setup), indent=2).encode())
 
 
 def observers_for(setup: Setup, run_dir: Path, *, rerun: bool | None, spawn_viewer: bool, progress: bool,
-                  resume: dict | None = None) -> list:
+                  resume: dict | None = None, recording_id: str | None = None) -> list:
     out = setup.scenario.output
     obs: list = []
     frames = resume["frames"] if resume else None
@@ -158,65 +165,135 @@ def observers_for(setup: Setup, run_dir: Path, *, rerun: bool | None, spawn_view
     obs.append(DiagnosticsCSV(run_dir, resume_k=resume["sim"]["k"] if resume else None))
     if out.rerun if rerun is None else rerun:
         from .rerun_log import RerunLogger
-        # a resumed run cannot append to run.rrd: its frames go to a second recording beside it
+        # an .rrd cannot be appended to: a resumed run's frames go to a second file of the same recording
         name = f"run-resumed-{resume['sim']['k']}.rrd" if resume else "run.rrd"
-        obs.append(RerunLogger(run_dir, out.record, spawn_viewer=spawn_viewer, filename=name))
+        obs.append(RerunLogger(run_dir, out.record, spawn_viewer=spawn_viewer, filename=name,
+                               recording_id=recording_id))
     if out.checkpoint:
-        obs.append(Checkpointer(run_dir, _threads()))
+        writers = [o for o in obs if isinstance(o, NetCDFWriter)]
+        obs.append(Checkpointer(run_dir, _threads(), writers, frames=frames or 0,
+                                k=resume["k"] if resume else None))
     obs.append(Progress(enabled=progress))
     return obs
 
 
-def _execute(setup: Setup, run_dir: Path, observers: list, state: dict | None) -> Results:
+def _restore(sim: Simulation, state: dict) -> None:
+    try:
+        sim.set_state(state["sim"])
+    except SimulationError:
+        raise
+    except Exception as exc:
+        raise SimulationError(f"the checkpoint does not fit the components of this kegon "
+                              f"({type(exc).__name__}: {exc}); run the scenario again") from None
+
+
+def _summary(run_dir: Path, sim: Simulation, status: str, wall: float, error: str | None) -> None:
+    try:
+        write_summary(run_dir, sim, status, wall, error)
+    except OSError as exc:
+        print(f"kegon: warning: {rundir.os_error_text(exc)}", file=sys.stderr)
+
+
+def _execute(setup: Setup, run_dir: Path, shown: Path, observers: list, state: dict | None,
+             quiet: bool = False) -> Results:
+    """Run in ``run_dir`` (absolute); ``shown`` is the directory as the user named it, for messages."""
     sim = Simulation(setup.scenario, setup.plan, observers)
     t0 = time.perf_counter()
     status, error = "running", None
     try:
-        sim.setup()
-        if state is not None:
-            sim.set_state(state["sim"])
-        sim.run()
+        with stop_on_signals(sim, quiet=quiet):
+            sim.setup()
+            if state is not None:
+                _restore(sim, state)
+            sim.run()
         status = "completed"
-    except KeyboardInterrupt:
-        status, error = "interrupted", "interrupted by the user; resume with --resume " + str(run_dir)
+    except KeyboardInterrupt as exc:
+        stop = exc if isinstance(exc, Interrupted) else Interrupted(signal.SIGINT)
+        stop.run_dir = str(shown)
+        status, error = "interrupted", f"interrupted by {stop.signal_name}; resume with: {resume_command(shown)}"
+        if stop is not exc:
+            raise stop from None
         raise
     except SimulationError as exc:
         status, error = "failed", str(exc)
         raise
+    except OSError as exc:
+        status, error = "failed", rundir.os_error_text(exc)
+        raise SimulationError(error) from None
     finally:
-        write_summary(run_dir, sim, status, time.perf_counter() - t0, error)
-    return Results(run_dir)
+        sim.close()
+        _summary(run_dir, sim, status, time.perf_counter() - t0, error)
+    return Results(shown)
 
 
 def run(setup: Setup | str | Path | dict | None = None, *, out: str | Path | None = None,
         overrides: list[str] = (), scheme: str | None = None, rerun: bool | None = None,
         spawn_viewer: bool = False, progress: bool = True, force: bool = False) -> Results:
-    """Run a scenario into a new run directory and return its results."""
+    """Run a scenario into a new run directory (locked for the run) and return its results."""
     if not isinstance(setup, Setup):
         setup = load(setup, overrides, scheme)
     elif overrides or scheme:
         setup = load(setup.resolved(), list(overrides), scheme)
-    run_dir = prepare_run_dir(out, setup, force)
-    obs = observers_for(setup, run_dir, rerun=rerun, spawn_viewer=spawn_viewer, progress=progress)
-    return _execute(setup, run_dir, obs, None)
+    shown = Path(out) if out is not None else default_run_dir(setup.scenario.name)
+    wants_rerun = setup.scenario.output.rerun if rerun is None else rerun
+    lock, marker = rundir.claim_new(shown, force, rerun=wants_rerun)
+    try:
+        run_dir = shown.absolute()  # a component that changes the working directory cannot move the run
+        _write_start(run_dir, setup)
+        obs = observers_for(setup, run_dir, rerun=wants_rerun, spawn_viewer=spawn_viewer, progress=progress,
+                            recording_id=marker["recording_id"])
+        return _execute(setup, run_dir, shown, obs, None, quiet=not progress)
+    finally:
+        lock.release()
 
 
-def resume(run_dir: str | Path, *, progress: bool = True) -> Results:
-    """Continue a killed or interrupted run from its last checkpoint, in the same directory."""
-    run_dir = Path(run_dir)
-    if not (run_dir / SCENARIO_FILE).is_file():
-        raise ScenarioError(f"--resume {run_dir}: not a kegon run directory (no {SCENARIO_FILE})")
-    if not (run_dir / "checkpoint.pkl").is_file():
-        raise ScenarioError(f"--resume {run_dir}: no checkpoint to resume from (output.checkpoint was off, "
-                            f"or the run stopped before its first frame)")
-    setup = load(yaml.safe_load((run_dir / SCENARIO_FILE).read_text()))
-    state = read_checkpoint(run_dir)
-    if state["threads"] != _threads():
-        print(f"warning: the checkpoint was written with {state['threads']} numba threads, this process has "
-              f"{_threads()}; results may differ in the last digits (set NUMBA_NUM_THREADS={state['threads']})",
-              file=sys.stderr)
-    obs = observers_for(setup, run_dir, rerun=None, spawn_viewer=False, progress=progress, resume=state)
-    return _execute(setup, run_dir, obs, state)
+def _complete(run_dir: Path, setup: Setup, state: dict) -> bool:
+    try:
+        status = json.loads((run_dir / "summary.json").read_text()).get("status")
+    except (OSError, ValueError, AttributeError):
+        status = None
+    return status == "completed" or state["sim"]["k"] >= setup.scenario.time.n_windows
+
+
+def _tidy(run_dir: Path) -> None:
+    """What a killed writer can leave: temporary files (the manifest names no stray state file)."""
+    for p in run_dir.glob("*.tmp"):
+        p.unlink(missing_ok=True)
+
+
+def resume(run_dir: str | Path, *, progress: bool = True, rerun: bool | None = None) -> Results:
+    """Continue a killed or interrupted run from its last checkpoint, in the same directory.
+
+    Nothing is written until the directory is locked and every file the checkpoint lists is there and
+    matches its checksum. ``rerun`` (default: as the run was started) writes ``run-resumed-<k>.rrd``.
+    """
+    shown = Path(run_dir)
+    lock, marker = rundir.claim_existing(shown)
+    try:
+        manifest = checkpoint.read_manifest(shown)
+        problems = checkpoint.verify(shown, manifest)
+        if problems:
+            raise ScenarioError([f"--resume {shown}: {p}" for p in problems] +
+                                [f"--resume {shown}: nothing was changed; the run cannot continue from this "
+                                 f"directory (run the scenario again)"])
+        setup = load(shown / SCENARIO_FILE)
+        state = checkpoint.load_state(shown, manifest)
+        if _complete(shown, setup, state):
+            if progress:
+                print(f"kegon: {shown} is already complete; nothing to resume", file=sys.stderr)
+            return Results(shown)
+        if state["threads"] != _threads():
+            print(f"warning: the checkpoint was written with {state['threads']} numba threads, this process "
+                  f"has {_threads()}; results may differ in the last digits "
+                  f"(set NUMBA_NUM_THREADS={state['threads']})", file=sys.stderr)
+        _tidy(shown)
+        run_dir = shown.absolute()
+        obs = observers_for(setup, run_dir, rerun=marker.get("rerun", True) if rerun is None else rerun,
+                            spawn_viewer=False, progress=progress, resume=state,
+                            recording_id=marker.get("recording_id"))
+        return _execute(setup, run_dir, shown, obs, state, quiet=not progress)
+    finally:
+        lock.release()
 
 
 class Results:

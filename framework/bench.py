@@ -13,28 +13,28 @@ import json
 import statistics
 import sys
 import time
+from pathlib import Path
 
 from . import api
-from .output import read_checkpoint
+from .checkpoint import read_checkpoint
 from .scheduler import Simulation
 
 
 def bench_scene(scenario: str, steps: int, warmup: int = 3, overrides: list[str] = (),
                 start_from: str | None = None, progress: bool = True) -> dict:
     overrides = [*overrides, "output.netcdf=false", "output.rerun=false", "output.checkpoint=false"]
+    state = None
     if start_from:
-        import yaml
-        from pathlib import Path
-        data = yaml.safe_load((Path(start_from) / "scenario.yaml").read_text())
-        setup = api.load(data, overrides)
+        state = read_checkpoint(start_from, flag="--from")  # plain arrays and JSON, checked against the manifest
+        setup = api.load(Path(start_from) / "scenario.yaml", overrides)
     else:
         setup = api.load(scenario, overrides)
     sim = Simulation(setup.scenario, setup.plan)
     t0 = time.perf_counter()
     sim.setup()
     setup_s = time.perf_counter() - t0
-    if start_from:
-        sim.set_state(read_checkpoint(start_from)["sim"])
+    if state is not None:
+        sim.set_state(state["sim"])
     sim.n_windows = sim.k + warmup + steps  # the bench decides how long it runs
     for _ in range(warmup):
         sim.step_window()

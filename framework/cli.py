@@ -1,7 +1,9 @@
 """The ``kegon`` command: a thin wrapper over :mod:`kegon.framework.api`.
 
 Bad input never shows a traceback: every problem is printed with its place and the exit code is 2.
-A failure during a run (SimulationError) exits with 1, an interrupt with 130; both keep what was written.
+A failure during a run (SimulationError, or a file that cannot be written) exits with 1; a run stopped
+by SIGINT, SIGTERM or SIGHUP exits with 128 + the signal's number (130, 143, 129) after printing the
+command that continues it. Each keeps what was written.
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ import json
 import sys
 from importlib.metadata import entry_points
 
-from . import api, registry
+from . import api, registry, rundir
 from . import scenario as scen
 from .core import DataKind, KegonError, ScenarioError, SimulationError
 
@@ -33,7 +35,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="run directory (default: runs/<name>-<timestamp>)")
     p.add_argument("--force", action="store_true", help="overwrite an existing run directory")
     p.add_argument("--resume", default=None, metavar="DIR", help="continue a killed run from its last checkpoint")
-    p.add_argument("--no-rerun", action="store_true", help="do not write run.rrd")
+    p.add_argument("--no-rerun", action="store_true", help="do not write run.rrd (nor, on --resume, "
+                   "run-resumed-K.rrd)")
     p.add_argument("--spawn-viewer", action="store_true", help="also stream to a live rerun viewer")
     p.add_argument("--quiet", action="store_true", help="no progress bar or report")
 
@@ -67,9 +70,10 @@ def _commands() -> dict:
 
 def cmd_run(a) -> int:
     if a.resume:
-        if a.scenario or a.overrides:
-            raise ScenarioError("--resume DIR continues the scenario stored in DIR; give no scenario or --set")
-        res = api.resume(a.resume, progress=not a.quiet)
+        if a.scenario or a.overrides or a.out or a.scheme or a.force:
+            raise ScenarioError("--resume DIR continues the scenario stored in DIR, in DIR; give no scenario, "
+                                "--set, --scheme, --out or --force")
+        res = api.resume(a.resume, progress=not a.quiet, rerun=False if a.no_rerun else None)
     else:
         setup = api.load(a.scenario, a.overrides, a.scheme)
         if not a.quiet:
@@ -186,6 +190,8 @@ def main(argv: list[str] | None = None) -> int:
             return int(extra[argv[0]].load()(argv[1:]) or 0)
         except KegonError as exc:
             return _report(exc)
+        except KeyboardInterrupt as exc:
+            return _interrupted(exc)
     a = parser().parse_args(argv)
     handler = {"run": cmd_run, "validate": cmd_validate, "components": cmd_components,
                "schema": cmd_schema, "bench": cmd_bench}[a.command]
@@ -193,10 +199,22 @@ def main(argv: list[str] | None = None) -> int:
         return handler(a)
     except KegonError as exc:
         return _report(exc)
-    except KeyboardInterrupt:
-        print("kegon: interrupted; every completed frame is kept. Continue with: kegon run --resume <run dir>",
-              file=sys.stderr)
-        return 130
+    except OSError as exc:
+        print(f"kegon: error: {rundir.os_error_text(exc)}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt as exc:
+        return _interrupted(exc)
+
+
+def _interrupted(exc: KeyboardInterrupt) -> int:
+    run_dir = getattr(exc, "run_dir", None)
+    name = getattr(exc, "signal_name", "SIGINT")
+    if run_dir is None:
+        print(f"kegon: interrupted by {name}", file=sys.stderr)
+    else:
+        print(f"kegon: interrupted by {name}; every completed frame and the last checkpoint are kept. "
+              f"Continue with: {api.resume_command(run_dir)}", file=sys.stderr)
+    return getattr(exc, "exit_code", 130)
 
 
 def _report(exc: KegonError) -> int:

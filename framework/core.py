@@ -56,6 +56,36 @@ class StateUnavailable(SimulationError):
     """A component cannot save or restore its state: no rollback, no checkpoint."""
 
 
+class EndOfSimulation(Exception):
+    """Raised by a component's ``do_step`` when the model ends the simulation itself (an FMU's discard or
+    terminate status): the run stops cleanly after the last completed window and says why."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """A run stopped by a signal (SIGINT, SIGTERM, SIGHUP) at a window boundary, or at once on a second one.
+
+    ``exit_code`` is 128 + the signal number (130, 143, 129), as a shell reports a process ended by it;
+    ``run_dir`` is set by the API to the directory that ``kegon run --resume`` continues.
+    """
+
+    def __init__(self, signum: int, run_dir: str | None = None):
+        super().__init__(signum)
+        self.signum = signum
+        self.run_dir = run_dir
+
+    @property
+    def signal_name(self) -> str:
+        import signal
+        try:
+            return signal.Signals(self.signum).name
+        except ValueError:
+            return f"signal {self.signum}"
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + self.signum
+
+
 class DataKind(str, enum.Enum):
     """What a port carries."""
 
@@ -234,6 +264,11 @@ class Component:
     def ports(cls, params: Parameters) -> tuple[tuple[Port, ...], tuple[Port, ...]]:
         """(inputs, outputs) for these parameters."""
         return tuple(cls.inputs), tuple(cls.outputs)
+
+    @classmethod
+    def port_notes(cls, params: Parameters) -> list[str]:
+        """What a user should know about the ports, e.g. model variables that could not become ports."""
+        return []
 
     # -- lifecycle ---------------------------------------------------------------------------------
     def setup(self, context: Context) -> None:

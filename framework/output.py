@@ -1,4 +1,5 @@
-"""Observers that write a run directory: netCDF frames, diagnostics, checkpoints, summary, progress.
+"""Observers that write a run directory: netCDF frames, diagnostics, summary, progress (checkpoints:
+:mod:`.checkpoint`).
 
 Crash safety (NOTES.md): netCDF is written uncompressed with ``sync()`` after every frame and a
 ``frames_written`` attribute, so a killed run leaves every completed frame readable; when the run
@@ -15,19 +16,15 @@ import csv
 import fnmatch
 import json
 import os
-import pickle
 import sys
-import time
 from pathlib import Path
-from typing import Any
 
 import netCDF4
 import numpy as np
 
-from .core import DataKind, Grid, Port, StateUnavailable
+from .core import DataKind, Grid, Port
+from .rundir import atomic_write
 from .scheduler import Observer, Simulation
-
-CHECKPOINT = "checkpoint.pkl"
 
 
 def selected(record: list[str], comp: str, port: str) -> bool:
@@ -302,35 +299,6 @@ class DiagnosticsCSV(Observer):
             self.file.close()
 
 
-class Checkpointer(Observer):
-    """After each frame: every component's state and the scheduler's, atomically replaced."""
-
-    def __init__(self, run_dir: Path, threads: int):
-        self.path = Path(run_dir) / CHECKPOINT
-        self.threads = threads
-        self.enabled = True
-
-    def on_frame(self, sim, frame):
-        if not self.enabled:
-            return
-        try:
-            state = {"sim": sim.get_state(), "frames": frame + 1, "threads": self.threads,
-                     "wall_clock": time.time()}
-        except StateUnavailable as exc:
-            print(f"warning: no checkpoints for this run (it cannot be resumed): {exc}", file=sys.stderr)
-            self.enabled = False
-            return
-        tmp = self.path.with_suffix(".tmp")
-        with tmp.open("wb") as f:
-            pickle.dump(state, f, protocol=pickle.HIGHEST_PROTOCOL)
-        os.replace(tmp, self.path)
-
-
-def read_checkpoint(run_dir: Path) -> dict[str, Any]:
-    with (Path(run_dir) / CHECKPOINT).open("rb") as f:
-        return pickle.load(f)
-
-
 class Progress(Observer):
     """A progress bar in simulated time with windows/s and ETA; the wall-time shares at the end."""
 
@@ -383,16 +351,15 @@ def write_summary(run_dir: Path, sim: Simulation, status: str, wall: float, erro
         "scheme": sim.scheme,
         "built": list(sim.plan.step_order),
         "skipped": list(sim.plan.skipped),
-        "notes": list(sim.plan.notes),
+        "notes": list(sim.plan.notes) + ([sim.ended] if sim.ended else []),
+        "ended_by_component": sim.ended,
         "wall_share": {n: (w / total if total else 0.0) for n, w in sim.wall_total.items()},
         "scheduler_overhead_share": sim.overhead_total / total if total else 0.0,
         "last_window": {"iterations": sim.record.iterations, "residual": sim.record.residual,
                         "substeps": sim.record.substeps,
                         "diagnostics": sim.record.diagnostics},
     }
-    tmp = Path(run_dir) / "summary.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=2, default=_jsonable))
-    os.replace(tmp, Path(run_dir) / "summary.json")
+    atomic_write(Path(run_dir) / "summary.json", json.dumps(summary, indent=2, default=_jsonable).encode())
     return summary
 
 

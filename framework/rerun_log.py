@@ -4,11 +4,14 @@ Timelines ``step`` (window index) and ``sim_time`` (seconds). Entities per compo
 ``/<component>/<port>`` for recorded outputs (points, voxel clouds, scalars), ``/<component>/mesh``
 for geometry that offers a mesh, ``/timing/<component>`` for the wall time of each window and
 ``/diagnostics/<component>/<key>`` for the component's diagnostics.
-An explicit RecordingStream (never the global one) keeps tests and sweeps apart (NOTES.md).
+An explicit RecordingStream (never the global one) keeps tests and sweeps apart (NOTES.md). Its recording
+id is the run directory's (``kegon-run.json``): the frames of a resumed run, written to
+``run-resumed-<window>.rrd``, belong to the same recording, and the viewer shows one timeline.
 """
 
 from __future__ import annotations
 
+import uuid
 from pathlib import Path
 
 import numpy as np
@@ -31,8 +34,10 @@ def _value_colors(values: np.ndarray, vmax: float) -> np.ndarray:
 
 class RerunLogger(Observer):
     def __init__(self, run_dir: Path, record: list[str], spawn_viewer: bool = False,
-                 volume_threshold: float = 1e-3, max_voxels: int = 100_000, filename: str = "run.rrd"):
+                 volume_threshold: float = 1e-3, max_voxels: int = 100_000, filename: str = "run.rrd",
+                 recording_id: str | None = None):
         self.path = Path(run_dir) / filename
+        self.recording_id = recording_id or str(uuid.uuid4())  # a resumed run passes its run's id
         self.record = record
         self.spawn_viewer = spawn_viewer
         self.volume_threshold = volume_threshold
@@ -43,7 +48,7 @@ class RerunLogger(Observer):
         import rerun as rr
 
         self.rr = rr
-        self.rec = rr.RecordingStream("kegon", recording_id=f"{sim.scenario.name}")
+        self.rec = rr.RecordingStream("kegon", recording_id=self.recording_id)
         sinks = [rr.FileSink(str(self.path))]
         if self.spawn_viewer:
             self.rec.spawn(connect=False)

@@ -24,11 +24,9 @@ from typing import Any
 
 import numpy as np
 
-from .core import Component, Context, DataKind, SimulationError
+from .core import Component, Context, DataKind, EndOfSimulation, Interrupted, SimulationError
 from .graph import Edge, Plan
-from .scenario import Scenario
-
-MAX_SUBSTEPS = 100_000
+from .scenario import MAX_SUBSTEPS, Scenario
 
 
 @dataclasses.dataclass
@@ -50,6 +48,7 @@ class Observer:
     def start(self, sim: Simulation) -> None: ...
     def on_window(self, sim: Simulation) -> None: ...
     def on_frame(self, sim: Simulation, frame: int) -> None: ...
+    def on_interrupt(self, sim: Simulation) -> None: ...  # the run stops at this window boundary
     def finish(self, sim: Simulation, completed: bool) -> None: ...
 
 
@@ -75,6 +74,9 @@ class Simulation:
         self._exchanged_ports = {n: {e.src_port for e in plan.edges if e.src == n and not e.static}
                                  for n in plan.nodes}
         self._ready = False
+        self.stop_signal: int | None = None  # set (by a signal handler) to stop at the next window boundary
+        self.ended: str | None = None        # why a component ended the run itself (EndOfSimulation)
+        self._closed = False
 
     # -- clock ---------------------------------------------------------------------------------------
     def time_of(self, k: int) -> float:
@@ -104,9 +106,10 @@ class Simulation:
             try:
                 comp.setup(ctx)
                 self.published[name] = dict(comp.get_outputs())
-            except SimulationError:
-                raise
-            except Exception as exc:  # a component's own failure: name it
+            except BaseException as exc:
+                _terminate_quietly(comp)  # what it set up so far (an FMU's extraction directory) goes
+                if isinstance(exc, (SimulationError, KeyboardInterrupt)) or not isinstance(exc, Exception):
+                    raise
                 raise SimulationError(f"{name} ({node.kind}.{node.impl}) failed in setup: "
                                       f"{type(exc).__name__}: {exc}") from exc
             self.wall_total[name] = time.perf_counter() - t0
@@ -163,6 +166,9 @@ class Simulation:
                 # t from the integer clock: start + (k + j/n) * window
                 comp.do_step(self.start + (self.k + j / n) * self.window, self.window / n)
             outputs = dict(comp.get_outputs())
+        except EndOfSimulation as exc:
+            self.ended = f"{name} ended the simulation at t = {self.t:g} s (window {self.k}): {exc}"
+            raise
         except SimulationError:
             raise
         except Exception as exc:
@@ -248,7 +254,13 @@ class Simulation:
 
     # -- run -----------------------------------------------------------------------------------------
     def run(self, until: int | None = None) -> None:
-        """Step windows up to ``until`` (default: the end), notifying observers."""
+        """Step windows up to ``until`` (default: the end), notifying observers.
+
+        A stop request (``stop_signal``) ends the run at the next window boundary with
+        :class:`Interrupted`, after every observer's ``on_interrupt`` (the checkpoint); a component's
+        :class:`EndOfSimulation` ends it as completed. Components are terminated when the run ends in
+        any way (a return at ``until`` short of the end leaves them running).
+        """
         until = self.n_windows if until is None else until
         completed = False
         try:
@@ -257,20 +269,59 @@ class Simulation:
             if self.k == 0:
                 for obs in self.observers:
                     obs.on_frame(self, 0)
-            while self.k < until:
-                self.step_window()
-                for obs in self.observers:
-                    obs.on_window(self)
-                if self.k % self.frame_windows == 0 or self.k == self.n_windows:
-                    for obs in self.observers:
-                        obs.on_frame(self, self.frame if self.k % self.frame_windows == 0 else self.frame + 1)
-            completed = self.k >= self.n_windows
-        finally:
+            while self.k < until and self.ended is None:
+                self._stop_if_asked()
+                try:
+                    self.step_window()
+                except EndOfSimulation:
+                    break
+                self._notify_window()
+                self._stop_if_asked()
+            completed = self.k >= self.n_windows or self.ended is not None
+        except BaseException:
+            self._finish(False)
+            self.close()
+            raise
+        self._finish(completed)
+        if completed:
+            self.close(strict=True)
+
+    def _notify_window(self) -> None:
+        for obs in self.observers:
+            obs.on_window(self)
+        if self.k % self.frame_windows == 0 or self.k == self.n_windows:
             for obs in self.observers:
+                obs.on_frame(self, self.frame if self.k % self.frame_windows == 0 else self.frame + 1)
+
+    def _stop_if_asked(self) -> None:
+        if self.stop_signal is not None:
+            for obs in self.observers:
+                obs.on_interrupt(self)
+            raise Interrupted(self.stop_signal)
+
+    def _finish(self, completed: bool) -> None:
+        errors = []
+        for obs in self.observers:
+            try:
                 obs.finish(self, completed)
-            if completed:
-                for comp in self.components.values():
-                    comp.terminate()
+            except Exception as exc:  # every observer closes its files, even when one fails
+                errors.append(exc)
+        if errors and completed:
+            raise errors[0]
+
+    def close(self, strict: bool = False) -> None:
+        """Terminate every component once (an FMU removes its extraction directory)."""
+        if self._closed:
+            return
+        self._closed = True
+        failures = []
+        for name, comp in self.components.items():
+            try:
+                comp.terminate()
+            except Exception as exc:
+                failures.append(f"{name}: {type(exc).__name__}: {exc}")
+        if failures and strict:
+            raise SimulationError(f"terminate failed: {'; '.join(failures)}")
 
     # -- checkpoints ---------------------------------------------------------------------------------
     def get_state(self) -> dict[str, Any]:
@@ -310,3 +361,10 @@ def _relative_change(a: np.ndarray, b: np.ndarray) -> float:
         return math.inf
     scale = max(float(np.max(np.abs(a), initial=0.0)), 1e-300)
     return float(np.max(np.abs(a - b), initial=0.0)) / scale
+
+
+def _terminate_quietly(comp: Component) -> None:
+    try:
+        comp.terminate()
+    except Exception:  # a component that failed in setup may not terminate cleanly; its error is what counts
+        pass

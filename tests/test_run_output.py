@@ -15,14 +15,13 @@ import yaml
 from conftest import source_sink, toy_pair
 from kegon.framework import api
 from kegon.framework.core import ScenarioError, SimulationError
-from kegon.framework.output import read_checkpoint
 
 
 def test_run_directory_holds_resolved_scenario_provenance_and_summary(tmp_path):
     res = api.run(source_sink(), out=tmp_path / "run", progress=False)
     files = {p.name for p in res.run_dir.iterdir()}
     assert {"scenario.yaml", "provenance.json", "summary.json", "fields.nc", "diagnostics.csv",
-            "checkpoint.pkl"} <= files
+            "checkpoint.json", "kegon-run.json"} <= files
     prov = json.loads((res.run_dir / "provenance.json").read_text())
     assert prov["seed"] == 0 and prov["machine"]["cpus"] >= 1 and "numpy" in prov["packages"]
     assert res.summary["status"] == "completed" and res.summary["windows"] == 10
@@ -113,8 +112,8 @@ def test_killed_run_keeps_frames_and_resume_gives_the_uninterrupted_result(tmp_p
                              "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 60
     while time.time() < deadline:
-        if (killed / "checkpoint.pkl").exists() and read_checkpoint(killed)["frames"] >= 8:
-            break  # (the checkpoint is replaced atomically, so it can be read while the run writes)
+        if _checkpoint_frames(killed) >= 8:
+            break
         time.sleep(0.05)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
@@ -132,6 +131,14 @@ def test_killed_run_keeps_frames_and_resume_gives_the_uninterrupted_result(tmp_p
         a, b = straight.fields(comp), resumed.fields(comp)
         assert a["x"].shape == b["x"].shape == (81,)
         assert np.array_equal(a["x"].values, b["x"].values)  # bit-identical
+
+
+def _checkpoint_frames(run_dir):
+    """Frames of the last checkpoint; its manifest is replaced atomically, so it can be read while the run writes."""
+    try:
+        return json.loads((run_dir / "checkpoint.json").read_text())["frames"]
+    except (OSError, ValueError, KeyError):
+        return 0
 
 
 def _frames(run_dir):
