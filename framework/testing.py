@@ -7,19 +7,23 @@ It asserts that
 - declared ports are well formed (known data kind, readable units, dims that match the data kind);
 - every declared output is produced after setup and after each window, with the declared dtype, number
   of dimensions, size-3 ``xyz`` axes, one ``particle`` length per particle group, and read-only arrays;
-- ``set_state(get_state())`` followed by a window is bit-identical to the window without it, on the
-  same instance and on a fresh instance set up the same way (this catches state a component forgot).
+- ``get_state()`` is plain data (:mod:`kegon.framework.statedata`: arrays, numbers, strings, bytes in
+  dicts, lists and tuples) and comes back bit-identical through the checkpoint format (JSON + ``.npz``,
+  no pickles);
+- ``set_state`` of that round-tripped state followed by a window is bit-identical to the window without
+  it, on the same instance and on a fresh instance set up the same way (this catches state a component
+  forgot).
 """
 
 from __future__ import annotations
 
-import copy
 import math
 from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
 
+from . import statedata
 from .core import Component, Context, DataKind, Port
 from .units import is_known
 
@@ -90,6 +94,18 @@ def step_window(comp: Component, t: float, window: float) -> int:
     return n
 
 
+def checkpointed_state(comp: Component) -> Any:
+    """``comp.get_state()`` through the checkpoint format, asserted to be plain data that survives it."""
+    state = comp.get_state()
+    try:
+        back = statedata.roundtrip(state)
+    except statedata.NotData as exc:
+        raise AssertionError(f"{type(comp).__name__}.get_state() is not plain data: {exc}") from None
+    diff = statedata.difference(state, back)
+    assert diff is None, f"{type(comp).__name__}.get_state() changes through the checkpoint format: {diff}"
+    return back
+
+
 def _assert_same(a: Mapping[str, Any], b: Mapping[str, Any], what: str) -> None:
     for key, va in a.items():
         vb = b[key]
@@ -115,13 +131,13 @@ def check_component(cls: type[Component], params: Mapping[str, Any] | Any = None
         t = (k + 1) * window
 
     k = warmup
-    state = copy.deepcopy(a.get_state())
+    state = checkpointed_state(a)
     a.set_inputs(_inputs_at(inputs, k, t))
     step_window(a, t, window)
     reference = a.get_outputs()
     check_outputs(cls, params, reference)
 
-    a.set_state(copy.deepcopy(state))
+    a.set_state(statedata.roundtrip(state))
     a.set_inputs(_inputs_at(inputs, k, t))
     step_window(a, t, window)
     _assert_same(reference, a.get_outputs(), "same instance")
@@ -129,7 +145,7 @@ def check_component(cls: type[Component], params: Mapping[str, Any] | Any = None
     b = _make(cls, params, static_inputs, window, seed + 12345, "under-test")
     for j in range(warmup):  # give b the same history of inputs so that input caches match
         b.set_inputs(_inputs_at(inputs, j, j * window))
-    b.set_state(copy.deepcopy(state))
+    b.set_state(statedata.roundtrip(state))
     b.set_inputs(_inputs_at(inputs, k, t))
     step_window(b, t, window)
     _assert_same(reference, b.get_outputs(), "fresh instance")

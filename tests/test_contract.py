@@ -61,6 +61,51 @@ class Writable(Forgetful):
         self.n = state["n"]
 
 
+class Pickled(Forgetful):
+    """Keeps its state in an object: a checkpoint cannot hold it without pickling code."""
+
+    def get_state(self):
+        return {"n": self.n, "clock": Forgetful()}
+
+    def set_state(self, state):
+        self.n = state["n"]
+
+
+class OrderedState(Forgetful):
+    """Returns an OrderedDict: not one of the plain types, so it would not come back as itself."""
+
+    def get_state(self):
+        import collections
+        return collections.OrderedDict(n=self.n)
+
+    def set_state(self, state):
+        self.n = state["n"]
+
+
+def test_check_requires_plain_data_state():
+    with pytest.raises(AssertionError, match=r"Pickled.get_state\(\) is not plain data: state.clock: a "
+                                             r".*Forgetful is not plain data"):
+        check_component(Pickled)
+    with pytest.raises(AssertionError, match=r"not plain data: state: a collections.OrderedDict"):
+        check_component(OrderedState)
+
+
+def test_plain_data_survives_the_checkpoint_format_bit_identically():
+    from kegon.framework import statedata
+    rng = np.random.default_rng(5)
+    state = {"a": np.arange(6, dtype=">i4").reshape(2, 3), "f": np.asfortranarray(np.ones((3, 2), np.float32)),
+             "rng": rng.bit_generator.state, "big": 2 ** 200, "neg": -2 ** 70, "x": 0.1, "nan": float("nan"),
+             "z": -0.0, "t": (1, "a", None, True), "b": b"\x00\xff", "s": np.float64(2.5), "i": np.int64(3),
+             "l": [np.zeros(0), {"k": 1}], 5: "int key", "u": np.str_("h\u00e9"), "e": np.empty((0, 3))}
+    back = statedata.roundtrip(state)
+    assert statedata.difference(state, back) is None
+    assert back["f"].flags.f_contiguous and back["a"].dtype == np.dtype(">i4") and type(back["t"]) is tuple
+    again = np.random.default_rng(0)
+    again.bit_generator.state = back["rng"]
+    assert again.random() == rng.random()
+    assert statedata.difference({"x": 1.0}, {"x": 1}) is not None  # a float that became an int is a change
+
+
 def test_check_catches_forgotten_state():
     with pytest.raises(AssertionError, match="differs after set_state"):
         check_component(Forgetful)
