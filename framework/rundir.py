@@ -37,8 +37,8 @@ KEEP = (LOCK, HOLDER)  # what --force leaves in place: the lock it holds
 MARK = "kegon run directory"
 
 # scenario, component and variant names: one plain path component, nothing hidden, no separators
-NAME_PATTERN = r"^[A-Za-z0-9_][A-Za-z0-9._-]{0,99}$"
-NAME_RULE = "letters, digits, '.', '_' and '-', at most 100, not starting with '.'"
+NAME_PATTERN = r"^[A-Za-z0-9_][A-Za-z0-9._=-]{0,99}$"
+NAME_RULE = "letters, digits, '.', '_', '=' and '-', at most 100, not starting with '.'"
 _NAME = re.compile(NAME_PATTERN)
 
 

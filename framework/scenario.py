@@ -106,7 +106,7 @@ class SweepConfig(_Model):
 class Scenario(_Model):
     schema_version: Literal[1] = Field(..., description="version of this file format")
     name: str = Field("scenario", pattern=NAME_PATTERN, description="names the run directory "
-                      "(runs/<name>-<time>): letters, digits, '.', '_' and '-', not starting with '.'")
+                      "(runs/<name>-<time>): letters, digits, '.', '_', '=' and '-', not starting with '.'")
     description: str = ""
     seed: int = Field(0, ge=0)
     time: TimeConfig

@@ -22,6 +22,7 @@ import csv
 import itertools
 import json
 import os
+import re
 import sys
 import time
 import traceback
@@ -34,6 +35,7 @@ import yaml
 
 from . import api
 from .core import DataKind, KegonError, ScenarioError
+from .rundir import name_problem
 from .scenario import set_dotted
 
 
@@ -49,8 +51,19 @@ def variants(setup: api.Setup) -> list[dict[str, Any]]:
 
 
 def variant_name(i: int, values: dict[str, Any]) -> str:
+    """``v003-height=40.0-slope_deg=60``: a plain directory name (rundir.NAME_PATTERN); the index keeps
+    names unique where characters are replaced."""
     parts = [f"{p.split('.')[-1]}={v}" for p, v in values.items()]
-    return f"v{i:03d}-" + "-".join(parts).replace("/", "_").replace(" ", "")
+    text = re.sub(r"[^A-Za-z0-9._=-]", "_", "-".join(parts).replace(" ", ""))
+    return f"v{i:03d}-{text}"[:100]
+
+
+def _variant_dir(sweep_dir: Path, name: str) -> Path:
+    problem = name_problem(name)
+    run_dir = sweep_dir / name
+    if problem or run_dir.resolve().parent != sweep_dir.resolve():
+        raise ScenarioError(f"sweep: variant {problem or repr(name)}: it would not lie in {sweep_dir}")
+    return run_dir
 
 
 def replayed_sources(setup: api.Setup, swept: list[str]) -> list[str]:
@@ -183,7 +196,7 @@ def sweep(source: str | Path, *, out: str | Path | None = None, overrides: list[
     jobs = []
     for i, vals in enumerate(values):
         name = variant_name(i, vals)
-        run_dir = sweep_dir / name
+        run_dir = _variant_dir(sweep_dir, name)
         summary = run_dir / "summary.json"
         if summary.exists() and json.loads(summary.read_text()).get("status") == "completed":
             say(f"  {name}: already complete, skipped")
