@@ -188,9 +188,12 @@ def _restore(sim: Simulation, state: dict) -> None:
 
 
 def _summary(run_dir: Path, sim: Simulation, status: str, wall: float, error: str | None) -> None:
+    """Write summary.json; if that fails, a completed run fails with it, any other keeps its own error."""
     try:
         write_summary(run_dir, sim, status, wall, error)
     except OSError as exc:
+        if status == "completed":
+            raise SimulationError(f"{rundir.os_error_text(exc)}; every frame and the checkpoint are written") from None
         print(f"kegon: warning: {rundir.os_error_text(exc)}", file=sys.stderr)
 
 
