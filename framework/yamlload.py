@@ -28,7 +28,7 @@ SCALAR_TAGS = {_T + t for t in ("null", "bool", "int", "float", "str")}
 SHOWN_TAGS = "!!null, !!bool, !!int, !!float, !!str, !!seq, !!map"
 
 
-class _Loader(yaml.SafeLoader):
+class _Loader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):  # libyaml where PyYAML has it: 30x faster
     """SafeLoader without the implicit timestamp (a date stays a string, as JSON has no dates)."""
 
 
