@@ -40,16 +40,31 @@ def source_sink(end=1.0, window=0.1, **output):
     }
 
 
+def build_fmu(source: str, module: str, out: Path, cls: str) -> Path:
+    """Build tests/data/<source> (a pythonfmu class) into <out>/<cls>.fmu, with state support."""
+    shutil.copy(DATA / source, out / f"{module}.py")
+    exe = Path(sys.executable).with_name("pythonfmu")
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "pythonfmu"]
+    subprocess.run([*cmd, "build", "-f", f"{module}.py", "--handle-state", "--serialize-state", "-d", str(out)],
+                   cwd=out, check=True, capture_output=True)
+    return out / f"{cls}.fmu"
+
+
+def rewrite_fmu(fmu: Path, out: Path, edit) -> Path:
+    """A copy of ``fmu`` at ``out`` with ``edit(items)`` applied to its {member name: bytes}."""
+    with zipfile.ZipFile(fmu) as z:
+        items = {n: z.read(n) for n in z.namelist()}
+    edit(items)
+    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:
+        for n, data in items.items():
+            z.writestr(n, data)
+    return out
+
+
 @pytest.fixture(scope="session")
 def lag_fmu(tmp_path_factory) -> Path:
     """A real FMI 2.0 co-simulation FMU (pythonfmu) of dy/dt = k (u - y), with units K on u and y."""
-    out = tmp_path_factory.mktemp("fmu")
-    shutil.copy(DATA / "lag_fmu.py", out / "lag.py")
-    exe = Path(sys.executable).with_name("pythonfmu")
-    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "pythonfmu"]
-    subprocess.run([*cmd, "build", "-f", "lag.py", "--handle-state", "--serialize-state", "-d", str(out)],
-                   cwd=out, check=True, capture_output=True)
-    fmu = out / "Lag.fmu"
+    fmu = build_fmu("lag_fmu.py", "lag", tmp_path_factory.mktemp("fmu"), "Lag")
     _add_units(fmu, {"u": "K", "y": "K"})
     return fmu
 
