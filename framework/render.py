@@ -14,7 +14,6 @@ from pathlib import Path
 
 import netCDF4
 import numpy as np
-import yaml
 
 from .core import DataKind, Grid, KegonError, ScenarioError
 
@@ -58,7 +57,7 @@ def terrain_silhouette(run_dir: Path, grid: Grid | None):
         return None
     from . import api
     try:
-        setup = api.load(yaml.safe_load((run_dir / "scenario.yaml").read_text()))
+        setup = api.load(run_dir / "scenario.yaml")  # the checked loader: a damaged file is no traceback
     except KegonError:
         return None
     for name in setup.plan.setup_order:
