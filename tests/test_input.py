@@ -116,7 +116,7 @@ def test_extends_must_name_a_file(tmp_path, value):
 @pytest.mark.parametrize("override,message", [
     ("time.end=!!python/name:os.system", "the tag !!python/name:os.system is not allowed"),
     ("seed=!!int zz", "'zz' is not a valid !!int"),
-    ("coupling.order.0.x=1", "the path does not exist"),
+    ("coupling.order.0.x.y=1", "the path does not exist"),
     ("time.end=.inf", "time.end: Input should be a finite number"),
 ])
 def test_bad_overrides_are_scenario_errors(override, message):
