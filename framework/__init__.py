@@ -7,10 +7,10 @@ import os as _os
 # Set before numba starts its thread pool; an explicit setting in the environment wins.
 _os.environ.setdefault("OMP_WAIT_POLICY", "passive")
 
-from .core import (GRAVITY, Component, Context, DataKind, Grid, KegonError, Parameters, Port,
-                   ScenarioError, SimulationError, SolidGeometry, geometry, grid_field, param, particles,
-                   readonly, scalar)
+from .core import (GRAVITY, Component, Context, DataKind, EndOfSimulation, Grid, Interrupted, KegonError,
+                   Parameters, Port, ScenarioError, SimulationError, SolidGeometry, geometry, grid_field, param,
+                   particles, readonly, scalar)
 
-__all__ = ["GRAVITY", "Component", "Context", "DataKind", "Grid", "KegonError", "Parameters", "Port",
-           "ScenarioError", "SimulationError", "SolidGeometry", "geometry", "grid_field", "param",
-           "particles", "readonly", "scalar"]
+__all__ = ["GRAVITY", "Component", "Context", "DataKind", "EndOfSimulation", "Grid", "Interrupted", "KegonError",
+           "Parameters", "Port", "ScenarioError", "SimulationError", "SolidGeometry", "geometry", "grid_field",
+           "param", "particles", "readonly", "scalar"]

@@ -13,7 +13,7 @@ import json
 import sys
 from importlib.metadata import entry_points
 
-from . import api, registry, rundir
+from . import api, registry
 from . import scenario as scen
 from .core import DataKind, KegonError, ScenarioError, SimulationError
 
@@ -80,10 +80,13 @@ def cmd_run(a) -> int:
             print(setup.describe(), file=sys.stderr)
         res = api.run(setup, out=a.out, rerun=False if a.no_rerun else None, spawn_viewer=a.spawn_viewer,
                       progress=not a.quiet, force=a.force)
-    summary = res.summary
+    try:
+        summary = res.summary
+    except (OSError, ValueError):  # a run killed while it completed has no summary; its frames are there
+        summary = None
     if not a.quiet:
         print(f"{summary['status']}: {summary['windows']} windows, t = {summary['sim_time_s']:g} s, "
-              f"wall {summary['wall_time_s']:.1f} s -> {res.run_dir}")
+              f"wall {summary['wall_time_s']:.1f} s -> {res.run_dir}" if summary else f"done -> {res.run_dir}")
     return 0
 
 
@@ -199,8 +202,9 @@ def main(argv: list[str] | None = None) -> int:
         return handler(a)
     except KegonError as exc:
         return _report(exc)
-    except OSError as exc:
-        print(f"kegon: error: {rundir.os_error_text(exc)}", file=sys.stderr)
+    except OSError as exc:  # a file kegon had to read or write, named, on one line
+        print(f"kegon: error: {exc.filename or ''}{': ' if exc.filename else ''}{exc.strerror or exc}",
+              file=sys.stderr)
         return 1
     except KeyboardInterrupt as exc:
         return _interrupted(exc)

@@ -9,13 +9,16 @@ read without running it, and follows an FMI-like lifecycle driven by the schedul
     comp.get_outputs()                # initial outputs, before any step
     loop over windows:
         comp.set_inputs({...})        # read-only arrays, already converted to the declared units
-        comp.do_step(t, dt)           # once per substep; dt = window / n, n from max_dt()
+        comp.do_step(t, dt)           # once per substep; dt = window / n, n from max_dt(); may raise
+                                      # EndOfSimulation when the model itself ends the run
         comp.get_outputs()            # fresh read-only arrays: never mutated later by the component
         comp.diagnostics()            # per-window scalars (residuals, iterations, counts)
     comp.terminate()
 
 ``get_state()`` / ``set_state(state)`` return and restore everything needed to repeat a step
 bit-identically (rollback for implicit coupling, checkpoints for resume), the random generator included.
+The state is plain data (:mod:`kegon.framework.statedata`: dicts, lists and tuples of numpy arrays,
+numbers, strings, bytes), since checkpoints hold no pickled objects.
 
 Conventions: SI units written CF/UDUNITS style (``"m s-1"``, ``"kg m-3"``, ``"1"`` for dimensionless);
 z up, gravity (0, 0, -9.81); the wall behind the fall at low x. Dimension names: ``"xyz"`` is a vector
