@@ -264,11 +264,9 @@ class Simulation:
         until = self.n_windows if until is None else until
         completed = False
         try:
-            for obs in self.observers:
-                obs.start(self)
+            self._notify("start")
             if self.k == 0:
-                for obs in self.observers:
-                    obs.on_frame(self, 0)
+                self._notify("on_frame", 0)
             while self.k < until and self.ended is None:
                 self._stop_if_asked()
                 try:
@@ -287,16 +285,22 @@ class Simulation:
             self.close(strict=True)
 
     def _notify_window(self) -> None:
-        for obs in self.observers:
-            obs.on_window(self)
+        self._notify("on_window")
         if self.k % self.frame_windows == 0 or self.k == self.n_windows:
-            for obs in self.observers:
-                obs.on_frame(self, self.frame if self.k % self.frame_windows == 0 else self.frame + 1)
+            self._notify("on_frame", self.frame if self.k % self.frame_windows == 0 else self.frame + 1)
+
+    def _notify(self, event: str, *args) -> None:
+        """Call ``event`` on every observer; an output library's failure to write becomes one clear error."""
+        for obs in self.observers:
+            try:
+                getattr(obs, event)(self, *args)
+            except RuntimeError as exc:  # netCDF4 reports a failed write (a full disk) as RuntimeError
+                raise SimulationError(f"cannot write {_open_files(obs)} at window {self.k}: {exc}; every "
+                                      f"frame and checkpoint before it is kept") from exc
 
     def _stop_if_asked(self) -> None:
         if self.stop_signal is not None:
-            for obs in self.observers:
-                obs.on_interrupt(self)
+            self._notify("on_interrupt")
             raise Interrupted(self.stop_signal)
 
     def _finish(self, completed: bool) -> None:
@@ -368,3 +372,15 @@ def _terminate_quietly(comp: Component) -> None:
         comp.terminate()
     except Exception:  # a component that failed in setup may not terminate cleanly; its error is what counts
         pass
+
+
+def _open_files(obs: Observer) -> str:
+    """The files an observer holds open (netCDF datasets), for messages; else the observer's name."""
+    names = []
+    for value in vars(obs).values():
+        try:
+            if callable(getattr(value, "filepath", None)) and value.isopen():
+                names.append(value.filepath())
+        except Exception:  # a dataset already closed or broken: its name is not essential
+            continue
+    return ", ".join(names) or f"the output of {type(obs).__name__}"

@@ -186,3 +186,27 @@ def test_atomic_write_keeps_the_old_file_when_writing_fails(tmp_path):
         atomic_write(target, fail)
     assert info.value.filename == str(target)
     assert target.read_bytes() == b"old" and [p.name for p in tmp_path.iterdir()] == ["f.json"]
+
+
+def test_a_netcdf_write_failure_is_one_line_naming_the_file(tmp_path, monkeypatch, capsys):
+    from kegon.framework.output import NetCDFWriter
+    data = _scenario_file(tmp_path)
+    real = NetCDFWriter.write
+
+    def write(self, sim, frame):
+        if frame == 6:  # netCDF4 reports a failed sync (a full disk) as RuntimeError
+            raise RuntimeError("NetCDF: HDF error")
+        real(self, sim, frame)
+
+    monkeypatch.setattr(NetCDFWriter, "write", write)
+    run_dir = tmp_path / "run"
+    rc = cli.main(["run", str(tmp_path / "s.yaml"), "--out", str(run_dir), "--quiet"])
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert rc == 1
+    assert err == [f"kegon: simulation failed: cannot write {run_dir / 'fields.nc'} at window 6: NetCDF: HDF "
+                   f"error; every frame and checkpoint before it is kept"]
+    assert json.loads((run_dir / "checkpoint.json").read_text())["k"] == 5
+    monkeypatch.undo()
+    res = api.resume(run_dir, progress=False)
+    straight = api.run(data, out=tmp_path / "straight", progress=False)
+    assert np.array_equal(res.fields("left")["x"].values, straight.fields("left")["x"].values)
