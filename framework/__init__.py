@@ -14,10 +14,10 @@ if "numba" in __import__("sys").modules:  # imported before kegon: its configura
     import numba as _numba
     _numba.config.THREADING_LAYER = _os.environ["NUMBA_THREADING_LAYER"]
 
-from .core import (GRAVITY, Component, Context, DataKind, Grid, KegonError, Parameters, Port,
-                   ScenarioError, SimulationError, SolidGeometry, geometry, grid_field, param, particles,
-                   readonly, scalar)
+from .core import (GRAVITY, Component, Context, DataKind, EndOfSimulation, Grid, Interrupted, KegonError,
+                   Parameters, Port, ScenarioError, SimulationError, SolidGeometry, geometry, grid_field, param,
+                   particles, readonly, scalar)
 
-__all__ = ["GRAVITY", "Component", "Context", "DataKind", "Grid", "KegonError", "Parameters", "Port",
-           "ScenarioError", "SimulationError", "SolidGeometry", "geometry", "grid_field", "param",
-           "particles", "readonly", "scalar"]
+__all__ = ["GRAVITY", "Component", "Context", "DataKind", "EndOfSimulation", "Grid", "Interrupted", "KegonError",
+           "Parameters", "Port", "ScenarioError", "SimulationError", "SolidGeometry", "geometry", "grid_field",
+           "param", "particles", "readonly", "scalar"]

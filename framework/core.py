@@ -9,13 +9,16 @@ read without running it, and follows an FMI-like lifecycle driven by the schedul
     comp.get_outputs()                # initial outputs, before any step
     loop over windows:
         comp.set_inputs({...})        # read-only arrays, already converted to the declared units
-        comp.do_step(t, dt)           # once per substep; dt = window / n, n from max_dt()
+        comp.do_step(t, dt)           # once per substep; dt = window / n, n from max_dt(); may raise
+                                      # EndOfSimulation when the model itself ends the run
         comp.get_outputs()            # fresh read-only arrays: never mutated later by the component
         comp.diagnostics()            # per-window scalars (residuals, iterations, counts)
     comp.terminate()
 
 ``get_state()`` / ``set_state(state)`` return and restore everything needed to repeat a step
 bit-identically (rollback for implicit coupling, checkpoints for resume), the random generator included.
+The state is plain data (:mod:`kegon.framework.statedata`: dicts, lists and tuples of numpy arrays,
+numbers, strings, bytes), since checkpoints hold no pickled objects.
 
 Conventions: SI units written CF/UDUNITS style (``"m s-1"``, ``"kg m-3"``, ``"1"`` for dimensionless);
 z up, gravity (0, 0, -9.81); the wall behind the fall at low x. Dimension names: ``"xyz"`` is a vector
@@ -54,6 +57,36 @@ class SimulationError(KegonError):
 
 class StateUnavailable(SimulationError):
     """A component cannot save or restore its state: no rollback, no checkpoint."""
+
+
+class EndOfSimulation(Exception):
+    """Raised by a component's ``do_step`` when the model ends the simulation itself (an FMU's discard or
+    terminate status): the run stops cleanly after the last completed window and says why."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """A run stopped by a signal (SIGINT, SIGTERM, SIGHUP) at a window boundary, or at once on a second one.
+
+    ``exit_code`` is 128 + the signal number (130, 143, 129), as a shell reports a process ended by it;
+    ``run_dir`` is set by the API to the directory that ``kegon run --resume`` continues.
+    """
+
+    def __init__(self, signum: int, run_dir: str | None = None):
+        super().__init__(signum)
+        self.signum = signum
+        self.run_dir = run_dir
+
+    @property
+    def signal_name(self) -> str:
+        import signal
+        try:
+            return signal.Signals(self.signum).name
+        except ValueError:
+            return f"signal {self.signum}"
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + self.signum
 
 
 class DataKind(str, enum.Enum):
@@ -248,6 +281,11 @@ class Component:
     def ports(cls, params: Parameters) -> tuple[tuple[Port, ...], tuple[Port, ...]]:
         """(inputs, outputs) for these parameters."""
         return tuple(cls.inputs), tuple(cls.outputs)
+
+    @classmethod
+    def port_notes(cls, params: Parameters) -> list[str]:
+        """What a user should know about the ports, e.g. model variables that could not become ports."""
+        return []
 
     # -- lifecycle ---------------------------------------------------------------------------------
     def setup(self, context: Context) -> None:

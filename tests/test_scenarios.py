@@ -45,4 +45,4 @@ def test_sweeps_name_the_paper_variants():
         sc = api.load(SCENARIOS / f"{name}.yaml").scenario
         heights = sc.sweep.parameters["components.terrain.params.rock.height"]
         assert heights == [20.0, 40.0, 60.0] and len(sc.sweep.parameters[f"components.terrain.params.{key}"]) == 3
-        assert sc.sweep.replay == ["stream"]
+        assert sc.sweep.seeds == "shared"          # the variants differ only by the rock
