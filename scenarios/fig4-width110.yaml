@@ -3,7 +3,8 @@
 # computes its own stream (coupled both ways with the air); the variants share the seed.
 extends: kegon-falls.yaml
 name: fig4-width110
-output: {every: 1.0}
+output: {every: 1.0, rerun: false,
+         record: [terrain, atmosphere, stream, cloud, measures, spray.spray_count, spray.spray_drag, spray.droplet_water]}
 sweep:
   mode: zip
   parameters:

@@ -377,7 +377,8 @@ def test_jitter_and_log_normal_diameters_have_the_stated_statistics_and_are_seed
 def test_splash_throws_up_the_stated_mass_sizes_and_launch():
     """10,000 impacts at 40 m/s of 100 kg: splash water 0.05 · M · (1 − (3/40)²) in expectation, split 95/5
     into splash drops (gamma, mean 1.5 mm) and mist (log-normal, median 20 µm); launch speeds within
-    [0.1, 0.5] of the impact speed, elevations within [20°, 80°], from the impact point."""
+    [0.1, 0.5] of the impact speed, elevations within [20°, 80°], the drops from the impact point, the
+    mist from where the sheet breaks up."""
     p = DragParticleSpray.Parameters(splash_droplet_mass=0.25, mist_droplet_mass=0.01)
     rng = np.random.default_rng(0)
     n, m, u = 10_000, 100.0, 40.0
@@ -390,11 +391,19 @@ def test_splash_throws_up_the_stated_mass_sizes_and_launch():
     assert batch.mass[mist].sum() == pytest.approx(0.05 * water, rel=0.02)
     assert batch.diameter[splash].mean() == pytest.approx(1.5e-3, rel=0.02)
     assert np.exp(np.median(np.log(batch.diameter[mist]))) == pytest.approx(2e-5, rel=0.03)
-    speed = np.linalg.norm(batch.velocity, axis=1)
+    drops = batch.velocity[splash]
+    speed = np.linalg.norm(drops, axis=1)
     assert speed.min() >= 0.1 * u - 1e-9 and speed.max() <= 0.5 * u + 1e-9
-    elevation = np.degrees(np.arcsin(batch.velocity[:, 2] / speed))
+    elevation = np.degrees(np.arcsin(drops[:, 2] / speed))
     assert elevation.min() >= 20 - 1e-9 and elevation.max() <= 80 + 1e-9
-    assert np.all(batch.position == [3.0, 4.0, 5.0])
+    assert np.all(batch.position[splash] == [3.0, 4.0, 5.0])
+    # the mist starts on the free-flight path of such a drop after mist_release_time, with its velocity
+    t, g = p.mist_release_time, np.array([0.0, 0.0, -G])
+    launch = batch.velocity[mist] - g * t
+    expected = np.array([3.0, 4.0, 5.0]) + launch * t + 0.5 * g * t * t
+    expected[:, 2] = np.maximum(expected[:, 2], 5.01)
+    np.testing.assert_allclose(batch.position[mist], expected, rtol=1e-12, atol=1e-12)
+    assert np.linalg.norm(launch, axis=1).min() >= 0.1 * u - 1e-9
     slow, _ = sources.splash(p, rng, np.zeros((100, 3)), np.tile([0.0, 0.0, -2.9], (100, 1)), np.full(100, m))
     assert len(slow) == 0                                   # below the threshold speed nothing splashes
 

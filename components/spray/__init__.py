@@ -83,6 +83,9 @@ class SprayParameters(Parameters):
     splash_diameter_mean: float = param(1.5e-3, units="m", ge=1e-6, le=1e-2,
                                         description="mean splash drop diameter (gamma distribution)")
     splash_diameter_shape: float = param(3.0, gt=0.0, le=100.0, description="gamma shape of the splash drops")
+    mist_release_time: float = param(0.2, units="s", ge=0.0, le=10.0,
+                                     description="the mist forms where the thrown-up sheet breaks up: it starts "
+                                                 "where a drop launched like it is after this time in free flight")
     mist_diameter: float = param(2e-5, units="m", ge=1e-6, le=1e-2, description="median mist diameter")
     mist_diameter_sigma: float = param(0.5, ge=0.0, le=3.0, description="standard deviation of ln D of the mist")
     launch_speed_min: float = param(0.1, ge=0.0, le=2.0, description="launch speed / impact speed, lowest")

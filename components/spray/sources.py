@@ -17,7 +17,12 @@ is split into mm-sized splash drops (gamma-distributed diameters) and a fine mis
 super-droplets of a nominal mass each: the number per impact is M_class / m_nominal rounded up or down
 at random so that its expectation is exact (each super-droplet then carries m_nominal). They leave the
 impact point at a fraction of U (uniform in [launch_speed_min, launch_speed_max]) at an elevation
-uniform in [launch_elevation_min, launch_elevation_max] degrees and an azimuth uniform in [0, 2π).
+uniform in [launch_elevation_min, launch_elevation_max] degrees and an azimuth uniform in [0, 2π). The
+splash drops start at the impact point; the mist forms where the thrown-up sheet breaks up, so it
+starts where a drop launched the same way would be after ``mist_release_time`` in free flight (and
+not below the pool surface), with that drop's velocity. (Released at the impact point, 20 µm mist,
+which stops within centimetres, is carried straight back into the pool by the curtain's downdraft:
+measured, every mist droplet of the default scene.)
 """
 
 from __future__ import annotations
@@ -128,6 +133,12 @@ def splash(p, rng, impact_position, impact_velocity, impact_mass) -> tuple[Batch
         if m == 0:
             continue
         pos, vel = _launch(p, rng, np.asarray(impact_position, float), speed, counts)
+        if kind == MIST and p.mist_release_time > 0.0:
+            t, g = p.mist_release_time, np.array([0.0, 0.0, -p.gravity])
+            floor = np.repeat(np.asarray(impact_position, float)[:, 2], counts)
+            pos += vel * t + 0.5 * g * t * t
+            pos[:, 2] = np.maximum(pos[:, 2], floor + 0.01)
+            vel += g * t
         if kind == SPLASH:
             diam = gamma(rng, m, p.splash_diameter_mean, p.splash_diameter_shape, p.diameter_min, p.diameter_max)
         else:
