@@ -1,5 +1,20 @@
 """Physics-free numerical building blocks shared by the components' numba kernels.
 
+One way to write a kernel:
+
+- ``JIT`` holds the flags every kernel compiles with (numba's on-disk cache), ``FAST`` the one set of
+  fastmath flags (reassociation and contraction, so that sums vectorise; no flag that assumes finite
+  values, so NaN and inf still reach the run's guards);
+- a kernel whose loop may run on threads is written once, with ``prange``, and decorated with
+  :func:`twin`: it is built serial and parallel, and called with the size of its work first, which picks
+  the build (``PARALLEL_FROM`` items, the one threshold: below it a thread launch costs more than it
+  saves on a loaded 2-core machine). Both builds compute the same bits: a twin's loop iterations are
+  independent, or reduce in a fixed order;
+- shared operators (trilinear sampling, cells of a point) are ``inline`` helpers here.
+
+With ``NUMBA_DISABLE_JIT=1`` every kernel is the plain Python function (prange is range): the logic
+can be tested and debugged without compiling.
+
 Cell-centred grids: a field of shape (nx, ny, nz[, 3]) has its samples at the cell centres of a
 :class:`kegon.framework.core.Grid` with corner ``lo`` [m] and inverse spacing ``inv_h`` [m-1]. A flat cell
 index is C order, ``(i * ny + j) * nz + k``; -1 means outside the grid.
@@ -12,24 +27,50 @@ import types
 
 from numba import njit
 
+JIT = {"cache": True}
+FAST = frozenset({"nsz", "reassoc", "contract"})
+PARALLEL_FROM = 16_384
+
+
+def _renamed(f, suffix):
+    """A copy of function ``f`` under another name: numba's on-disk cache keys builds by the function's
+    qualified name, so the two builds of one source must not share it (``njit(kernel.py_func)`` did:
+    it silently loaded whichever build was cached first, 'serial' sweeps that launched threads)."""
+    g = types.FunctionType(f.__code__, f.__globals__, f.__name__ + suffix, f.__defaults__, f.__closure__)
+    g.__qualname__ = f.__qualname__ + suffix
+    g.__doc__, g.__module__ = f.__doc__, f.__module__
+    return g
+
+
+class Twin:
+    """A kernel built serial and parallel from one source; ``twin(n, *args)`` runs the build for n items."""
+
+    def __init__(self, fn, parallel_from: int = PARALLEL_FROM, **flags):
+        self.serial = njit(**JIT, **flags)(_renamed(fn, "_serial"))
+        self.parallel = njit(**JIT, parallel=True, **flags)(fn)
+        self.parallel_from = parallel_from
+        self.__doc__, self.__name__ = fn.__doc__, fn.__name__
+
+    def pick(self, work: int):
+        return self.parallel if work >= self.parallel_from else self.serial
+
+    def __call__(self, work: int, *args):
+        return self.pick(work)(*args)
+
+
+def twin(fn=None, *, parallel_from: int = PARALLEL_FROM, **flags):
+    """Decorator: ``@twin`` or ``@twin(parallel_from=4096, fastmath=FAST)``; see the module docstring."""
+    if fn is None:
+        return lambda f: Twin(f, parallel_from, **flags)
+    return Twin(fn, parallel_from, **flags)
+
 
 def serial_twin(kernel, **options):
-    """A serial build of a ``parallel=True`` kernel (its ``prange`` loops become plain loops).
-
-    The twin is a copy of the Python function under its own name, so that numba's on-disk cache keeps
-    the two builds apart: ``njit(kernel.py_func)`` has the same cache key as ``kernel`` and silently
-    loads whichever build was cached first (measured: "serial" multigrid sweeps that launched threads,
-    1.5 ms each on a loaded machine). With NUMBA_DISABLE_JIT=1 ``kernel`` is the Python function itself.
-    """
-    f = getattr(kernel, "py_func", kernel)
-    twin = types.FunctionType(f.__code__, f.__globals__, f.__name__ + "_serial", f.__defaults__, f.__closure__)
-    twin.__qualname__ = f.__qualname__ + "_serial"
-    twin.__doc__ = f.__doc__
-    twin.__module__ = f.__module__
-    return njit(cache=True, **options)(twin)
+    """A serial build of an existing ``parallel=True`` kernel under its own cache key (see ``_renamed``)."""
+    return njit(**JIT, **options)(_renamed(getattr(kernel, "py_func", kernel), "_serial"))
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always", **JIT)
 def axis_weights(s, n, clamp):
     """Lower index, upper index and weight of the upper one along an axis of ``n`` centres.
 
@@ -52,7 +93,7 @@ def axis_weights(s, n, clamp):
     return i0, i0 + 1, t
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always", **JIT)
 def sample_vector(field, x, y, z, lo, inv_h, clamp):
     """Trilinear sample of a cell-centred (nx, ny, nz, 3) field at one point: a tuple of 3."""
     nx, ny, nz = field.shape[0], field.shape[1], field.shape[2]
@@ -83,7 +124,7 @@ def sample_vector(field, x, y, z, lo, inv_h, clamp):
     return out0, out1, out2
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always", **JIT)
 def sample_scalar(field, x, y, z, lo, inv_h, clamp):
     """Trilinear sample of a cell-centred (nx, ny, nz) field at one point."""
     nx, ny, nz = field.shape[0], field.shape[1], field.shape[2]
@@ -99,7 +140,7 @@ def sample_scalar(field, x, y, z, lo, inv_h, clamp):
     return c0 * (1.0 - tz) + c1 * tz
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always", **JIT)
 def flat_cell(x, y, z, lo, inv_h, nx, ny, nz):
     """Flat index of the cell holding (x, y, z), -1 outside the grid [lo, hi) (and for NaN)."""
     fi = math.floor((x - lo[0]) * inv_h[0])

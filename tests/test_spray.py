@@ -600,7 +600,7 @@ def test_serial_and_parallel_loops_agree_bit_for_bit():
     diam, kind = rng.uniform(1e-6, 1e-3, n), rng.integers(0, 3, n).astype(np.int8)
     delta0 = rng.normal(0, 1, (n, 3))
     out = []
-    for rates, move in ((kernels._rates_serial, kernels._move_serial), (kernels._rates_parallel, kernels._move_parallel)):
+    for rates, move in ((kernels.rates.serial, kernels.move.serial), (kernels.rates.parallel, kernels.move.parallel)):
         pos, vel, age = pos0.copy(), vel0.copy(), np.full(n, 0.3)
         cell = np.zeros(n, np.int64)
         kernels.cell_index(pos, n, lo, inv_h, *shape, cell)

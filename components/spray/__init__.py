@@ -311,7 +311,7 @@ class DragParticleSpray(Component):
         if n == 0:
             return
         ua, lam, delta = self._ua[:n], self._lam[:n], self._delta[:n]
-        kernels.rates(self.pos, self.vel, self.diam, self.cell, n, self.air, self.dair, self.rho_air, self.lo,
+        kernels.rates(n, self.pos, self.vel, self.diam, self.cell, n, self.air, self.dair, self.rho_air, self.lo,
                       self.inv_h, p.air_viscosity, p.particle_density, self.law, p.drag_coefficient, self.g_eff,
                       dt, ua, lam)
         if p.air_coupling == "two-way":
@@ -320,7 +320,7 @@ class DragParticleSpray(Component):
         else:
             delta[...] = 0.0
         terrain_on_grid = self.solid is not None and p.terrain_test == "grid"
-        kernels.move(self.pos, self.vel, self.age, self.kind_of, n, ua, lam, delta, self.sdf, self.sdf_cells,
+        kernels.move(n, self.pos, self.vel, self.age, self.kind_of, n, ua, lam, delta, self.sdf, self.sdf_cells,
                      terrain_on_grid, self.lo, self.inv_h, self.shape, self.g_eff, dt, self.lifetimes,
                      self.pool_level, self.cell, self.cause)
         if self.solid is not None and p.terrain_test == "exact":

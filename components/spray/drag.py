@@ -20,12 +20,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from kegon.framework.numerics import JIT
+
 MORRISON = 0
 CONSTANT = 1
 LAWS = {"morrison": MORRISON, "constant": CONSTANT}
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always", **JIT)
 def drag_factor(re, law, cd):
     """φ = C_r Re / 24: the drag over Stokes' drag at the same relative speed (1 as Re -> 0)."""
     if law == CONSTANT:
@@ -39,14 +41,14 @@ def drag_factor(re, law, cd):
     return 1.0 + re * tail / 24.0
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always", **JIT)
 def relaxation_rate(speed, diameter, rho_air, mu, rho_p, law, cd):
     """λ [s-1] of a droplet of ``diameter`` [m] moving at ``speed`` [m s-1] through the air."""
     re = rho_air * speed * diameter / mu
     return drag_factor(re, law, cd) * 18.0 * mu / (rho_p * diameter * diameter)
 
 
-@njit(cache=True)
+@njit(**JIT)
 def rates(speeds, diameters, rho_air, mu, rho_p, law, cd, out):
     """``relaxation_rate`` for arrays (tests, the terminal-speed solver)."""
     for i in range(speeds.shape[0]):

@@ -39,7 +39,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from kegon.framework.numerics import flat_cell, sample_scalar, sample_vector
+from kegon.framework.numerics import JIT, flat_cell, sample_scalar, sample_vector, twin
 
 from .drag import relaxation_rate
 
@@ -51,10 +51,10 @@ POOL = 3
 LIFETIME = 4
 N_CAUSES = 5
 
-PARALLEL_MIN = 4096  # below this many droplets a thread launch costs more than it saves
+PARALLEL_FROM = 4096  # droplets: the light per-droplet work pays for threads from fewer items than the default
 
 
-@njit(cache=True)
+@njit(**JIT)
 def terrain_cells(sdf):
     """int8 flags (nx*ny*nz,), flat C order: 1 where the trilinear signed distance can be negative
     somewhere in the cell, 0 where it is positive throughout.
@@ -79,14 +79,14 @@ def terrain_cells(sdf):
     return flags
 
 
-@njit(cache=True)
+@njit(**JIT)
 def cell_index(pos, n, lo, inv_h, nx, ny, nz, cell):
     """cell[p] for the first ``n`` positions (see the module docstring)."""
     for p in range(n):
         cell[p] = flat_cell(pos[p, 0], pos[p, 1], pos[p, 2], lo, inv_h, nx, ny, nz)
 
 
-@njit(cache=True)
+@njit(**JIT)
 def sample_velocity(field, points, lo, inv_h):
     """Trilinear samples (n, 3) of a cell-centred vector field (constant beyond the outer centres)."""
     out = np.empty((points.shape[0], 3))
@@ -101,7 +101,7 @@ def sample_velocity(field, points, lo, inv_h):
 # -- one step of droplets and air -------------------------------------------------------------------
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(inline="always", error_model="numpy", **JIT)
 def _rate_one(i, pos, vel, diam, cell, air, dair, rho_air, lo, inv_h, mu, rho_p, law, cd, g_eff, dt,
               ua, lam):
     c = cell[i]
@@ -132,21 +132,17 @@ def _rate_one(i, pos, vel, diam, cell, air, dair, rho_air, lo, inv_h, mu, rho_p,
         lam[i] = l0 + 0.5 * (l1 - l0) * x / (1.0 + x)
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
-def _rates_parallel(pos, vel, diam, cell, n, air, dair, rho_air, lo, inv_h, mu, rho_p, law, cd, g_eff, dt,
-                    ua, lam):
+@twin(parallel_from=PARALLEL_FROM, error_model="numpy")
+def rates(pos, vel, diam, cell, n, air, dair, rho_air, lo, inv_h, mu, rho_p, law, cd, g_eff, dt, ua, lam):
+    """λ_p and the air velocity u_a(x_p) + δ of its cell (ua) for the first ``n`` droplets.
+
+    air (nx, ny, nz, 3) [m s-1] at the cloud's cell centres; dair (cells, 3) the window's δ so far;
+    rho_air (cells,) [kg m-3]; mu [Pa s]; rho_p [kg m-3]; law, cd: the drag law (``drag``)."""
     for i in prange(n):
         _rate_one(i, pos, vel, diam, cell, air, dair, rho_air, lo, inv_h, mu, rho_p, law, cd, g_eff, dt, ua, lam)
 
 
-@njit(cache=True, error_model="numpy")
-def _rates_serial(pos, vel, diam, cell, n, air, dair, rho_air, lo, inv_h, mu, rho_p, law, cd, g_eff, dt,
-                  ua, lam):
-    for i in range(n):
-        _rate_one(i, pos, vel, diam, cell, air, dair, rho_air, lo, inv_h, mu, rho_p, law, cd, g_eff, dt, ua, lam)
-
-
-@njit(cache=True)
+@njit(**JIT)
 def exchange(vel, mass, cell, n, ua, lam, g_eff, dt, m_air, implicit, beta_sum, s_sum, delta_cell, dair, delta):
     """The air's side of the step (module docstring), serial in droplet order.
 
@@ -183,7 +179,7 @@ def exchange(vel, mass, cell, n, ua, lam, g_eff, dt, m_air, implicit, beta_sum, 
             delta_cell[c, a] = 0.0
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(inline="always", error_model="numpy", **JIT)
 def _move_one(i, pos, vel, age, kind, ua, lam, delta, sdf, sdf_cells, use_sdf, lo, inv_h, shape, g_eff, dt,
               lifetimes, pool_level, cell, cause):
     l = lam[i]
@@ -217,31 +213,7 @@ def _move_one(i, pos, vel, age, kind, ua, lam, delta, sdf, sdf_cells, use_sdf, l
     cause[i] = reason
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
-def _move_parallel(pos, vel, age, kind, n, ua, lam, delta, sdf, sdf_cells, use_sdf, lo, inv_h, shape, g_eff, dt,
-                   lifetimes, pool_level, cell, cause):
-    for i in prange(n):
-        _move_one(i, pos, vel, age, kind, ua, lam, delta, sdf, sdf_cells, use_sdf, lo, inv_h, shape, g_eff, dt,
-                  lifetimes, pool_level, cell, cause)
-
-
-@njit(cache=True, error_model="numpy")
-def _move_serial(pos, vel, age, kind, n, ua, lam, delta, sdf, sdf_cells, use_sdf, lo, inv_h, shape, g_eff, dt,
-                 lifetimes, pool_level, cell, cause):
-    for i in range(n):
-        _move_one(i, pos, vel, age, kind, ua, lam, delta, sdf, sdf_cells, use_sdf, lo, inv_h, shape, g_eff, dt,
-                  lifetimes, pool_level, cell, cause)
-
-
-def rates(pos, vel, diam, cell, n, air, dair, rho_air, lo, inv_h, mu, rho_p, law, cd, g_eff, dt, ua, lam):
-    """λ_p and the air velocity u_a(x_p) + δ of its cell (ua) for the first ``n`` droplets.
-
-    air (nx, ny, nz, 3) [m s-1] at the cloud's cell centres; dair (cells, 3) the window's δ so far;
-    rho_air (cells,) [kg m-3]; mu [Pa s]; rho_p [kg m-3]; law, cd: the drag law (``drag``)."""
-    run = _rates_parallel if n >= PARALLEL_MIN else _rates_serial
-    run(pos, vel, diam, cell, n, air, dair, rho_air, lo, inv_h, mu, rho_p, law, cd, g_eff, dt, ua, lam)
-
-
+@twin(parallel_from=PARALLEL_FROM, error_model="numpy")
 def move(pos, vel, age, kind, n, ua, lam, delta, sdf, sdf_cells, use_sdf, lo, inv_h, shape, g_eff, dt,
          lifetimes, pool_level, cell, cause):
     """Move the first ``n`` droplets over ``dt`` towards the relaxed air ua + delta and flag removals.
@@ -250,15 +222,15 @@ def move(pos, vel, age, kind, n, ua, lam, delta, sdf, sdf_cells, use_sdf, lo, in
     in the cells flagged by :func:`terrain_cells`; lifetimes (kinds,) [s]; pool_level [m] (-inf: off).
     Writes cell[i] (the new cell) and cause[i] in KEEP, DOMAIN, TERRAIN, POOL, LIFETIME. Droplets are
     independent here, so serial and parallel loops give the same bits."""
-    run = _move_parallel if n >= PARALLEL_MIN else _move_serial
-    run(pos, vel, age, kind, n, ua, lam, delta, sdf, sdf_cells, use_sdf, lo, inv_h, shape, g_eff, dt, lifetimes,
-        pool_level, cell, cause)
+    for i in prange(n):
+        _move_one(i, pos, vel, age, kind, ua, lam, delta, sdf, sdf_cells, use_sdf, lo, inv_h, shape, g_eff, dt,
+                  lifetimes, pool_level, cell, cause)
 
 
 # -- bookkeeping --------------------------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(**JIT)
 def compact(pos, vel, age, diam, mass, kind, cell, n, cause, removed, removed_mass):
     """Drop flagged droplets keeping the order of the others (creation order = age order).
 
@@ -285,7 +257,7 @@ def compact(pos, vel, age, diam, mass, kind, cell, n, cause, removed, removed_ma
     return j
 
 
-@njit(cache=True)
+@njit(**JIT)
 def deposit(vel, diam, mass, cell, n, rho_p, inv_unit, count_acc, mass_acc, momentum_acc, count_out,
             velocity_out, water_out):
     """Nearest-cell deposit of the first ``n`` droplets onto the cloud grid, serial in droplet order
