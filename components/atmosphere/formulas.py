@@ -6,7 +6,10 @@ density [kg m-3], heights [m].
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import vectorize
 
 # eq 30 (the paper's ref. [37]): density of dry air at 0 degC and 1013.25 hPa, the Celsius offset,
 # the reference pressure and 1 - M_water / M_dry_air (0.378 = 1 - 0.622).
@@ -27,22 +30,24 @@ MAGNUS_B = 17.625   # 1
 MAGNUS_C = 243.04   # degC
 
 
+@vectorize(["float64(float64, float64, float64)"], cache=True)
 def moist_air_density(t_c, p_hpa, e_hpa):
-    """eq 30: rho = 1.293 * 273.15 / (273.15 + T) * p / 1013.25 * (1 - 0.378 e / p)  [kg m-3]."""
-    t_c, p_hpa, e_hpa = (np.asarray(v, dtype=np.float64) for v in (t_c, p_hpa, e_hpa))
+    """eq 30: rho = 1.293 * 273.15 / (273.15 + T) * p / 1013.25 * (1 - 0.378 e / p)  [kg m-3].
+
+    A numpy ufunc (arrays, broadcasting) that numba kernels call on scalars: the one implementation."""
     return (DRY_AIR_DENSITY_STP * CELSIUS_OFFSET / (CELSIUS_OFFSET + t_c) * p_hpa / REFERENCE_PRESSURE
             * (1.0 - VAPOR_COEFFICIENT * e_hpa / p_hpa))
 
 
+@vectorize(["float64(float64)"], cache=True)
 def saturation_vapor_pressure(t_c):
     """Saturation vapour pressure over liquid water [hPa] at T [degC] (Magnus, Alduchov-Eskridge).
 
-    Meant for -40..+50 degC (0.4 %); below -243.04 degC, where the formula has its pole, it is 0.
-    """
-    t_c = np.asarray(t_c, dtype=np.float64)
-    valid = t_c + MAGNUS_C > 0.0  # the formula tends to 0 as T -> -243.04 degC; taken as 0 below
-    safe = np.where(valid, t_c, 0.0)
-    return np.where(valid, MAGNUS_A * np.exp(MAGNUS_B * safe / (safe + MAGNUS_C)), 0.0)
+    Meant for -40..+50 degC (0.4 %); below -243.04 degC, where the formula has its pole, it is 0 (it
+    tends to 0 there from above). A numpy ufunc that numba kernels call on scalars."""
+    if t_c + MAGNUS_C <= 0.0:
+        return 0.0
+    return MAGNUS_A * math.exp(MAGNUS_B * t_c / (t_c + MAGNUS_C))
 
 
 def ambient_column(z, surface_temperature, surface_pressure, surface_vapor_pressure, lapse_rate,

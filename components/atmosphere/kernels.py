@@ -1,20 +1,21 @@
 """Numba kernels of the vapor-density atmosphere: per-voxel air density and buoyancy on the cloud grid.
 
 The ambient column (T, p, e, rho per z level) is computed once per window in numpy (formulas.py);
-these kernels broadcast it over x, y and modify it where the spray cloud is. Every constant arrives
-as an argument: eq 30's (rho_0, T_0, p_0, 0.378), the Magnus coefficients (a, b, c) and g.
+these kernels broadcast it over x, y and modify it where the spray cloud is. Eq 30 and the Magnus
+formula are the ufuncs of ``formulas`` (one implementation, with its constants and sources there).
 """
 
 from __future__ import annotations
 
-import math
-
 from numba import njit, prange
 
+from kegon.framework.numerics import JIT
 
-@njit(cache=True, parallel=True)
-def balanced_buoyancy(cloud, liquid, saturation_cloud, dt_cloud, t_c, p, e, rho_ambient,
-                      rho0, t0, p0, eps, mag_a, mag_b, mag_c, g, rho_out, b_out):
+from .formulas import moist_air_density, saturation_vapor_pressure
+
+
+@njit(parallel=True, **JIT)
+def balanced_buoyancy(cloud, liquid, saturation_cloud, dt_cloud, t_c, p, e, rho_ambient, g, rho_out, b_out):
     """Cloud-laden air against the ambient air at the same height.
 
     Cloud fraction f = clip(D_c / saturation_cloud, 0, 1). The voxel's air has temperature
@@ -37,13 +38,12 @@ def balanced_buoyancy(cloud, liquid, saturation_cloud, dt_cloud, t_c, p, e, rho_
                 if f > 1.0:
                     f = 1.0
                 t = t_c[k] + f * dt_cloud
-                # Magnus; it tends to 0 as T -> -c from above, and is taken as 0 below (far off its range)
-                es = mag_a * math.exp(mag_b * t / (t + mag_c)) if t + mag_c > 0.0 else 0.0
+                es = saturation_vapor_pressure(t)
                 ev = e[k]
                 if es > ev:
                     ev += f * (es - ev)
                 if ev > p[k]:
                     ev = p[k]
-                rho = rho0 * t0 / (t0 + t) * p[k] / p0 * (1.0 - eps * ev / p[k]) + water
+                rho = moist_air_density(t, p[k], ev) + water
                 rho_out[i, j, k] = rho
                 b_out[i, j, k] = g * (rho_ambient[k] - rho) / rho

@@ -178,11 +178,8 @@ class VaporDensityAtmosphere(Component):
             buoyancy = np.empty(shape, dtype=np.float32)
             # eq 30 in cloud voxels (saturated towards the cloud fraction), buoyancy against the column
             kernels.balanced_buoyancy(cloud, self._liquid(shape), self.params.saturation_cloud_density,
-                                      self.params.cloud_temperature_offset, t_c, p, e, rho,
-                                      formulas.DRY_AIR_DENSITY_STP, formulas.CELSIUS_OFFSET,
-                                      formulas.REFERENCE_PRESSURE, formulas.VAPOR_COEFFICIENT,
-                                      formulas.MAGNUS_A, formulas.MAGNUS_B, formulas.MAGNUS_C,
-                                      self.params.gravity, density, buoyancy)
+                                      self.params.cloud_temperature_offset, t_c, p, e, rho, self.params.gravity,
+                                      density, buoyancy)
         self.air_density = readonly(density, copy=False)
         self.buoyancy = readonly(buoyancy, copy=False)
         self._surface_used = surface
