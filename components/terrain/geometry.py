@@ -29,9 +29,6 @@ from kegon.framework.core import Grid
 
 from . import kernels
 
-# below this many points a query runs on one thread (about 1 ms of work: less than waking a busy pool)
-PARALLEL_MIN_POINTS = 16384
-
 
 class Piece:
     """A convex polygon in (x, z), counter-clockwise, extruded over y in [y_lo, y_hi] [m]."""
@@ -153,9 +150,7 @@ class BasinRockSolid:
                 raise ValueError(f"signed_distance: out arrays must be float64 of shapes ({pts.shape[0]},) "
                                  f"and ({pts.shape[0]}, 3), got {dist.shape} {dist.dtype}, "
                                  f"{normal.shape} {normal.dtype}")
-        kernel = (kernels.signed_distance_points if pts.shape[0] >= PARALLEL_MIN_POINTS
-                  else kernels.signed_distance_points_serial)
-        kernel(pts, *self._pieces, dist, normal)
+        kernels.signed_distance_points(pts.shape[0], pts, *self._pieces, dist, normal)
         return dist, normal
 
     def sdf_on(self, grid: Grid) -> np.ndarray:

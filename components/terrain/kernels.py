@@ -20,8 +20,10 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from kegon.framework.numerics import JIT, twin
 
-@njit(cache=True, inline="always")
+
+@njit(inline="always", **JIT)
 def _polygon_sdf(u, v, edges, first, m, bound):
     """Signed distance of (u, v) to one convex polygon and its unit gradient (du, dv).
 
@@ -60,7 +62,7 @@ def _polygon_sdf(u, v, edges, first, m, bound):
     return d, bu / d, bv / d
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always", **JIT)
 def _union_sdf(x, y, z, edges, first, count, y_lo, y_hi):
     """Minimum over the pieces of the extruded-polygon distance; returns (d, gx, gy, gz)."""
     d_best = np.inf
@@ -96,9 +98,10 @@ def _union_sdf(x, y, z, edges, first, count, y_lo, y_hi):
     return d_best, gx_b, gy_b, gz_b
 
 
-@njit(cache=True, parallel=True)
+@twin
 def signed_distance_points(points, edges, first, count, y_lo, y_hi, dist, normal):
-    """Signed distance [m] and outward unit normal of the union at (n, 3) points, into dist, normal."""
+    """Signed distance [m] and outward unit normal of the union at (n, 3) points, into dist, normal.
+    Called ``signed_distance_points(n, points, ...)``: threads from ``PARALLEL_FROM`` points."""
     for p in prange(points.shape[0]):
         d, gx, gy, gz = _union_sdf(points[p, 0], points[p, 1], points[p, 2], edges, first, count, y_lo, y_hi)
         dist[p] = d
@@ -107,18 +110,7 @@ def signed_distance_points(points, edges, first, count, y_lo, y_hi, dist, normal
         normal[p, 2] = gz
 
 
-@njit(cache=True)
-def signed_distance_points_serial(points, edges, first, count, y_lo, y_hi, dist, normal):
-    """As signed_distance_points on one thread: for small queries, where waking threads costs more."""
-    for p in range(points.shape[0]):
-        d, gx, gy, gz = _union_sdf(points[p, 0], points[p, 1], points[p, 2], edges, first, count, y_lo, y_hi)
-        dist[p] = d
-        normal[p, 0] = gx
-        normal[p, 1] = gy
-        normal[p, 2] = gz
-
-
-@njit(cache=True, parallel=True)
+@njit(parallel=True, **JIT)
 def signed_distance_grid(lo, spacing, edges, first, count, y_lo, y_hi, out):
     """Signed distance [m] at the cell centres of a grid (shape of ``out``), into out."""
     n0, n1, n2 = out.shape
