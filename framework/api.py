@@ -31,7 +31,7 @@ import yaml
 from . import checkpoint, registry, rundir
 from . import scenario as scen
 from .checkpoint import Checkpointer
-from .core import Interrupted, KegonError, Parameters, ScenarioError, SimulationError
+from .core import Context, Interrupted, KegonError, Parameters, ScenarioError, SimulationError
 from .graph import Node, Plan, build_plan
 from .interrupt import stop_on_signals
 from .output import DiagnosticsCSV, NetCDFWriter, Progress, write_summary
@@ -93,7 +93,32 @@ def load(source: str | Path | dict | None = None, overrides: list[str] = (), sch
     except Exception as exc:
         raise ScenarioError(scen._internal("the component graph", exc)) from None
     plan = dataclasses.replace(plan, notes=plan.notes + tuple(notes))
+    check_components(plan, scenario)
     return Setup(scenario, params, plan, str(source) if not isinstance(source, dict) else "<dict>")
+
+
+def check_components(plan: Plan, scenario: scen.Scenario) -> None:
+    """Every component's ``check`` with the geometry of the components that need no inputs (the terrain,
+    built here: cheap and static); all problems are raised together as one ScenarioError."""
+    built: dict[str, dict] = {}
+    problems: list[str] = []
+    for name in plan.setup_order:
+        node = plan.nodes[name]
+        static = {e.dst_port: built[e.src][e.src_port] for e in plan.inputs_of(name)
+                  if e.static and e.src in built and e.src_port in built[e.src]}
+        try:
+            problems += [f"components.{name}: {p}" for p in node.cls.check(node.params, static)]
+            if not node.inputs and any(p.is_static for p in node.outputs) and not problems:
+                comp = node.cls(node.params, name)
+                comp.setup(Context(name, np.random.default_rng(0), scenario.time.window))
+                built[name] = {k: v for k, v in comp.get_outputs().items()
+                               if any(p.name == k and p.is_static for p in node.outputs)}
+        except ScenarioError as exc:
+            problems += [f"components.{name}: {p}" for p in exc.problems]
+        except Exception as exc:
+            problems.append(scen._internal(f"components.{name} (its check)", exc))
+    if problems:
+        raise ScenarioError(problems)
 
 
 # ---------------------------------------------------------------------------------------------------

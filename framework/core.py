@@ -215,18 +215,33 @@ class Grid:
         return float(np.prod(self.spacing))
 
 
+@dataclasses.dataclass(frozen=True)
+class Rock:
+    """The landmarks of a rock block in front of the basin [m] (the paper's Fig. 3)."""
+
+    toe_x: float          # x of the foot of its front face, on the basin floor
+    crest_x: float        # x of its front top edge
+    back_x: float         # x of its back face
+    top_z: float          # z of its top
+    slope_deg: float      # inclination of the front face from the horizontal [degree]
+
+
 @runtime_checkable
 class SolidGeometry(Protocol):
     """What a terrain publishes on its geometry port (static, available at setup).
 
     Signed distance ``d`` [m] is negative inside solid and positive in the air; the normal is the
-    unit gradient of ``d`` (it points out of the solid).
+    unit gradient of ``d`` (it points out of the solid). The landmarks are declared, so that consumers
+    (the stream's lip, the measures' crest) need not guess them.
     """
 
     lo: np.ndarray        # (3,) domain corner [m]
     hi: np.ndarray        # (3,) opposite corner [m]
     lip: np.ndarray       # (3,) centre of the lip edge, where the water leaves the wall [m]
     pool_level: float     # z of the pool surface in the basin [m]
+    floor_level: float    # z of the basin floor [m]
+    wall_face_x: float    # x of the wall face the water falls along [m]
+    rock: Rock | None     # the block in front of the basin; None when there is none
 
     def signed_distance(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(n,3) points [m] -> distances (n,) [m] and outward unit normals (n,3)."""
@@ -276,6 +291,15 @@ class Component:
         self.params = params if params is not None else self.Parameters()
         self.name = name or self.kind
         self.input_values: dict[str, Any] = {}
+
+    @classmethod
+    def check(cls, params: Parameters, static_inputs: Mapping[str, Any]) -> list[str]:
+        """Problems that can be known before the run (a lip outside the domain, a grid the terrain
+        seals, ...), each a sentence naming the parameter, its value and the remedy. ``kegon validate``
+        (every ``api.load``) reports them all with exit code 2. ``static_inputs`` holds the geometry
+        inputs whose producers need no inputs of their own (the terrain's ``solid``); others are absent.
+        A component also raises these as ScenarioError at setup, through the same code."""
+        return []
 
     @classmethod
     def ports(cls, params: Parameters) -> tuple[tuple[Port, ...], tuple[Port, ...]]:

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from .core import Component, Context, DataKind, EndOfSimulation, Interrupted, SimulationError
+from .core import Component, Context, DataKind, EndOfSimulation, Interrupted, KegonError, SimulationError
 from .graph import Edge, Plan
 from .scenario import MAX_SUBSTEPS, Scenario
 
@@ -108,8 +108,8 @@ class Simulation:
                 self.published[name] = dict(comp.get_outputs())
             except BaseException as exc:
                 _terminate_quietly(comp)  # what it set up so far (an FMU's extraction directory) goes
-                if isinstance(exc, (SimulationError, KeyboardInterrupt)) or not isinstance(exc, Exception):
-                    raise
+                if isinstance(exc, (KegonError, KeyboardInterrupt)) or not isinstance(exc, Exception):
+                    raise  # a ScenarioError found at setup stays a scenario error (exit code 2)
                 raise SimulationError(f"{name} ({node.kind}.{node.impl}) failed in setup: "
                                       f"{type(exc).__name__}: {exc}") from exc
             self.wall_total[name] = time.perf_counter() - t0

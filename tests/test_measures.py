@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from kegon.components.measures import CloudMeasures
-from kegon.framework.core import Context, Grid
+from kegon.framework.core import Context, Grid, Rock
 from kegon.framework.testing import check_component
 
 GRID = Grid.over_box((0, 0, 0), (100, 40, 80), (50, 4, 40))   # 2 m cells
@@ -19,7 +19,7 @@ class Solid:
     lo, hi = np.zeros(3), np.array([100.0, 40.0, 80.0])
     lip, pool_level, floor_level = np.array([0.0, 20.0, 60.0]), 2.0, 0.0
     wall_face_x = 0.0
-    rock = {"toe_x": 40.0, "front_top_x": 50.0, "back_x": 90.0, "top_z": 20.0}
+    rock = Rock(toe_x=40.0, crest_x=50.0, back_x=90.0, top_z=20.0, slope_deg=63.4)
 
 
 def make(**params):

@@ -207,7 +207,7 @@ def test_rock_volume_from_the_mask_converges():
     bare = make_solid(rock=dict(height=0.0))
     run = 40 / math.tan(math.radians(60))
     exact = 40 * (110 + 0.5 * run) * 160
-    assert solid.rock["volume"] == pytest.approx(exact)
+    assert solid.rock_volume == pytest.approx(exact)
     perimeter = 2 * 110 + 40 + 40 / math.sin(math.radians(60)) + run  # of the side profile
     errors = []
     for n in (12, 24, 48, 96, 192, 384, 768):
@@ -245,13 +245,13 @@ def test_parameter_validation_names_the_parameter():
 
 def test_no_rock_and_vertical_face_are_valid_scenes():
     bare = make_solid(rock=dict(height=0.0))
-    assert bare.rock == {}
+    assert bare.rock is None
     d, n = bare.signed_distance(np.array([[150.0, 80.0, 25.0]]))
     assert d[0] == pytest.approx(20.0) and np.allclose(n[0], (0, 0, 1))  # only the floor below
     wall = make_solid(rock=dict(slope_deg=90.0))
     d, n = wall.signed_distance(np.array([[66.0, 80.0, 25.0]]))
     assert d[0] == pytest.approx(4.0) and np.allclose(n[0], (-1, 0, 0))
-    assert wall.rock["front_top_x"] == wall.rock["toe_x"]
+    assert wall.rock.crest_x == wall.rock.toe_x
 
 
 def test_solid_survives_pickling():

@@ -8,7 +8,7 @@ from typing import Literal
 import numpy as np
 from pydantic import model_validator
 
-from kegon.framework.core import (GRAVITY, Component, Grid, Parameters, SimulationError, geometry,
+from kegon.framework.core import (GRAVITY, Component, Grid, Parameters, ScenarioError, SimulationError, geometry,
                                   grid_field, param, readonly, scalar)
 
 from . import formulas, kernels
@@ -112,7 +112,7 @@ class VaporDensityAtmosphere(Component):
         super().setup(context)
         grid = context.inputs.get("cloud_grid")
         if not isinstance(grid, Grid):
-            raise SimulationError(f"atmosphere {self.name!r}: the static input 'cloud_grid' must be a "
+            raise ScenarioError(f"atmosphere {self.name!r}: the static input 'cloud_grid' must be a "
                                   f"kegon.framework.core.Grid, got {type(grid).__name__}: connect a cloud "
                                   f"component's cloud_grid output")
         self.grid = grid

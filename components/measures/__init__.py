@@ -90,14 +90,11 @@ class CloudMeasures(Component):
         self.values = self._measure(np.zeros(self.grid.shape), None, 0.0)
 
     def _landmarks(self, solid):
-        """Floor, wall face, rock toe, crest, top and slope from the terrain (a plain box without them)."""
+        """Floor, wall face, the rock's toe, crest and top: the terrain's declared landmarks."""
         lo, hi = np.asarray(solid.lo, float), np.asarray(solid.hi, float)
-        rock = getattr(solid, "rock", None) or {}
-        self.floor = float(getattr(solid, "floor_level", lo[2]))
-        wall = float(getattr(solid, "wall_face_x", lo[0]))
-        if rock:
-            self.toe, self.crest = float(rock["toe_x"]), float(rock["front_top_x"])
-            self.top = float(rock["top_z"])
+        self.floor, wall, rock = float(solid.floor_level), float(solid.wall_face_x), solid.rock
+        if rock is not None:
+            self.toe, self.crest, self.top = float(rock.toe_x), float(rock.crest_x), float(rock.top_z)
         else:
             self.toe = self.crest = float(0.5 * (lo[0] + hi[0]))
             self.top = self.floor

@@ -27,6 +27,7 @@ import numpy as np
 from pydantic import model_validator
 
 from kegon.framework.core import (
+    GRAVITY,
     Component,
     Grid,
     Parameters,
@@ -105,7 +106,7 @@ class SprayParameters(Parameters):
         "morrison", description="C_r of eq 18: Morrison's (2013) fit of a sphere's drag curve (right at every "
                                 "size), or the constant drag_coefficient (the paper)")
     drag_coefficient: float = param(0.47, gt=0.0, le=10.0, description="C_r with drag_law 'constant'")
-    gravity: float = param(9.81, units="m s-2", ge=0.0, description="|g|, acting along -z")
+    gravity: float = param(float(-GRAVITY[2]), units="m s-2", ge=0.0, description="|g|, acting along -z")
     air_coupling: Literal["two-way", "one-way"] = param(
         "two-way", description="'two-way': droplets and air exchange momentum (spray_drag); 'one-way': the "
                                "droplets feel the air, the air does not feel them")

@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from kegon.framework.core import Grid
+from kegon.framework.core import Grid, Rock
 
 from . import kernels
 
@@ -104,8 +104,8 @@ class BasinRockSolid:
     ``pool_level`` z of the pool surface [m]; ``floor_level`` z of the basin floor [m];
     ``wall_face_x`` x of the wall face the water falls along [m]; ``lip_span`` (y_min, y_max) of the lip
     edge [m]; ``basin_x`` (x_min, x_max) of the basin between the wall and the rock's toe [m];
-    ``rock`` a dict of the rock's toe_x, front_top_x, back_x, top_z, slope_deg and volume [m, m3]
-    (empty when there is no rock).
+    ``rock`` the rock's landmarks (a :class:`kegon.framework.core.Rock`; None when there is no rock) and
+    ``rock_volume`` [m3].
     Distances are float64 [m], negative inside the solid; normals are unit vectors out of the solid.
     """
 
@@ -119,14 +119,13 @@ class BasinRockSolid:
         self.lip = _frozen(np.array([params.wall_thickness, 0.5 * ly, params.floor_height + params.lip_height]))
         self.lip_span = (0.0, ly)  # the lip edge runs along y over the whole domain
         rock = params.rock
+        self.rock: Rock | None = None
+        self.rock_volume = 0.0
         if rock.height > 0.0:
             run = rock_run(rock)
-            self.rock = {"toe_x": rock.toe_x, "front_top_x": rock.toe_x + run,
-                         "back_x": rock.toe_x + run + rock.width, "top_z": self.floor_level + rock.height,
-                         "slope_deg": rock.slope_deg,
-                         "volume": rock.height * (rock.width + 0.5 * run) * ly}
-        else:
-            self.rock = {}
+            self.rock = Rock(toe_x=rock.toe_x, crest_x=rock.toe_x + run, back_x=rock.toe_x + run + rock.width,
+                             top_z=self.floor_level + rock.height, slope_deg=rock.slope_deg)
+            self.rock_volume = rock.height * (rock.width + 0.5 * run) * ly
         # the basin: the pool between the wall face and the rock's toe (or the domain end)
         self.basin_x = (self.wall_face_x, float(rock.toe_x) if rock.height > 0.0 else lx)
         sdf_pieces, self._view_pieces = build_pieces(params)
