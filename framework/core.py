@@ -7,6 +7,7 @@ read without running it, and follows an FMI-like lifecycle driven by the schedul
     comp = Cls(params, name)          # params: an instance of Cls.Parameters
     comp.setup(context)               # context.inputs holds the *geometry* inputs (static)
     comp.get_outputs()                # initial outputs, before any step
+    comp.compile()                    # JIT-compile (or load from cache) every kernel it will call
     loop over windows:
         comp.set_inputs({...})        # read-only arrays, already converted to the declared units
         comp.do_step(t, dt)           # once per substep; dt = window / n, n from max_dt(); may raise
@@ -99,6 +100,40 @@ class DataKind(str, enum.Enum):
 
 
 @dataclasses.dataclass(frozen=True)
+class Display:
+    """How viewers (the rerun recording, ``kegon render``) draw a port; every field is optional.
+
+    - ``label``: the name shown in a legend or view title (default: the port's ``long_name`` or name);
+    - ``radius`` [m]: the radius of a point of a ``view: points`` port (default 0.3 m);
+    - ``color``: (r, g, b) 0-255 of such points when no ``color_by`` colours them (default: a colour
+      per port from a fixed palette);
+    - ``value_range``: (low, high) of a ``view: volume`` field's colour scale, in the port's units:
+      values below ``low`` are not drawn (default: the 1e-3 to 1 fraction of the first nonzero frame's
+      maximum), ``log``: whether that scale is logarithmic (default True for volumes).
+    """
+
+    label: str | None = None
+    radius: float | None = None
+    color: tuple[int, int, int] | None = None
+    value_range: tuple[float, float] | None = None
+    log: bool | None = None
+
+    def __post_init__(self):
+        if self.radius is not None and not self.radius > 0:
+            raise ValueError(f"Display.radius must be > 0 (got {self.radius!r})")
+        if self.color is not None:
+            object.__setattr__(self, "color", tuple(int(c) for c in self.color))
+            if len(self.color) != 3 or not all(0 <= c <= 255 for c in self.color):
+                raise ValueError(f"Display.color is (r, g, b) in 0-255 (got {self.color!r})")
+        if self.value_range is not None:
+            lo, hi = (float(v) for v in self.value_range)
+            if not lo < hi or (self.log is not False and lo <= 0):
+                raise ValueError(f"Display.value_range needs low < high (and low > 0 on a log scale): "
+                                 f"got {self.value_range!r}")
+            object.__setattr__(self, "value_range", (lo, hi))
+
+
+@dataclasses.dataclass(frozen=True)
 class Port:
     """A declared input or output.
 
@@ -116,6 +151,8 @@ class Port:
     ``attrs`` are further CF attributes of the recorded variable, e.g. ``{"flag_values": (0, 1, 2),
     "flag_meanings": "main free_surface isolated"}`` on a class port (flag values are written in the
     port's dtype).
+    ``display`` (a :class:`Display`, optional) tells viewers how to draw the port: its label, a point
+    radius and colour, the value range of a colour scale; the viewers' defaults apply where it is None.
     """
 
     name: str
@@ -134,6 +171,7 @@ class Port:
     color_by: str | None = None
     labels: tuple[str, ...] = ()
     attrs: Mapping[str, Any] = dataclasses.field(default_factory=dict, hash=False, compare=False)
+    display: Display | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "kind", DataKind(self.kind))
@@ -305,6 +343,17 @@ class Component:
 
     def set_state(self, state: Mapping[str, Any]) -> None:
         pass
+
+    def compile(self) -> None:
+        """Compile, or load from numba's cache, every kernel the component will call in this run, so
+        that no kernel compiles mid-run.
+
+        Called once per run after :meth:`setup` (and, on resume, after :meth:`set_state`), before the
+        first window, under the "compiling kernels" message; its time is reported apart from the
+        windows' (``compile_s`` in summary.json), so that progress, ETA and per-window wall times
+        exclude it. Calling a kernel on small arrays of the dtypes and dimensions the run uses is
+        enough; the call must leave the component's state unchanged. Default: nothing.
+        """
 
     def max_dt(self) -> float | None:
         """Largest stable step [s] from the current state, or None for unconditionally stable."""

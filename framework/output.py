@@ -288,31 +288,66 @@ class DiagnosticsCSV(Observer):
 
 
 class Progress(Observer):
-    """A progress bar in simulated time with windows/s and ETA; the wall-time shares at the end."""
+    """Progress in windows, with the simulated time, windows/s and ETA; the wall-time shares at the end.
+
+    Before the first window the components compile their kernels under a message of its own, with its
+    time; the bar starts after it, so that its rate and ETA are the windows' alone. A resumed run says
+    at which window and time it continues. A kernel compiled in the middle of the run is named.
+    """
 
     def __init__(self, enabled: bool = True, stream=None):
         self.enabled = enabled
         self.stream = stream or sys.stderr
         self.bar = None
 
+    def _say(self, text: str) -> None:
+        if self.bar is not None:
+            self.bar.write(text, file=self.stream)
+        else:
+            print(text, file=self.stream, flush=True)
+
     def start(self, sim):
-        if not self.enabled:
-            return
+        if self.enabled and sim.k > 0:
+            self._say(f"{sim.scenario.name}: resuming at window {sim.k} of {sim.n_windows} "
+                      f"(t = {sim.t:g} s of {sim.scenario.time.end:g} s)")
+
+    def on_compile_start(self, sim):
+        if self.enabled:
+            self._say(f"{sim.scenario.name}: compiling kernels (or loading them from numba's cache) ...")
+
+    def on_compiled(self, sim):
+        if self.enabled:
+            self._say(f"{sim.scenario.name}: {compile_line(sim)}")
+            self._open(sim)
+
+    def _open(self, sim):
         from tqdm import tqdm
         self.bar = tqdm(total=sim.n_windows, initial=sim.k, unit="window", file=self.stream,
-                        dynamic_ncols=True, desc=sim.scenario.name, mininterval=0.5,
-                        disable=not self.enabled)
+                        dynamic_ncols=True, desc=sim.scenario.name, mininterval=0.5)
 
     def on_window(self, sim):
-        if self.bar is not None:
-            self.bar.set_postfix_str(f"t={sim.t:.3f}/{sim.scenario.time.end:g} s", refresh=False)
-            self.bar.update(1)
+        if not self.enabled:
+            return
+        if self.bar is None:
+            self._open(sim)
+        for name, c in sim.record.compiled:
+            self._say(f"  note: {name} compiled {c.kernel} in window {sim.record.k} ({c.seconds:.1f} s, "
+                      f"not counted as the window's time); {name}'s compile() should compile it")
+        self.bar.set_postfix_str(f"t={sim.t:.3f}/{sim.scenario.time.end:g} s", refresh=False)
+        self.bar.update(1)
 
     def finish(self, sim, completed):
         if self.bar is not None:
             self.bar.close()
+            self.bar = None
         if self.enabled:
             print(wall_share_table(sim), file=self.stream)
+
+
+def compile_line(sim: Simulation) -> str:
+    """'kernels ready in 12.3 s (stream 8.1 s, cloud 4.2 s)': the compile phase, by component."""
+    parts = [f"{n} {s:.1f} s" for n, s in sorted(sim.compile_wall.items(), key=lambda kv: -kv[1]) if s >= 0.05]
+    return f"kernels ready in {sim.compile_total:.1f} s" + (f" ({', '.join(parts)})" if parts else "")
 
 
 def wall_share_table(sim: Simulation) -> str:
@@ -323,6 +358,9 @@ def wall_share_table(sim: Simulation) -> str:
         lines.append(f"  {name:<14} {wall:9.3f} s  {share:5.1f} %")
     share = 100 * sim.overhead_total / total if total else 0.0
     lines.append(f"  {'(scheduler)':<14} {sim.overhead_total:9.3f} s  {share:5.1f} %")
+    lines.append(f"  {'(compiling)':<14} {sim.compile_total:9.3f} s  (kernels, apart from the shares above)")
+    for k, name, c in sim.compiled_midrun:
+        lines.append(f"  note: {name} compiled {c.kernel} mid-run, in window {k} ({c.seconds:.1f} s)")
     return "\n".join(lines)
 
 
@@ -339,9 +377,15 @@ def write_summary(run_dir: Path, sim: Simulation, status: str, wall: float, erro
         "scheme": sim.scheme,
         "built": list(sim.plan.step_order),
         "skipped": list(sim.plan.skipped),
-        "notes": list(sim.plan.notes) + ([sim.ended] if sim.ended else []),
+        "notes": list(sim.plan.notes) + ([sim.ended] if sim.ended else [])
+        + [f"{n} compiled {c.kernel} mid-run, in window {k} ({c.seconds:.1f} s); its compile() should compile it"
+           for k, n, c in sim.compiled_midrun],
         "ended_by_component": sim.ended,
         "wall_share": {n: (w / total if total else 0.0) for n, w in sim.wall_total.items()},
+        "compile_s": sim.compile_total,
+        "compile_wall_s": dict(sim.compile_wall),
+        "compiled_midrun": [{"window": k, "component": n, "kernel": c.kernel, "seconds": c.seconds}
+                            for k, n, c in sim.compiled_midrun],
         "scheduler_overhead_share": sim.overhead_total / total if total else 0.0,
         "last_window": {"iterations": sim.record.iterations, "residual": sim.record.residual,
                         "substeps": sim.record.substeps,

@@ -26,6 +26,7 @@ import numpy as np
 
 from .core import Component, Context, DataKind, EndOfSimulation, Interrupted, SimulationError
 from .graph import Edge, Plan
+from .jitwatch import Compilation, CompileWatch
 from .scenario import MAX_SUBSTEPS, Scenario
 
 
@@ -40,12 +41,15 @@ class WindowRecord:
     iterations: int = 1
     residual: float = 0.0
     overhead: float = 0.0  # s spent by the scheduler itself (gathering, conversions, guards)
+    compiled: list[tuple[str, Compilation]] = dataclasses.field(default_factory=list)  # mid-run JIT
 
 
 class Observer:
     """Watches the scheduler; output and visualisation are observers (components do no I/O)."""
 
     def start(self, sim: Simulation) -> None: ...
+    def on_compile_start(self, sim: Simulation) -> None: ...  # before the components compile their kernels
+    def on_compiled(self, sim: Simulation) -> None: ...       # after: sim.compile_wall holds the times
     def on_window(self, sim: Simulation) -> None: ...
     def on_frame(self, sim: Simulation, frame: int) -> None: ...
     def on_interrupt(self, sim: Simulation) -> None: ...  # the run stops at this window boundary
@@ -69,6 +73,10 @@ class Simulation:
         self.k = 0
         self.wall_total: dict[str, float] = {}
         self.overhead_total = 0.0
+        self.compile_wall: dict[str, float] = {}     # s of JIT compilation per component, apart from wall_total
+        self.compiled_midrun: list[tuple[int, str, Compilation]] = []  # (window, component, compilation)
+        self._jit = CompileWatch()
+        self._compiled = False
         self.record = WindowRecord()
         self._inputs = {n: plan.inputs_of(n) for n in plan.nodes}
         self._exchanged_ports = {n: {e.src_port for e in plan.edges if e.src == n and not e.static}
@@ -104,19 +112,45 @@ class Simulation:
                           t_start=self.start, t_end=self.scenario.time.end, inputs=static)
             t0 = time.perf_counter()
             try:
-                comp.setup(ctx)
-                self.published[name] = dict(comp.get_outputs())
+                with self._jit.watching() as jit:
+                    comp.setup(ctx)
+                    self.published[name] = dict(comp.get_outputs())
             except BaseException as exc:
                 _terminate_quietly(comp)  # what it set up so far (an FMU's extraction directory) goes
                 if isinstance(exc, (SimulationError, KeyboardInterrupt)) or not isinstance(exc, Exception):
                     raise
                 raise SimulationError(f"{name} ({node.kind}.{node.impl}) failed in setup: "
                                       f"{type(exc).__name__}: {exc}") from exc
-            self.wall_total[name] = time.perf_counter() - t0
+            jit_s = sum(c.seconds for c in jit)
+            self.compile_wall[name] = jit_s
+            self.wall_total[name] = time.perf_counter() - t0 - jit_s
             self.components[name] = comp
         self.initial = {n: dict(v) for n, v in self.published.items()}
         self.previous = {n: dict(v) for n, v in self.published.items()}
         self._ready = True
+
+    def compile_kernels(self) -> None:
+        """Every component's :meth:`Component.compile`, timed apart from the windows (once per run)."""
+        if self._compiled:
+            return
+        self._notify("on_compile_start")
+        for name, comp in self.components.items():
+            t0 = time.perf_counter()
+            try:
+                comp.compile()
+            except (SimulationError, KeyboardInterrupt):
+                raise
+            except Exception as exc:
+                node = self.plan.nodes[name]
+                raise SimulationError(f"{name} ({node.kind}.{node.impl}) failed to compile its kernels: "
+                                      f"{type(exc).__name__}: {exc}") from exc
+            self.compile_wall[name] = self.compile_wall.get(name, 0.0) + time.perf_counter() - t0
+        self._compiled = True
+        self._notify("on_compiled")
+
+    @property
+    def compile_total(self) -> float:
+        return sum(self.compile_wall.values())
 
     # -- inputs --------------------------------------------------------------------------------------
     def _value(self, e: Edge, source: dict[str, dict[str, Any]]):
@@ -160,12 +194,13 @@ class Simulation:
         comp = self.components[name]
         t0 = time.perf_counter()
         try:
-            comp.set_inputs(inputs)
-            n = self.substeps(name, comp)
-            for j in range(n):
-                # t from the integer clock: start + (k + j/n) * window
-                comp.do_step(self.start + (self.k + j / n) * self.window, self.window / n)
-            outputs = dict(comp.get_outputs())
+            with self._jit.watching() as jit:
+                comp.set_inputs(inputs)
+                n = self.substeps(name, comp)
+                for j in range(n):
+                    # t from the integer clock: start + (k + j/n) * window
+                    comp.do_step(self.start + (self.k + j / n) * self.window, self.window / n)
+                outputs = dict(comp.get_outputs())
         except EndOfSimulation as exc:
             self.ended = f"{name} ended the simulation at t = {self.t:g} s (window {self.k}): {exc}"
             raise
@@ -175,7 +210,12 @@ class Simulation:
             node = self.plan.nodes[name]
             raise SimulationError(f"{name} ({node.kind}.{node.impl}) failed at window {self.k} "
                                   f"(t = {self.t:g} s): {type(exc).__name__}: {exc}") from exc
-        wall = time.perf_counter() - t0
+        jit_s = sum(c.seconds for c in jit)  # a kernel compiled mid-run: compile time, not the window's work
+        if jit:
+            self.compile_wall[name] = self.compile_wall.get(name, 0.0) + jit_s
+            self.record.compiled += [(name, c) for c in jit]
+            self.compiled_midrun += [(self.k, name, c) for c in jit]
+        wall = time.perf_counter() - t0 - jit_s
         self.record.wall[name] = self.record.wall.get(name, 0.0) + wall
         self.record.substeps[name] = n
         self.published[name] = outputs
@@ -265,6 +305,7 @@ class Simulation:
         completed = False
         try:
             self._notify("start")
+            self.compile_kernels()
             if self.k == 0:
                 self._notify("on_frame", 0)
             while self.k < until and self.ended is None:
