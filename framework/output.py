@@ -330,9 +330,8 @@ class Progress(Observer):
             return
         if self.bar is None:
             self._open(sim)
-        for name, c in sim.record.compiled:
-            self._say(f"  note: {name} compiled {c.kernel} in window {sim.record.k} ({c.seconds:.1f} s, "
-                      f"not counted as the window's time); {name}'s compile() should compile it")
+        for line in midrun_lines([(sim.record.k, n, c) for n, c in sim.record.compiled]):
+            self._say(f"  note: {line}")
         self.bar.set_postfix_str(f"t={sim.t:.3f}/{sim.scenario.time.end:g} s", refresh=False)
         self.bar.update(1)
 
@@ -350,6 +349,23 @@ def compile_line(sim: Simulation) -> str:
     return f"kernels ready in {sim.compile_total:.1f} s" + (f" ({', '.join(parts)})" if parts else "")
 
 
+def midrun_lines(entries) -> list[str]:
+    """'cloud compiled advect, dot mid-run, in window 0 (14.1 s, not in the window's time)': by window and
+    component, from (window, component, Compilation) entries."""
+    grouped: dict[tuple[int, str], list] = {}
+    for k, name, c in entries:
+        grouped.setdefault((k, name), []).append(c)
+    lines = []
+    for (k, name), cs in grouped.items():
+        kernels = ", ".join(dict.fromkeys(c.kernel for c in cs))
+        if len(kernels) > 120:
+            kernels = kernels[:117].rsplit(", ", 1)[0] + ", ..."
+        lines.append(f"{name} compiled {len(cs)} kernel{'s' if len(cs) > 1 else ''} mid-run, in window {k} "
+                     f"({sum(c.seconds for c in cs):.1f} s, not in the window's time: {kernels}); "
+                     f"its compile() should compile {'them' if len(cs) > 1 else 'it'}")
+    return lines
+
+
 def wall_share_table(sim: Simulation) -> str:
     total = sum(sim.wall_total.values()) + sim.overhead_total
     lines = ["wall time by component:"]
@@ -359,8 +375,7 @@ def wall_share_table(sim: Simulation) -> str:
     share = 100 * sim.overhead_total / total if total else 0.0
     lines.append(f"  {'(scheduler)':<14} {sim.overhead_total:9.3f} s  {share:5.1f} %")
     lines.append(f"  {'(compiling)':<14} {sim.compile_total:9.3f} s  (kernels, apart from the shares above)")
-    for k, name, c in sim.compiled_midrun:
-        lines.append(f"  note: {name} compiled {c.kernel} mid-run, in window {k} ({c.seconds:.1f} s)")
+    lines += [f"  note: {line}" for line in midrun_lines(sim.compiled_midrun)]
     return "\n".join(lines)
 
 
@@ -378,8 +393,7 @@ def write_summary(run_dir: Path, sim: Simulation, status: str, wall: float, erro
         "built": list(sim.plan.step_order),
         "skipped": list(sim.plan.skipped),
         "notes": list(sim.plan.notes) + ([sim.ended] if sim.ended else [])
-        + [f"{n} compiled {c.kernel} mid-run, in window {k} ({c.seconds:.1f} s); its compile() should compile it"
-           for k, n, c in sim.compiled_midrun],
+        + midrun_lines(sim.compiled_midrun),
         "ended_by_component": sim.ended,
         "wall_share": {n: (w / total if total else 0.0) for n, w in sim.wall_total.items()},
         "compile_s": sim.compile_total,

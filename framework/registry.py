@@ -14,6 +14,7 @@ from __future__ import annotations
 from importlib.metadata import entry_points
 
 from .core import Component, ScenarioError
+from .text import suggest
 
 GROUP = "kegon.components"
 _registered: dict[tuple[str, str], type[Component]] = {}
@@ -56,4 +57,4 @@ def lookup(kind: str, impl: str) -> type[Component]:
             return cls
     known = available()
     names = sorted(set(known.get(kind, [])) | set(known.get("*", [])))
-    raise ScenarioError(f"unknown implementation {impl!r} for kind {kind!r}; registered: {', '.join(names) or 'none'}")
+    raise ScenarioError(f"unknown implementation {impl!r} for kind {kind!r}{suggest(impl, names, 'registered')}")

@@ -16,6 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from . import registry
 from .core import Parameters, ScenarioError
 from .rundir import NAME_PATTERN, name_problem
+from .text import suggest
 from .yamlload import load_value, load_yaml
 
 SCHEMA_VERSION = 1
@@ -190,20 +191,24 @@ def _problem(prefix: tuple, err: dict, lines: dict, source: str, overridden: set
         if loc[:n] in lines:
             where = f"{source}:{lines[loc[:n]]}"
             break
-    if any(path == o or path.startswith(o + ".") for o in overridden):
+    if _overridden(path, overridden):
         where = "--set"
     msg = err["msg"].removeprefix("Value error, ")
     if err["type"] == "extra_forbidden":
         msg = "unknown key"
-        parent = loc[:-1]
         if err.get("allowed"):
-            msg += f"; allowed keys: {', '.join(err['allowed'])}"
-        return f"{where}: {path}: {msg}" + ("" if parent else "")
+            msg += suggest(loc[-1], err["allowed"], "allowed keys")
+        return f"{where}: {path}: {msg}"
     if err["type"] == "missing":
         return f"{where}: {path}: required key is missing"
     value = err.get("input")
     shown = "" if isinstance(value, (dict, list)) else f" (got {value!r})"
     return f"{where}: {path}: {msg}{shown}"
+
+
+def _overridden(path: str, overridden: set[str]) -> bool:
+    """Did a --set give the value at ``path`` (or a mapping holding it)?"""
+    return any(path == o or path.startswith(o + ".") for o in overridden)
 
 
 def _errors(exc: ValidationError, model: type[BaseModel], prefix, lines, source, overridden) -> list[str]:
@@ -240,12 +245,26 @@ def _internal(where: str, exc: Exception) -> str:
     return f"{where}: internal error while checking ({type(exc).__name__}: {exc}); please report it"
 
 
+def _new_component(data: dict, keys: list[str], text: str) -> str | None:
+    """A --set that reaches into a component the scenario does not have (a misspelt name), unless it
+    gives the new component's implementation (``components.NAME.impl=...`` or a whole mapping)."""
+    comps = data.get("components")
+    if keys[0] != "components" or len(keys) < 3 or not isinstance(comps, dict) or keys[1] in comps \
+            or keys[2] in ("impl", "kind"):
+        return None
+    return f"--set {text!r}: there is no component {keys[1]!r} in the scenario{suggest(keys[1], comps, 'components')}"
+
+
 def _apply_overrides(data: dict, overrides) -> tuple[set[str], list[str]]:
     overridden: set[str] = set()
     problems: list[str] = []
     for text in overrides:
         try:
             keys, value = parse_override(text)
+            unknown = _new_component(data, keys, text)
+            if unknown:
+                problems.append(unknown)
+                continue
             set_dotted(data, keys, value)
             overridden.add(".".join(keys))
         except ScenarioError as exc:
@@ -270,7 +289,8 @@ def _component_params(data: dict, lines, source, overridden) -> tuple[dict[str, 
         kind, impl = cfg.get("kind") or name, cfg.get("impl")
         if not isinstance(kind, str) or not isinstance(impl, str) or not isinstance(cfg.get("params", {}), dict):
             continue  # reported by the scenario model: impl and kind are names, params a mapping
-        where = _line(lines, source, ("components", name, "impl"))
+        where = "--set" if _overridden(f"components.{name}.impl", overridden) \
+            else _line(lines, source, ("components", name, "impl"))
         try:
             cls = registry.lookup(kind, impl)
         except ScenarioError as exc:
@@ -350,7 +370,7 @@ def _check_names(s: Scenario, lines, source) -> list[str]:
         for i, n in enumerate(s.coupling.order):
             if n not in names:
                 out.append(f"{source}:{lines.get(('coupling', 'order', i), '?')}: coupling.order[{i}]: "
-                           f"no component {n!r}; components: {', '.join(sorted(names))}")
+                           f"no component {n!r}{suggest(n, sorted(names), 'components')}")
     for i, c in enumerate(s.connections):
         for end in ("source", "to"):
             text = getattr(c, end)
@@ -439,6 +459,8 @@ def resolved(scenario: Scenario, params: dict[str, Parameters]) -> dict:
     return data
 
 
-def json_schema() -> dict:
-    return Scenario.model_json_schema(by_alias=True)
+def json_schema(only: str | None = None) -> dict:
+    """The JSON Schema of kegon's files (:mod:`.schema`): scenarios, extending scenarios, studies."""
+    from .schema import json_schema as build
+    return build(only)
 

@@ -78,7 +78,7 @@ def test_a_kernel_compiled_mid_run_is_named_and_not_timed_as_the_window(tmp_path
     assert entry["component"] == "k" and entry["window"] == 0 and entry["kernel"].startswith("scale_in_place")
     assert entry["seconds"] > 0.01 and s["compile_wall_s"]["k"] >= entry["seconds"]
     assert res.diagnostics()["k.wall_s"].iloc[0] < entry["seconds"]
-    assert any("compiled scale_in_place" in n and "mid-run" in n for n in s["notes"])
+    assert any("k compiled 1 kernel mid-run, in window 0" in n and "scale_in_place" in n for n in s["notes"])
 
 
 def test_progress_prints_the_compile_phase_then_the_windows(tmp_path):
@@ -90,7 +90,7 @@ def test_progress_prints_the_compile_phase_then_the_windows(tmp_path):
     sim.run()
     text = stream.getvalue()
     assert text.index("compiling kernels") < text.index("kernels ready in") < text.index("window")
-    assert "k compiled scale_in_place" in text and "(compiling)" in text
+    assert "k compiled 1 kernel mid-run" in text and "(compiling)" in text
 
 
 def test_resume_says_where_it_continues(tmp_path, monkeypatch, capsys):

@@ -95,7 +95,7 @@ def test_resolved_scenario_fills_every_default():
 
 
 def test_json_schema_describes_the_file():
-    schema = scenario.json_schema()
+    schema = scenario.json_schema()["$defs"]["Scenario"]
     assert "schema_version" in schema["required"] and "components" in schema["properties"]
 
 
