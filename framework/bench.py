@@ -18,6 +18,7 @@ from pathlib import Path
 from . import api
 from .checkpoint import read_checkpoint
 from .scheduler import Simulation
+from .text import first_paragraph
 
 
 def bench_scene(scenario: str, steps: int, warmup: int = 3, overrides: list[str] = (),
@@ -65,7 +66,7 @@ def bench_scene(scenario: str, steps: int, warmup: int = 3, overrides: list[str]
 
 
 def scene_main(argv: list[str]) -> int:
-    ap = argparse.ArgumentParser(prog="kegon bench scene", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="kegon bench scene", description=first_paragraph(__doc__))
     ap.add_argument("scenario", nargs="?", default=None, help="scenario file (default: the built-in scene)")
     ap.add_argument("--steps", type=int, default=10, help="timed windows")
     ap.add_argument("--warmup", type=int, default=3, help="windows before timing")

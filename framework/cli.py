@@ -10,12 +10,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from importlib.metadata import entry_points
 
 from . import api, registry
 from . import scenario as scen
 from .core import DataKind, KegonError, ScenarioError, SimulationError
+from .text import first_paragraph, plain
 
 
 def _add_scenario_args(p: argparse.ArgumentParser) -> None:
@@ -28,6 +30,7 @@ def _add_scenario_args(p: argparse.ArgumentParser) -> None:
 
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="kegon", description="Waterfall with spray cloud: coupled solver components.")
+    ap.add_argument("--version", action="version", version=f"kegon {_version()}")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("run", help="run a scenario into a run directory")
@@ -40,14 +43,18 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--spawn-viewer", action="store_true", help="also stream to a live rerun viewer")
     p.add_argument("--quiet", action="store_true", help="no progress bar or report")
 
-    p = sub.add_parser("validate", help="check a scenario and its component graph without running it")
+    p = sub.add_parser("validate", help="check a scenario and its component graph, or a study file and "
+                       "every setting, without running anything")
     _add_scenario_args(p)
 
     p = sub.add_parser("components", help="list kinds, implementations, ports and parameters")
     p.add_argument("kind", nargs="?", default=None, help="only this kind")
     p.add_argument("--json", action="store_true", help="machine-readable output")
 
-    sub.add_parser("schema", help="print the JSON Schema of the scenario file")
+    p = sub.add_parser("schema", help="print the JSON Schema of kegon's files: scenarios (also those that "
+                       "extend another) and study files")
+    p.add_argument("--only", choices=("scenario", "study"), default=None,
+                   help="the schema of one kind of file (default: both, told apart by study_version)")
 
     p = sub.add_parser("bench", help="run a benchmark: kegon bench NAME --help")
     p.add_argument("name", help="benchmark name (" + ", ".join(sorted(_benchmarks())) + ")")
@@ -57,6 +64,14 @@ def parser() -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=f"see kegon {name} --help", add_help=False)
         p.add_argument("args", nargs=argparse.REMAINDER)
     return ap
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version("kegon")
+    except PackageNotFoundError:
+        return "(not installed)"
 
 
 def _benchmarks() -> dict:
@@ -91,6 +106,14 @@ def cmd_run(a) -> int:
 
 
 def cmd_validate(a) -> int:
+    from .study import is_study, validate_study
+    if a.scenario and is_study(a.scenario):
+        if a.overrides or a.scheme:
+            raise ScenarioError("validate STUDY: a study's settings are its own --set lists; give no --set or "
+                                "--scheme")
+        print(validate_study(a.scenario))
+        print("valid")
+        return 0
     setup = api.load(a.scenario, a.overrides, a.scheme)
     print(setup.describe())
     print("valid")
@@ -105,11 +128,33 @@ def _param_rows(cls) -> list[dict]:
         bounds = {k: prop[k] for k in ("minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum") if k in prop}
         enum = prop.get("enum") or [c.get("const") for c in prop.get("anyOf", []) if "const" in c] or None
         default = field.default_factory() if field.default_factory is not None else field.default
+        units = (field.json_schema_extra or {}).get("units", "") if isinstance(field.json_schema_extra, dict) else ""
         rows.append({"name": name, "default": None if field.is_required() else _plain(default),
-                     "required": field.is_required(), "units": (field.json_schema_extra or {}).get("units", "")
-                     if isinstance(field.json_schema_extra, dict) else "",
+                     "required": field.is_required(), "units": units if _numeric(prop, schema) else "",
                      "bounds": bounds, "choices": enum, "description": field.description or ""})
     return rows
+
+
+def _numeric(prop: dict, schema: dict) -> bool:
+    """Does a parameter hold numbers (so that units apply), not a path, a name, a switch or a mapping?"""
+    kinds: set[str] = set()
+
+    def walk(p):
+        if "$ref" in p:
+            walk(schema.get("$defs", {}).get(p["$ref"].rsplit("/", 1)[-1], {}))
+        for key in ("anyOf", "oneOf", "allOf"):
+            for q in p.get(key, []):
+                walk(q)
+        t = p.get("type")
+        for name in ([t] if isinstance(t, str) else t or []):
+            if name == "array":
+                walk(p.get("items", {}) if isinstance(p.get("items"), dict) else {})
+                for q in p.get("prefixItems", []):
+                    walk(q)
+            else:
+                kinds.add(name)
+    walk(prop)
+    return bool(kinds & {"number", "integer"})
 
 
 def _plain(x):
@@ -129,7 +174,7 @@ def cmd_components(a) -> int:
         for impl in impls:
             cls = registry.lookup(kind, impl)
             entry = {"kind": kind, "impl": impl, "class": f"{cls.__module__}.{cls.__qualname__}",
-                     "doc": (cls.__doc__ or "").strip(), "parameters": _param_rows(cls)}
+                     "doc": plain(cls.__doc__).strip(), "parameters": _param_rows(cls)}
             try:
                 ins, outs = cls.ports(cls.Parameters())
                 entry["inputs"] = [_port_row(p) for p in ins]
@@ -142,7 +187,7 @@ def cmd_components(a) -> int:
         return 0
     for e in out:
         print(f"{e['kind']}.{e['impl']}  ({e['class']})")
-        doc = e["doc"].split("\n\n")[0].replace("\n", " ")
+        doc = first_paragraph(e["doc"])
         if doc:
             print(f"  {doc}")
         for direction in ("inputs", "outputs"):
@@ -153,7 +198,8 @@ def cmd_components(a) -> int:
             for p in ports:
                 flags = [f for f, on in (("optional", not p["required"] and direction == "inputs"),
                                          ("lagged", p["lag"])) if on]
-                print(f"  {direction[:-1]:<6} {p['name']:<24} {p['kind']:<10} [{p['units']}] "
+                units = "" if p["static"] else f"[{p['units']}] "  # geometry carries no unit
+                print(f"  {direction[:-1]:<6} {p['name']:<24} {p['kind']:<10} {units}"
                       f"{'(' + ','.join(p['dims']) + ')' if p['dims'] else ''} {' '.join(flags)}")
         for r in e["parameters"]:
             extra = []
@@ -161,8 +207,9 @@ def cmd_components(a) -> int:
                 extra.append("one of " + ", ".join(map(str, r["choices"])))
             extra += [f"{k}={v}" for k, v in r["bounds"].items()]
             default = "required" if r["required"] else f"= {r['default']!r}"
-            print(f"  param  {r['name']:<24} {default} [{r['units'] or '1'}] {'; '.join(extra)}"
-                  f"{'  ' + r['description'] if r['description'] else ''}")
+            units = f" [{r['units']}]" if r["units"] else ""
+            print(f"  param  {r['name']:<24} {default}{units} {'; '.join(extra)}"
+                  f"{'  ' + plain(r['description']) if r['description'] else ''}")
         print()
     return 0
 
@@ -174,7 +221,7 @@ def _port_row(p) -> dict:
 
 
 def cmd_schema(a) -> int:
-    print(json.dumps(scen.json_schema(), indent=2))
+    print(json.dumps(scen.json_schema(a.only), indent=2))
     return 0
 
 
@@ -202,6 +249,9 @@ def main(argv: list[str] | None = None) -> int:
         return handler(a)
     except KegonError as exc:
         return _report(exc)
+    except BrokenPipeError:  # the reader went away (kegon schema | head): nothing more to say
+        sys.stdout = open(os.devnull, "w")
+        return 0
     except OSError as exc:  # a file kegon had to read or write, named, on one line
         print(f"kegon: error: {exc.filename or ''}{': ' if exc.filename else ''}{exc.strerror or exc}",
               file=sys.stderr)

@@ -36,6 +36,7 @@ import numpy as np
 from . import cfnetcdf as cfnc
 from .core import Grid, ScenarioError
 from .meshes import read_ply_mesh, solid_meshes
+from .text import first_paragraph
 
 FORMATS = ("vtk", "ply", "obj", "vdb", "netcdf-flat")
 VDB_PYTHON_ENV = "KEGON_VDB_PYTHON"
@@ -337,7 +338,7 @@ def export(run_dir: str | Path, formats: list[str] | str, frames: str | None = N
 
 
 def main(argv: list[str]) -> int:
-    ap = argparse.ArgumentParser(prog="kegon export", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="kegon export", description=first_paragraph(__doc__))
     ap.add_argument("run_dir", help="a run directory")
     ap.add_argument("--format", dest="formats", action="append", required=True, metavar="FORMAT",
                     help=f"{'|'.join(FORMATS)} (repeatable, or comma-separated)")

@@ -22,6 +22,7 @@ import numpy as np
 
 from . import cfnetcdf as cfnc
 from .core import DataKind, Grid, KegonError, ScenarioError
+from .text import first_paragraph
 
 POINT_STYLE = {"water": dict(s=0.3, c="#4a90e2", alpha=0.6), "droplets": dict(s=0.2, c="#e8f4ff", alpha=0.5),
                "impacts": dict(s=0.0, alpha=0.0)}
@@ -232,7 +233,7 @@ def contact_sheet(sweep_dir: Path, out: str | Path | None = None) -> Path:
 
 
 def main(argv: list[str]) -> int:
-    ap = argparse.ArgumentParser(prog="kegon render", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="kegon render", description=first_paragraph(__doc__))
     ap.add_argument("run_dir", help="a run directory, or a sweep directory for a contact sheet")
     ap.add_argument("--times", default=None, help="comma-separated simulated times [s] (default: the last frame)")
     ap.add_argument("--out", default=None, help="output folder (default: RUN_DIR/render)")

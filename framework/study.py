@@ -34,10 +34,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from .core import ScenarioError
+from .yamlload import load_yaml
+from .text import first_paragraph
 
 
 class _M(BaseModel):
@@ -66,14 +67,26 @@ class Study(_M):
     compare: Compare = Compare()
 
 
+def is_study(path: str | Path) -> bool:
+    """Is ``path`` a study file (a YAML mapping with ``study_version``)?"""
+    path = Path(path)
+    try:
+        data, _ = load_yaml(path.read_text(encoding="utf-8"), str(path))
+    except (OSError, UnicodeDecodeError, ScenarioError):
+        return False
+    return isinstance(data, dict) and "study_version" in data
+
+
 def load_study(path: str | Path) -> tuple[Study, Path]:
+    from .scenario import _errors, _text
     path = Path(path)
     if not path.is_file():
         raise ScenarioError(f"{path}: no such study file")
+    data, lines = load_yaml(_text(path), str(path))
     try:
-        study = Study.model_validate(yaml.safe_load(path.read_text()))
+        study = Study.model_validate(data)
     except ValidationError as exc:
-        raise ScenarioError([f"{path}: {'.'.join(map(str, e['loc']))}: {e['msg']}" for e in exc.errors()]) from None
+        raise ScenarioError(_errors(exc, Study, (), lines, str(path), set())) from None
     base = Path(study.base)
     if not base.is_absolute():
         base = path.parent / base
@@ -83,6 +96,41 @@ def load_study(path: str | Path) -> tuple[Study, Path]:
     if len(set(names)) != len(names):
         raise ScenarioError(f"{path}: setting names must be unique: {names}")
     return study, base
+
+
+def validate_study(path: str | Path) -> str:
+    """Check a study file, its base with the common overrides and every setting, and the compared
+    outputs; raise one ScenarioError with every problem, or return a description."""
+    from . import api
+    spec, base = load_study(path)
+    problems: list[str] = []
+    lines = [f"study {spec.name}: base {base}"]
+    plan = None
+    for label, s in [("reference", spec.reference), *((f"settings[{i}]", s) for i, s in enumerate(spec.settings))]:
+        try:
+            setup = api.load(base, [*spec.set, *s.set])
+        except ScenarioError as exc:
+            problems += [f"{path}: {label} ({s.name}): {p}" for p in exc.problems]
+            continue
+        plan = plan or setup.plan
+        lines.append(f"  {label} {s.name}: {setup.scenario.time.n_windows} windows of "
+                     f"{setup.scenario.time.window:g} s, scheme {setup.scenario.coupling.scheme}")
+    if plan is not None:
+        problems += _compare_problems(spec, plan, path)
+    if problems:
+        raise ScenarioError(problems)
+    return "\n".join(lines)
+
+
+def _compare_problems(spec: Study, plan, path) -> list[str]:
+    """compare.measures, .absolute and .field must name outputs of the base scenario (component.port)."""
+    from .text import suggest
+    outputs = [f"{n}.{p.name}" for n, node in plan.nodes.items() for p in node.outputs]
+    named = [(f"compare.measures[{i}]", m) for i, m in enumerate(spec.compare.measures)]
+    named += [(f"compare.absolute[{i}]", m) for i, m in enumerate(spec.compare.absolute)]
+    named += [("compare.field", spec.compare.field)] if spec.compare.field else []
+    return [f"{path}: {where}: {name!r} is not an output of the base scenario{suggest(name, outputs, 'outputs')}"
+            for where, name in named if name not in outputs]
 
 
 def _run_setting(base: str, overrides: list[str], out: str) -> dict[str, Any]:
@@ -284,7 +332,7 @@ def _pareto_plot(path: Path, rows, spec: Study) -> None:
 
 
 def main(argv: list[str]) -> int:
-    ap = argparse.ArgumentParser(prog="kegon study", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="kegon study", description=first_paragraph(__doc__))
     ap.add_argument("study", help="study YAML file")
     ap.add_argument("--out", default=None, help="study directory (default: runs/study-<name>)")
     ap.add_argument("--reuse", action="store_true", help="reuse settings already run in the study directory "

@@ -39,6 +39,7 @@ from . import api
 from .core import DataKind, KegonError, ScenarioError
 from .rundir import name_problem
 from .scenario import set_dotted
+from .text import first_paragraph
 
 
 def variants(setup: api.Setup) -> list[dict[str, Any]]:
@@ -296,7 +297,7 @@ def plot_measures(sweep_dir: Path, rows: list[dict], swept: list[str]) -> list[P
 
 
 def main(argv: list[str]) -> int:
-    ap = argparse.ArgumentParser(prog="kegon sweep", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="kegon sweep", description=first_paragraph(__doc__))
     ap.add_argument("scenario", help="scenario YAML with a sweep: block")
     ap.add_argument("--out", default=None, help="sweep directory (default: runs/<name>-sweep)")
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="PATH=VALUE")

@@ -74,7 +74,62 @@ def test_components_lists_ports_and_parameter_schema():
 
 def test_schema_is_json_schema():
     out = kegon("schema")
-    assert out.returncode == 0 and json.loads(out.stdout)["title"] == "Scenario"
+    assert out.returncode == 0 and "Scenario" in json.loads(out.stdout)["$defs"]
+    study = json.loads(kegon("schema", "--only", "study").stdout)
+    assert study["$ref"] == "#/$defs/Study"
+
+
+def test_version():
+    from importlib.metadata import version
+    out = kegon("--version")
+    assert out.returncode == 0 and out.stdout.strip() == f"kegon {version('kegon')}"
+
+
+@pytest.mark.parametrize("command", [["--help"], ["run", "--help"], ["sweep", "--help"], ["render", "--help"],
+                                     ["study", "--help"], ["export", "--help"], ["bench", "scene", "--help"],
+                                     ["components", "toy"]])
+def test_help_is_plain_text(command):
+    out = kegon(*command)
+    assert out.returncode == 0 and out.stdout.strip()
+    assert "`" not in out.stdout and ":mod:" not in out.stdout and ":class:" not in out.stdout
+
+
+def test_set_errors_are_blamed_on_set_with_a_suggestion():
+    out = kegon("validate", str(SCENARIOS / "kegon-falls.yaml"), "--set", "components.clod.params.grid=1",
+                "--set", "time.edn=3", "--set", "components.cloud.impl=stable-fluid")
+    assert out.returncode == 2, out.stderr
+    lines = [l.strip() for l in out.stderr.splitlines()[1:]]
+    assert len(lines) == 3, out.stderr
+    assert all(l.startswith("--set") for l in lines), out.stderr       # never a line of the file
+    assert "no component 'clod'" in lines[0] and "did you mean 'cloud'?" in lines[0]
+    assert any("time.edn" in l and "did you mean 'end'?" in l for l in lines)
+    assert any("did you mean 'stable-fluids'?" in l for l in lines)
+
+
+def test_validate_recognises_a_study_and_checks_every_setting(tmp_path):
+    out = kegon("validate", str(SCENARIOS / "study-coupling.yaml"))
+    assert out.returncode == 0 and "valid" in out.stdout and "gauss-seidel-10ms" in out.stdout, out.stderr
+    (tmp_path / "toy.yaml").write_text(yaml.safe_dump(toy_pair()))
+    study = {"study_version": 1, "name": "s", "base": "toy.yaml", "reference": {"name": "r", "set": []},
+             "settings": [{"name": "good", "set": ["time.window=0.1"]},
+                          {"name": "bad", "set": ["components.left.params.hodl=linear"]}],
+             "compare": {"measures": ["left.x", "left.z"]}}
+    (tmp_path / "study.yaml").write_text(yaml.safe_dump(study))
+    out = kegon("validate", str(tmp_path / "study.yaml"))
+    assert out.returncode == 2
+    assert "settings[1] (bad): --set: components.left.params.hodl: unknown key; did you mean 'hold'?" in out.stderr
+    assert "compare.measures[1]: 'left.z' is not an output" in out.stderr and "left.x" in out.stderr
+    study["setings"] = study.pop("settings")
+    (tmp_path / "study.yaml").write_text(yaml.safe_dump(study))
+    out = kegon("validate", str(tmp_path / "study.yaml"))
+    assert out.returncode == 2 and "setings: unknown key; did you mean 'settings'" in out.stderr, out.stderr
+
+
+def test_components_show_units_only_on_numbers():
+    out = kegon("components", "toy")
+    rows = {l.split()[1]: l for l in out.stdout.splitlines() if l.strip().startswith("param")}
+    assert "[s]" in rows["max_step"] and "[s-1]" in rows["a"]
+    assert "[" not in rows["hold"].split("=")[1].split("one of")[0]   # a choice of names has no unit
 
 
 def test_unknown_benchmark_lists_the_available_ones():
