@@ -104,7 +104,8 @@ class Display:
     """How viewers (the rerun recording, ``kegon render``) draw a port; every field is optional.
 
     - ``label``: the name shown in a legend or view title (default: the port's ``long_name`` or name);
-    - ``radius`` [m]: the radius of a point of a ``view: points`` port (default 0.3 m);
+    - ``radius`` [m]: the radius of a point of a ``view: points`` port (default: 1.5 screen points in the
+      rerun viewer, whatever the zoom);
     - ``color``: (r, g, b) 0-255 of such points when no ``color_by`` colours them (default: a colour
       per port from a fixed palette);
     - ``value_range``: (low, high) of a ``view: volume`` field's colour scale, in the port's units:

@@ -37,7 +37,7 @@ from .scheduler import Observer, Simulation
 
 PALETTE = [(74, 144, 226), (232, 244, 255), (255, 160, 40), (120, 200, 120), (200, 90, 200), (230, 80, 80)]
 CLASS_COLORS = [(40, 90, 220), (120, 200, 255), (255, 255, 255), (255, 160, 40), (200, 60, 60), (120, 200, 120)]
-POINT_RADIUS = 0.3   # m, where a port's Display does not say
+POINT_RADIUS = -1.5  # where a port's Display gives no radius [m]: 1.5 screen points (rerun: negative = ui points)
 MAX_LABELLED = 16    # a scalar port with at most this many entries along its last dimension: one series each
 
 
@@ -105,7 +105,7 @@ def side_camera(bounds) -> tuple[list[float], list[float]] | None:
     lo, hi = bounds
     centre = 0.5 * (lo + hi)
     size = hi - lo
-    distance = 0.5 * size[1] + 0.85 * max(size[0], size[2])
+    distance = 0.5 * size[1] + 1.25 * max(size[0], size[2])
     eye = centre + np.array([0.0, -distance, 0.1 * size[2]])
     return eye.tolist(), centre.tolist()
 
