@@ -175,6 +175,8 @@ def observers_for(setup: Setup, run_dir: Path, *, rerun: bool | None, spawn_view
         writers = [o for o in obs if isinstance(o, NetCDFWriter)]
         obs.append(Checkpointer(run_dir, _threads(), writers, frames=frames or 0,
                                 k=resume["k"] if resume else None))
+    from .liveprogress import ProgressFile
+    obs.append(ProgressFile(run_dir))
     obs.append(Progress(enabled=progress))
     return obs
 

@@ -28,7 +28,7 @@ import re
 import sys
 import time
 import traceback
-from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import Any
 
@@ -212,28 +212,7 @@ def sweep(source: str | Path, *, out: str | Path | None = None, overrides: list[
         jobs.append((name, vals, _variant_data(setup, vals, seeds[i], replay_dir if sources else None, sources)))
 
     todo = [(n, v, d) for n, v, d in jobs if d is not None]
-    results: dict[str, dict] = {}
-    if todo:
-        n_workers = workers or max(1, min(len(todo), (os.cpu_count() or 1)))
-        threads = max(1, (os.cpu_count() or 1) // n_workers)
-        executor, handle = make_executor(scheduler, n_workers)
-        try:
-            futures = {executor.submit(run_variant, d, str(sweep_dir / n), threads): n for n, v, d in todo}
-            bar = None
-            if progress:
-                from tqdm import tqdm
-                bar = tqdm(total=len(futures), unit="variant", desc="sweep", file=sys.stderr)
-            for fut in as_completed(futures):
-                name = futures[fut]
-                results[name] = fut.result()
-                if bar is not None:
-                    bar.update(1)
-                    bar.write(f"  {name}: {results[name]['status']} ({results[name]['wall_s']:.1f} s)"
-                              + (f": {results[name]['error'].splitlines()[0]}" if results[name].get("error") else ""))
-            if bar is not None:
-                bar.close()
-        finally:
-            _close(handle)
+    results = _run_all(todo, sweep_dir, scheduler, workers, progress, say) if todo else {}
     rows = []
     for name, vals, data in jobs:
         if name in results:
@@ -249,6 +228,107 @@ def sweep(source: str | Path, *, out: str | Path | None = None, overrides: list[
     if failed:
         say(f"failed: {', '.join(failed)} (see their summary.json; rerun the sweep to retry only these)")
     return sweep_dir
+
+
+def _planned(data: dict, fallback: int) -> int:
+    try:
+        return api.load(data).scenario.time.n_windows
+    except KegonError:  # the variant will fail and say why; its windows count for nothing
+        return fallback
+
+
+def _run_all(todo, sweep_dir: Path, scheduler, workers, progress: bool, say) -> dict[str, dict]:
+    """Run the variants on the executor; with ``progress``, a bar of the windows done over all variants,
+    what each running variant does (from its progress.json), and the dask dashboard's address."""
+    n_workers = workers or max(1, min(len(todo), (os.cpu_count() or 1)))
+    threads = max(1, (os.cpu_count() or 1) // n_workers)
+    executor, handle = make_executor(scheduler, n_workers)
+    results: dict[str, dict] = {}
+    try:
+        say(f"dask dashboard: {dashboard(handle)}")
+        futures = {executor.submit(run_variant, d, str(sweep_dir / n), threads): n for n, v, d in todo}
+        monitor = SweepMonitor(sweep_dir, {n: _planned(d, 1) for n, v, d in todo}, progress)
+        pending = set(futures)
+        while pending:
+            done, pending = wait(pending, timeout=1.0, return_when=FIRST_COMPLETED)
+            for fut in done:
+                name = futures[fut]
+                results[name] = fut.result()
+                monitor.finished(name, results[name])
+            monitor.poll()
+        monitor.close()
+    finally:
+        _close(handle)
+    return results
+
+
+class SweepMonitor:
+    """The sweep's progress bar (windows over every variant) and a line per variant's change of phase."""
+
+    def __init__(self, sweep_dir: Path, planned: dict[str, int], enabled: bool):
+        self.sweep_dir, self.planned, self.enabled = sweep_dir, planned, enabled
+        self.seen: dict[str, dict] = {}
+        self.done: set[str] = set()
+        self.bar = None
+        if enabled:
+            from tqdm import tqdm
+            self.bar = tqdm(total=sum(planned.values()), unit="window", desc=f"sweep ({len(planned)} variants)",
+                            file=sys.stderr, mininterval=0.5)
+
+    def _say(self, text: str) -> None:
+        if self.bar is not None:
+            self.bar.write(text, file=sys.stderr)
+
+    def poll(self) -> None:
+        from .liveprogress import read_progress
+        for name in self.planned:
+            if name in self.done:
+                continue
+            info = read_progress(self.sweep_dir / name)
+            if info is None:
+                continue
+            before = self.seen.get(name, {})
+            if info.get("phase") != before.get("phase"):
+                if info["phase"] == "compiling":
+                    self._say(f"  {name}: compiling kernels")
+                elif info["phase"] == "running":
+                    self._say(f"  {name}: running ({info['windows_planned']} windows; kernels ready in "
+                              f"{info.get('compile_s', 0.0):.1f} s)")
+            self.seen[name] = info
+        self._show()
+
+    def _show(self) -> None:
+        if self.bar is None:
+            return
+        windows = {n: (self.planned[n] if n in self.done else self.seen.get(n, {}).get("windows", 0))
+                   for n in self.planned}
+        self.bar.update(sum(windows.values()) - self.bar.n)
+        running = [f"{n.split('-')[0]} {windows[n]}/{self.planned[n]}" for n in self.planned
+                   if n not in self.done and self.seen.get(n, {}).get("phase") in ("running", "compiling")]
+        self.bar.set_postfix_str(f"{len(self.done)} done" + (f"; {', '.join(running)}" if running else ""),
+                                 refresh=False)
+
+    def finished(self, name: str, result: dict) -> None:
+        self.done.add(name)
+        error = f": {result['error'].splitlines()[0]}" if result.get("error") else ""
+        self._say(f"  {name}: {result['status']} ({result['wall_s']:.1f} s){error}")
+
+    def close(self) -> None:
+        self._show()
+        if self.bar is not None:
+            self.bar.close()
+
+
+def dashboard(handle) -> str:
+    """The address of the dask dashboard, or why there is none."""
+    client = handle[0] if isinstance(handle, tuple) else handle
+    if client is None:
+        return "none (a local process pool: dask.distributed is not installed)"
+    try:
+        import bokeh  # noqa: F401  (dask serves its dashboard with bokeh)
+    except ImportError:
+        return "not served (pip install bokeh)"
+    return client.dashboard_link or "none"
 
 
 def write_table(path: Path, rows: list[dict]) -> None:

@@ -76,3 +76,35 @@ def test_sweeping_the_seed_repeats_a_variant_with_other_draws(tmp_path):
     seeds = [yaml.safe_load((out / r["variant"] / "scenario.yaml").read_text())["seed"]
              for r in read_rows(out / "measures.csv")]
     assert seeds == [3, 4]
+
+
+def test_sweep_progress_shows_each_variant_and_the_dashboard(tmp_path, capsys):
+    data = toy_pair(window=0.1, end=2.0)
+    data["components"]["left"]["params"]["delay"] = 0.1     # 20 windows of 0.1 s wall each
+    data["sweep"] = {"parameters": {"components.left.params.a": [-1.0, -2.0]}}
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(data))
+    capsys.readouterr()
+    out = sweep(path, out=tmp_path / "sweep", workers=2, progress=True)
+    err = capsys.readouterr().err
+    assert "dask dashboard: http://" in err
+    for r in read_rows(out / "measures.csv"):
+        assert f"{r['variant']}: running (20 windows" in err and f"{r['variant']}: completed" in err
+        progress = json.loads((out / r["variant"] / "progress.json").read_text())
+        assert progress["phase"] == "completed" and progress["windows"] == 20
+    assert "40/40" in err     # the bar counts the windows of every variant
+
+
+def test_every_variant_is_its_own_recording(tmp_path):
+    import rerun as rr
+    data = toy_pair(window=0.5, end=1.0, rerun=True)
+    data["sweep"] = {"parameters": {"components.left.params.a": [-1.0, -2.0]}}
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(data))
+    out = sweep(path, out=tmp_path / "sweep", workers=1, progress=False)
+    ids = []
+    for r in read_rows(out / "measures.csv"):
+        [entry] = rr.chunk.RrdReader(str(out / r["variant"] / "run.rrd")).recordings()
+        assert entry.recording_id == json.loads((out / r["variant"] / "kegon-run.json").read_text())["recording_id"]
+        ids.append(entry.recording_id)
+    assert len(set(ids)) == 2
