@@ -17,6 +17,7 @@ from importlib.metadata import entry_points
 from . import api, registry
 from . import scenario as scen
 from .core import DataKind, KegonError, ScenarioError, SimulationError
+from .schema import numeric
 from .text import first_paragraph, plain
 
 
@@ -130,31 +131,9 @@ def _param_rows(cls) -> list[dict]:
         default = field.default_factory() if field.default_factory is not None else field.default
         units = (field.json_schema_extra or {}).get("units", "") if isinstance(field.json_schema_extra, dict) else ""
         rows.append({"name": name, "default": None if field.is_required() else _plain(default),
-                     "required": field.is_required(), "units": units if _numeric(prop, schema) else "",
+                     "required": field.is_required(), "units": units if numeric(prop, schema) else "",
                      "bounds": bounds, "choices": enum, "description": field.description or ""})
     return rows
-
-
-def _numeric(prop: dict, schema: dict) -> bool:
-    """Does a parameter hold numbers (so that units apply), not a path, a name, a switch or a mapping?"""
-    kinds: set[str] = set()
-
-    def walk(p):
-        if "$ref" in p:
-            walk(schema.get("$defs", {}).get(p["$ref"].rsplit("/", 1)[-1], {}))
-        for key in ("anyOf", "oneOf", "allOf"):
-            for q in p.get(key, []):
-                walk(q)
-        t = p.get("type")
-        for name in ([t] if isinstance(t, str) else t or []):
-            if name == "array":
-                walk(p.get("items", {}) if isinstance(p.get("items"), dict) else {})
-                for q in p.get("prefixItems", []):
-                    walk(q)
-            else:
-                kinds.add(name)
-    walk(prop)
-    return bool(kinds & {"number", "integer"})
 
 
 def _plain(x):

@@ -178,6 +178,21 @@ def _completed(sweep_dir: Path) -> list[Path]:
                   and p.name != "sources" and json.loads((p / "summary.json").read_text())["status"] == "completed")
 
 
+def _variant_titles(sweep_dir: Path, runs: list[Path]) -> dict[Path, str]:
+    """Each variant by its swept values with units (rock.height = 20 m), else by its directory name."""
+    import yaml
+
+    from . import api
+    from .plots import variant_title
+    try:
+        setup = api.load(sweep_dir / "sweep.yaml")
+        swept = list(setup.scenario.sweep.parameters) if setup.scenario.sweep else []
+        return {r: variant_title(setup, yaml.safe_load((r / "scenario.yaml").read_text()), swept) or r.name
+                for r in runs}
+    except (KegonError, OSError, ValueError, yaml.YAMLError):
+        return {r: r.name for r in runs}
+
+
 def contact_sheet(sweep_dir: Path, out: str | Path | None = None) -> Path:
     """Side views of every completed variant of a sweep at its last frame, on one colour scale, and
     (``difference.png`` beside it) each variant's cloud column minus the first variant's."""
@@ -189,6 +204,7 @@ def contact_sheet(sweep_dir: Path, out: str | Path | None = None) -> Path:
     runs = _completed(sweep_dir)
     if not runs:
         raise ScenarioError(f"{sweep_dir}: no completed variant to render")
+    names = _variant_titles(sweep_dir, runs)
     cols = min(3, len(runs))
     rows = -(-len(runs) // cols)
     sheets = {name: plt.subplots(rows, cols, figsize=(4.8 * cols, 3.0 * rows + 0.6), dpi=120, squeeze=False)
@@ -198,7 +214,7 @@ def contact_sheet(sweep_dir: Path, out: str | Path | None = None) -> Path:
         t_all, volumes, points, masks = _frames(run)
         grid = next(iter(volumes.values()))[1] if volumes else None
         solid = terrain_silhouette(run, grid, masks)
-        frame, title = len(t_all) - 1, f"{run.name}, t = {t_all[-1]:.1f} s"
+        frame, title = len(t_all) - 1, f"{names[run]}, t = {t_all[-1]:.1f} s"
         ax = sheets["contact"][1].flat[k]
         image = draw(ax, "side", frame, volumes, points, solid, grid, title) or image
         if not volumes:
@@ -213,7 +229,8 @@ def contact_sheet(sweep_dir: Path, out: str | Path | None = None) -> Path:
                                 interpolation="nearest", aspect="equal")
         if solid is not None:
             _terrain(ax, solid, 1, extent, "side")
-        ax.set_title(f"{run.name} − {runs[0].name}" if k else f"{run.name} (the reference)", fontsize=8)
+        ax.set_title(f"{names[run]}\nminus {names[runs[0]]}" if k else f"{names[run]} (the reference)",
+                     fontsize=8)
         ax.set_xlabel("x [m]")
         ax.set_ylabel("z [m]")
     paths = []

@@ -64,6 +64,28 @@ def _without_required(node: Any, rename: dict[str, str]) -> Any:
     return strip(node)
 
 
+def numeric(prop: dict, schema: dict) -> bool:
+    """Does a parameter hold numbers (so that units apply), not a path, a name, a switch or a mapping?"""
+    kinds: set[str] = set()
+
+    def walk(p):
+        if "$ref" in p:
+            walk(schema.get("$defs", {}).get(p["$ref"].rsplit("/", 1)[-1], {}))
+        for key in ("anyOf", "oneOf", "allOf"):
+            for q in p.get(key, []):
+                walk(q)
+        t = p.get("type")
+        for name in ([t] if isinstance(t, str) else t or []):
+            if name == "array":
+                walk(p.get("items", {}) if isinstance(p.get("items"), dict) else {})
+                for q in p.get("prefixItems", []):
+                    walk(q)
+            else:
+                kinds.add(name)
+    walk(prop)
+    return bool(kinds & {"number", "integer"})
+
+
 def _params_by_impl(defs: dict) -> tuple[list[str], list[dict]]:
     """(every implementation name, the if/then rules that check params by impl)."""
     by_impl: dict[str, list[str]] = {}

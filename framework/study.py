@@ -305,30 +305,17 @@ def _write(out_dir: Path, rows, spec: Study) -> None:
 
 
 def _pareto_plot(path: Path, rows, spec: Study) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .plots import pareto_plot
     done = [r for r in rows if r["status"] == "completed" and r["setting"] != spec.reference.name]
     if not done:
         return
     times = [r["wall_s"] for r in done]
     errors = [max(r["error"], 1e-16) for r in done]
-    front = pareto_front(times, errors)
-    fig, ax = plt.subplots(figsize=(6, 4), dpi=120)
-    ax.scatter(times, errors, c="#888")
-    for r, t, e in zip(done, times, errors):
-        ax.annotate(r["setting"], (t, e), fontsize=7, xytext=(3, 3), textcoords="offset points")
-    ax.plot([times[i] for i in front], [errors[i] for i in front], "o-", c="#c33", label="Pareto frontier")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("wall time [s]")
-    ax.set_ylabel("error against the reference" + (" (field L2)" if spec.compare.field else ""))
-    ax.set_title(f"study {spec.name}: reference {spec.reference.name}", fontsize=9)
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    what = (f"relative L2 error of {spec.compare.field}" if spec.compare.field
+            else "largest error of the compared measures")
+    pareto_plot(path, [r["setting"] for r in done], times, errors, [r.get("peak_rss_mb", np.nan) for r in done],
+                pareto_front(times, errors), f"study {spec.name}: against the reference {spec.reference.name}",
+                f"{what} [1]")
 
 
 def main(argv: list[str]) -> int:

@@ -222,7 +222,7 @@ def sweep(source: str | Path, *, out: str | Path | None = None, overrides: list[
         rows.append({"variant": name, **vals, "status": r["status"], **r.get("measures", {}),
                      "error": (r.get("error") or "").splitlines()[0] if r.get("error") else ""})
     write_table(sweep_dir / "measures.csv", rows)
-    plot_measures(sweep_dir, rows, swept)
+    plot_measures(sweep_dir, rows, swept, setup)
     failed = [r["variant"] for r in rows if r["status"] != "completed"]
     say(f"{len(rows) - len(failed)} of {len(rows)} variants complete -> {sweep_dir / 'measures.csv'}")
     if failed:
@@ -341,39 +341,20 @@ def write_table(path: Path, rows: list[dict]) -> None:
         w.writerows(rows)
 
 
-def plot_measures(sweep_dir: Path, rows: list[dict], swept: list[str]) -> list[Path]:
-    """One PNG per measure against the first swept parameter, a line per value of the others."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+def plot_measures(sweep_dir: Path, rows: list[dict], swept: list[str], setup: api.Setup | None = None) -> list[Path]:
+    """One PNG per measure against the first swept parameter (:func:`.plots.measure_plot`): in a zip
+    sweep one series, in a grid sweep one per combination of the other parameters; units on both axes."""
+    from .plots import measure_plot, measure_units, param_units
     done = [r for r in rows if r["status"] == "completed"]
     if not done or not swept:
         return []
     measures = sorted({k for r in done for k in r if "." in k and k not in swept and k != "variant"})
-    x_key, others = swept[0], swept[1:]
-    paths = []
-    for m in measures:
-        fig, ax = plt.subplots(figsize=(5, 3.5), dpi=120)
-        groups: dict[tuple, list] = {}
-        for r in done:
-            if m in r:
-                groups.setdefault(tuple(r[o] for o in others), []).append((r[x_key], r[m]))
-        for key, pts in sorted(groups.items(), key=lambda kv: str(kv[0])):
-            pts.sort()
-            label = ", ".join(f"{o.split('.')[-1]}={v}" for o, v in zip(others, key)) or None
-            ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-", label=label)
-        ax.set_xlabel(x_key.split("params.")[-1])
-        ax.set_ylabel(m)
-        ax.grid(alpha=0.3)
-        if others:
-            ax.legend(fontsize=7)
-        fig.tight_layout()
-        path = sweep_dir / f"{m.replace('.', '_')}.png"
-        fig.savefig(path)
-        plt.close(fig)
-        paths.append(path)
-    return paths
+    units = measure_units(sweep_dir / done[0]["variant"] / "fields.nc")
+    mode = "grid"
+    if setup is not None:
+        units.update({p: param_units(setup, p) for p in swept})
+        mode = setup.scenario.sweep.mode
+    return [measure_plot(sweep_dir / f"{m.replace('.', '_')}.png", done, swept, mode, m, units) for m in measures]
 
 
 def main(argv: list[str]) -> int:
