@@ -89,11 +89,24 @@ def _series(done: list[dict], swept: list[str], mode: str, m: str) -> dict[tuple
     """Points per series: in a zip sweep the parameters move together (one series); in a grid sweep a
     series per combination of the parameters after the first."""
     others = [] if mode == "zip" else swept[1:]
+    xs = [r[swept[0]] for r in done]
+    numeric = all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in xs)
+    categories = list(dict.fromkeys(str(x) for x in xs))   # names (or None): evenly spaced, in order
     groups: dict[tuple, list] = {}
     for r in done:
-        if r.get(m) is not None and r.get(m) != "":
-            groups.setdefault(tuple(r[o] for o in others), []).append((float(r[swept[0]]), float(r[m]), r))
+        if r.get(m) is None or r.get(m) == "":
+            continue
+        x = float(r[swept[0]]) if numeric else float(categories.index(str(r[swept[0]])))
+        groups.setdefault(tuple(r[o] for o in others), []).append((x, float(r[m]), r))
     return groups
+
+
+def _categorical(done: list[dict], key: str) -> list[str] | None:
+    """The x tick labels when the first swept parameter is not a number (a name, a switch, None)."""
+    xs = [r[key] for r in done]
+    if all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in xs):
+        return None
+    return list(dict.fromkeys(str(x) for x in xs))
 
 
 def measure_plot(path: Path, rows: list[dict], swept: list[str], mode: str, m: str,
@@ -115,7 +128,10 @@ def measure_plot(path: Path, rows: list[dict], swept: list[str], mode: str, m: s
     xs = [p[0] for pts in groups.values() for p in pts]
     if spans_decades(ys):
         ax.set_yscale("log")
-    if spans_decades(xs):
+    ticks = _categorical(rows, swept[0])
+    if ticks is not None:
+        ax.set_xticks(range(len(ticks)), ticks)
+    elif spans_decades(xs):
         ax.set_xscale("log")
         _plain_ticks(ax.xaxis)
     ax.set_xlabel(label(swept[0], units.get(swept[0], "")) + (" (with " + ", ".join(

@@ -55,3 +55,10 @@ def test_labels_of_clustered_points_do_not_overlap():
     assert len(boxes) == len(x)
     assert not any(a.overlaps(b) for a, b in combinations(boxes, 2))
     plt.close(fig)
+
+
+def test_a_parameter_that_is_not_a_number_is_a_category(tmp_path):
+    from kegon.framework.plots import measure_plot
+    rows = [{"variant": f"v{i}", "status": "completed", "p": v, "c.m": float(i)} for i, v in enumerate([None, 0.35])]
+    assert [pts[0][0] for pts in _series(rows, ["p"], "grid", "c.m").values()] == [0.0]
+    assert measure_plot(tmp_path / "m.png", rows, ["p"], "grid", "c.m", {}).stat().st_size > 0
