@@ -21,12 +21,13 @@
 
 from __future__ import annotations
 
+import dataclasses
 from importlib.metadata import PackageNotFoundError, version
 
 import netCDF4
 import numpy as np
 
-from .core import Grid, Port, SimulationError
+from .core import Display, Grid, Port, SimulationError
 
 CONVENTIONS = "CF-1.8"
 EPOCH = "1970-01-01 00:00:00"
@@ -205,6 +206,22 @@ def set_attrs(var, port: Port, coordinates: list[str] = ()) -> None:
     for attr in ("group", "view", "color_by"):
         if getattr(port, attr):
             var.setncattr(f"kegon_{attr}", getattr(port, attr))
+    if port.display is not None:
+        for key, value in dataclasses.asdict(port.display).items():
+            if value is not None:
+                var.setncattr(f"kegon_display_{key}", np.asarray(value, float if key != "log" else np.int8)
+                              if key != "label" else value)
+
+
+def display_of(var) -> Display | None:
+    """The viewer metadata a recorded port declared (``kegon_display_*`` attributes), or None."""
+    found = {a[len("kegon_display_"):]: var.getncattr(a) for a in var.ncattrs() if a.startswith("kegon_display_")}
+    if not found:
+        return None
+    conv = {"label": str, "radius": float, "log": bool,
+            "color": lambda v: tuple(int(c) for c in np.ravel(v)),
+            "value_range": lambda v: tuple(float(c) for c in np.ravel(v))}
+    return Display(**{k: conv[k](v) for k, v in found.items() if k in conv})
 
 
 # -- particles -----------------------------------------------------------------------------------------

@@ -94,6 +94,15 @@ def _particles_at(grp, name, frame):
     return grp[name][int(offsets[frame]):int(offsets[frame] + counts[frame])]
 
 
+def _point_style(key: str, var) -> dict:
+    """A particle set's scatter style: its port's declared colour (Port.display), else the defaults."""
+    style = dict(POINT_STYLE.get(key.split("/")[-1], dict(s=0.3, c="w", alpha=0.5)))
+    display = cfnc.display_of(var)
+    if display is not None and display.color is not None:
+        style["c"] = "#%02x%02x%02x" % display.color
+    return style
+
+
 def column(var, grid: Grid, frame: int, along: int) -> tuple[np.ndarray, np.ndarray]:
     """(∫ D_c dl / VISIBLE [m] along axis ``along``, whether the line of sight meets visible cloud)."""
     field = np.asarray(var[frame], float)
@@ -130,7 +139,7 @@ def draw(ax, view: str, frame: int, volumes, points, solid, grid: Grid | None, t
         ax.set_ylim(grid.lo[b], grid.hi[b])
     for key, (grp, name) in points.items():
         pos = _particles_at(grp, name, frame)
-        style = POINT_STYLE.get(key.split("/")[-1], dict(s=0.3, c="w", alpha=0.5))
+        style = _point_style(key, grp[name])
         if len(pos) and style.get("s", 1) > 0:
             ax.scatter(pos[:, a], pos[:, b], linewidths=0, **style)
     ax.set_xlabel("x [m]" if a == 0 else "y [m]")

@@ -47,7 +47,7 @@ def _port_of(name: str, var) -> Port:
                 dtype=cfnc.port_dtype(var).name, dims=tuple(attrs.get("kegon_dims", "").split()),
                 description=attrs.get("long_name", ""), group=attrs.get("kegon_group"),
                 view=attrs.get("kegon_view"), color_by=attrs.get("kegon_color_by"),
-                labels=_labels(var), attrs=cf)
+                labels=_labels(var), attrs=cf, display=cfnc.display_of(var))
 
 
 def _labels(var) -> tuple[str, ...]:

@@ -82,3 +82,22 @@ def test_a_scene_without_3d_content_records_only_plots(tmp_path):
     res = api.run(toy_pair(rerun=True), out=tmp_path / "toy", progress=False)
     paths = {c.entity_path for c in _reader(res).stream().filter(is_static=False)}
     assert "/left/x" in paths and "/timing/left" in paths
+
+
+def test_display_metadata_is_checked_and_survives_the_netcdf_file(tmp_path):
+    import netCDF4
+
+    from kegon.framework import cfnetcdf as cfnc
+    from kegon.framework.core import Display, particles
+    with pytest.raises(ValueError, match="low > 0 on a log scale"):
+        Display(value_range=(0.0, 1e6))
+    with pytest.raises(ValueError, match="0-255"):
+        Display(color=(300, 0, 0))
+    display = Display(label="cloud density D_c", radius=0.25, color=(10, 20, 30), value_range=(500.0, 1e6), log=True)
+    port = particles("p", "m", group="g", display=display)
+    with netCDF4.Dataset(tmp_path / "d.nc", "w") as nc:
+        nc.createDimension("n", 1)
+        cfnc.set_attrs(nc.createVariable("p", "f4", ("n",)), port)
+        cfnc.set_attrs(nc.createVariable("q", "f4", ("n",)), particles("q", "m", group="g"))
+    with netCDF4.Dataset(tmp_path / "d.nc") as nc:
+        assert cfnc.display_of(nc["p"]) == display and cfnc.display_of(nc["q"]) is None
