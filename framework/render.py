@@ -22,6 +22,7 @@ import numpy as np
 
 from . import cfnetcdf as cfnc
 from .core import DataKind, Grid, KegonError, ScenarioError
+from .text import first_paragraph
 
 POINT_STYLE = {"water": dict(s=0.3, c="#4a90e2", alpha=0.6), "droplets": dict(s=0.2, c="#e8f4ff", alpha=0.5),
                "impacts": dict(s=0.0, alpha=0.0)}
@@ -93,6 +94,15 @@ def _particles_at(grp, name, frame):
     return grp[name][int(offsets[frame]):int(offsets[frame] + counts[frame])]
 
 
+def _point_style(key: str, var) -> dict:
+    """A particle set's scatter style: its port's declared colour (Port.display), else the defaults."""
+    style = dict(POINT_STYLE.get(key.split("/")[-1], dict(s=0.3, c="w", alpha=0.5)))
+    display = cfnc.display_of(var)
+    if display is not None and display.color is not None:
+        style["c"] = "#%02x%02x%02x" % display.color
+    return style
+
+
 def column(var, grid: Grid, frame: int, along: int) -> tuple[np.ndarray, np.ndarray]:
     """(∫ D_c dl / VISIBLE [m] along axis ``along``, whether the line of sight meets visible cloud)."""
     field = np.asarray(var[frame], float)
@@ -129,7 +139,7 @@ def draw(ax, view: str, frame: int, volumes, points, solid, grid: Grid | None, t
         ax.set_ylim(grid.lo[b], grid.hi[b])
     for key, (grp, name) in points.items():
         pos = _particles_at(grp, name, frame)
-        style = POINT_STYLE.get(key.split("/")[-1], dict(s=0.3, c="w", alpha=0.5))
+        style = _point_style(key, grp[name])
         if len(pos) and style.get("s", 1) > 0:
             ax.scatter(pos[:, a], pos[:, b], linewidths=0, **style)
     ax.set_xlabel("x [m]" if a == 0 else "y [m]")
@@ -177,6 +187,21 @@ def _completed(sweep_dir: Path) -> list[Path]:
                   and p.name != "sources" and json.loads((p / "summary.json").read_text())["status"] == "completed")
 
 
+def _variant_titles(sweep_dir: Path, runs: list[Path]) -> dict[Path, str]:
+    """Each variant by its swept values with units (rock.height = 20 m), else by its directory name."""
+    import yaml
+
+    from . import api
+    from .plots import variant_title
+    try:
+        setup = api.load(sweep_dir / "sweep.yaml")
+        swept = list(setup.scenario.sweep.parameters) if setup.scenario.sweep else []
+        return {r: variant_title(setup, yaml.safe_load((r / "scenario.yaml").read_text()), swept) or r.name
+                for r in runs}
+    except (KegonError, OSError, ValueError, yaml.YAMLError):
+        return {r: r.name for r in runs}
+
+
 def contact_sheet(sweep_dir: Path, out: str | Path | None = None) -> Path:
     """Side views of every completed variant of a sweep at its last frame, on one colour scale, and
     (``difference.png`` beside it) each variant's cloud column minus the first variant's."""
@@ -188,6 +213,7 @@ def contact_sheet(sweep_dir: Path, out: str | Path | None = None) -> Path:
     runs = _completed(sweep_dir)
     if not runs:
         raise ScenarioError(f"{sweep_dir}: no completed variant to render")
+    names = _variant_titles(sweep_dir, runs)
     cols = min(3, len(runs))
     rows = -(-len(runs) // cols)
     sheets = {name: plt.subplots(rows, cols, figsize=(4.8 * cols, 3.0 * rows + 0.6), dpi=120, squeeze=False)
@@ -197,7 +223,7 @@ def contact_sheet(sweep_dir: Path, out: str | Path | None = None) -> Path:
         t_all, volumes, points, masks = _frames(run)
         grid = next(iter(volumes.values()))[1] if volumes else None
         solid = terrain_silhouette(run, grid, masks)
-        frame, title = len(t_all) - 1, f"{run.name}, t = {t_all[-1]:.1f} s"
+        frame, title = len(t_all) - 1, f"{names[run]}, t = {t_all[-1]:.1f} s"
         ax = sheets["contact"][1].flat[k]
         image = draw(ax, "side", frame, volumes, points, solid, grid, title) or image
         if not volumes:
@@ -212,7 +238,8 @@ def contact_sheet(sweep_dir: Path, out: str | Path | None = None) -> Path:
                                 interpolation="nearest", aspect="equal")
         if solid is not None:
             _terrain(ax, solid, 1, extent, "side")
-        ax.set_title(f"{run.name} − {runs[0].name}" if k else f"{run.name} (the reference)", fontsize=8)
+        ax.set_title(f"{names[run]}\nminus {names[runs[0]]}" if k else f"{names[run]} (the reference)",
+                     fontsize=8)
         ax.set_xlabel("x [m]")
         ax.set_ylabel("z [m]")
     paths = []
@@ -232,7 +259,7 @@ def contact_sheet(sweep_dir: Path, out: str | Path | None = None) -> Path:
 
 
 def main(argv: list[str]) -> int:
-    ap = argparse.ArgumentParser(prog="kegon render", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="kegon render", description=first_paragraph(__doc__))
     ap.add_argument("run_dir", help="a run directory, or a sweep directory for a contact sheet")
     ap.add_argument("--times", default=None, help="comma-separated simulated times [s] (default: the last frame)")
     ap.add_argument("--out", default=None, help="output folder (default: RUN_DIR/render)")

@@ -34,10 +34,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from .core import ScenarioError
+from .yamlload import load_yaml
+from .text import first_paragraph
 
 
 class _M(BaseModel):
@@ -66,14 +67,26 @@ class Study(_M):
     compare: Compare = Compare()
 
 
+def is_study(path: str | Path) -> bool:
+    """Is ``path`` a study file (a YAML mapping with ``study_version``)?"""
+    path = Path(path)
+    try:
+        data, _ = load_yaml(path.read_text(encoding="utf-8"), str(path))
+    except (OSError, UnicodeDecodeError, ScenarioError):
+        return False
+    return isinstance(data, dict) and "study_version" in data
+
+
 def load_study(path: str | Path) -> tuple[Study, Path]:
+    from .scenario import _errors, _text
     path = Path(path)
     if not path.is_file():
         raise ScenarioError(f"{path}: no such study file")
+    data, lines = load_yaml(_text(path), str(path))
     try:
-        study = Study.model_validate(yaml.safe_load(path.read_text()))
+        study = Study.model_validate(data)
     except ValidationError as exc:
-        raise ScenarioError([f"{path}: {'.'.join(map(str, e['loc']))}: {e['msg']}" for e in exc.errors()]) from None
+        raise ScenarioError(_errors(exc, Study, (), lines, str(path), set())) from None
     base = Path(study.base)
     if not base.is_absolute():
         base = path.parent / base
@@ -83,6 +96,41 @@ def load_study(path: str | Path) -> tuple[Study, Path]:
     if len(set(names)) != len(names):
         raise ScenarioError(f"{path}: setting names must be unique: {names}")
     return study, base
+
+
+def validate_study(path: str | Path) -> str:
+    """Check a study file, its base with the common overrides and every setting, and the compared
+    outputs; raise one ScenarioError with every problem, or return a description."""
+    from . import api
+    spec, base = load_study(path)
+    problems: list[str] = []
+    lines = [f"study {spec.name}: base {base}"]
+    plan = None
+    for label, s in [("reference", spec.reference), *((f"settings[{i}]", s) for i, s in enumerate(spec.settings))]:
+        try:
+            setup = api.load(base, [*spec.set, *s.set])
+        except ScenarioError as exc:
+            problems += [f"{path}: {label} ({s.name}): {p}" for p in exc.problems]
+            continue
+        plan = plan or setup.plan
+        lines.append(f"  {label} {s.name}: {setup.scenario.time.n_windows} windows of "
+                     f"{setup.scenario.time.window:g} s, scheme {setup.scenario.coupling.scheme}")
+    if plan is not None:
+        problems += _compare_problems(spec, plan, path)
+    if problems:
+        raise ScenarioError(problems)
+    return "\n".join(lines)
+
+
+def _compare_problems(spec: Study, plan, path) -> list[str]:
+    """compare.measures, .absolute and .field must name outputs of the base scenario (component.port)."""
+    from .text import suggest
+    outputs = [f"{n}.{p.name}" for n, node in plan.nodes.items() for p in node.outputs]
+    named = [(f"compare.measures[{i}]", m) for i, m in enumerate(spec.compare.measures)]
+    named += [(f"compare.absolute[{i}]", m) for i, m in enumerate(spec.compare.absolute)]
+    named += [("compare.field", spec.compare.field)] if spec.compare.field else []
+    return [f"{path}: {where}: {name!r} is not an output of the base scenario{suggest(name, outputs, 'outputs')}"
+            for where, name in named if name not in outputs]
 
 
 def _run_setting(base: str, overrides: list[str], out: str) -> dict[str, Any]:
@@ -257,34 +305,21 @@ def _write(out_dir: Path, rows, spec: Study) -> None:
 
 
 def _pareto_plot(path: Path, rows, spec: Study) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .plots import pareto_plot
     done = [r for r in rows if r["status"] == "completed" and r["setting"] != spec.reference.name]
     if not done:
         return
     times = [r["wall_s"] for r in done]
     errors = [max(r["error"], 1e-16) for r in done]
-    front = pareto_front(times, errors)
-    fig, ax = plt.subplots(figsize=(6, 4), dpi=120)
-    ax.scatter(times, errors, c="#888")
-    for r, t, e in zip(done, times, errors):
-        ax.annotate(r["setting"], (t, e), fontsize=7, xytext=(3, 3), textcoords="offset points")
-    ax.plot([times[i] for i in front], [errors[i] for i in front], "o-", c="#c33", label="Pareto frontier")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("wall time [s]")
-    ax.set_ylabel("error against the reference" + (" (field L2)" if spec.compare.field else ""))
-    ax.set_title(f"study {spec.name}: reference {spec.reference.name}", fontsize=9)
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    what = (f"relative L2 error of {spec.compare.field}" if spec.compare.field
+            else "largest error of the compared measures")
+    pareto_plot(path, [r["setting"] for r in done], times, errors, [r.get("peak_rss_mb", np.nan) for r in done],
+                pareto_front(times, errors), f"study {spec.name}: against the reference {spec.reference.name}",
+                f"{what} [1]")
 
 
 def main(argv: list[str]) -> int:
-    ap = argparse.ArgumentParser(prog="kegon study", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="kegon study", description=first_paragraph(__doc__))
     ap.add_argument("study", help="study YAML file")
     ap.add_argument("--out", default=None, help="study directory (default: runs/study-<name>)")
     ap.add_argument("--reuse", action="store_true", help="reuse settings already run in the study directory "
