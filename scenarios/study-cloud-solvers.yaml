@@ -1,12 +1,12 @@
 # Speed against accuracy of the cloud solver: pressure solver and tolerance, advection, grid.
-# 5 s of the default scene; errors of the final cloud measures and of the cloud density field
+# 6 s of the default scene; errors of the final cloud measures and of the cloud density field
 # against MacCormack with the pressure converged to 1e-8 on the default grid. Other grids are not
 # the same cloud: eq 20 (D_c = beta n per voxel) ties the cloud density to the voxel volume, so
 # their error includes that change of definition (see the README).
 study_version: 1
 name: cloud-solvers
 base: kegon-falls.yaml
-set: [time.end=5.0, output.every=5.0, output.rerun=false]
+set: [time.end=6.0, output.every=6.0, output.rerun=false]
 reference:
   name: 48x32x40-mgpcg-1e-8-maccormack
   set: [components.cloud.params.pressure_tolerance=1e-8, components.cloud.params.advection=maccormack]

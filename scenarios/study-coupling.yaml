@@ -2,7 +2,7 @@
 study_version: 1
 name: coupling
 base: kegon-falls.yaml
-set: [time.end=4.0, output.every=4.0, output.rerun=false]
+set: [time.end=6.0, output.every=6.0, output.rerun=false]
 reference:
   name: gauss-seidel-5ms
   set: [time.window=0.005]

@@ -2,11 +2,11 @@
 # mist (the water and its momentum are the same: only the sampling changes), whether their sizes are
 # drawn or fixed, and how the droplets and the air exchange momentum (point-implicit, explicit, or the
 # air not pushed at all; the paper's rule of the voxel velocity as a relaxation rate).
-# 5 s of the default scene; errors against 5x finer super-droplets.
+# 6 s of the default scene; errors against 5x finer super-droplets.
 study_version: 1
 name: spray
 base: kegon-falls.yaml
-set: [time.end=5.0, output.every=5.0, output.rerun=false]
+set: [time.end=6.0, output.every=6.0, output.rerun=false]
 reference:
   name: splash-0.1kg-mist-4g
   set: [components.spray.params.splash_droplet_mass=0.1, components.spray.params.mist_droplet_mass=0.004]

@@ -3,7 +3,7 @@
 study_version: 1
 name: stream
 base: kegon-falls.yaml
-set: [time.end=5.0, output.every=5.0, output.rerun=false]
+set: [time.end=6.0, output.every=6.0, output.rerun=false]
 reference:
   name: sph-0.3m-cfl0.2
   set: [components.stream.params.spacing=0.3, components.stream.params.cfl=0.2]
