@@ -158,3 +158,18 @@ def check_component(cls: type[Component], params: Mapping[str, Any] | Any = None
     a.terminate()
     b.terminate()
     return a, reference
+
+
+def loaded_kernels(*modules) -> dict[str, int]:
+    """{kernel name: compiled or cache-loaded signatures in this process} for the numba dispatchers
+    (and twins) of ``modules``: a component's ``compile()`` covers its run when stepping adds none."""
+    out: dict[str, int] = {}
+    for module in modules:
+        for name, obj in vars(module).items():
+            builds = [(name, obj)]
+            if hasattr(obj, "serial") and hasattr(obj, "parallel"):  # a numerics.Twin
+                builds = [(f"{name}.serial", obj.serial), (f"{name}.parallel", obj.parallel)]
+            for label, disp in builds:
+                if hasattr(disp, "overloads"):
+                    out[f"{module.__name__}.{label}"] = len(disp.overloads)
+    return out

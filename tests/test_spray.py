@@ -643,3 +643,23 @@ def test_air_velocity_on_another_grid_is_an_error():
     comp = make(grid)
     with pytest.raises(SimulationError, match="air_velocity"):
         comp.set_inputs({"air_velocity": np.zeros((4, 4, 4, 3), np.float32)})
+
+
+def test_compile_loads_every_kernel_a_step_calls():
+    """After compile(), steps with few droplets and with many (both builds of the twins), with splash
+    and two-way exchange, load no further kernel: nothing compiles mid-run."""
+    from kegon.framework.testing import loaded_kernels
+    from kegon.framework import numerics
+    from kegon.components.spray import drag
+    grid = Grid.over_box((0, 0, 0), (100, 100, 100), (6, 6, 6))
+    comp = make(grid, FloorPlane(grid.lo, grid.hi, floor=1.0, pool_level=2.0), max_particles=20_000)
+    comp.compile()
+    before = loaded_kernels(kernels, drag, numerics)
+    for k, count in enumerate((10, 3000)):          # 80 droplets, then 24,080 (over PARALLEL_FROM)
+        values = {**isolated(np.arange(1000 * k, 1000 * k + count), (50, 50, 50), (1, 0, 0), mass=5.0),
+                  **impacts(3, (50.0, 50.0, 2.0), (0.0, 0.0, -20.0), 10.0), "air_velocity": uniform_air(grid, (1, 0, 0))}
+        comp.set_inputs(values)
+        run(comp, 0.01, 2)
+        comp.get_outputs()
+    assert comp.n > kernels.PARALLEL_FROM
+    assert loaded_kernels(kernels, drag, numerics) == before

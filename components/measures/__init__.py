@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from kegon.framework.core import Component, Grid, Parameters, geometry, grid_field, param, readonly, scalar
+from kegon.framework.core import Component, Display, Grid, Parameters, geometry, grid_field, param, readonly, scalar
 
 FACES = ("x-", "x+", "y-", "y+", "z-", "z+")
 
@@ -66,16 +66,22 @@ class CloudMeasures(Component):
         grid_field("air_velocity", "m s-1", vector=True, required=False),
     )
     outputs = (
-        scalar("cloud_mass", "m3", view="scalar", long_name="total cloud amount, sum of D_c dV"),
+        scalar("cloud_mass", "m3", view="scalar", display=Display(label="cloud amount"),
+               long_name="total cloud amount, sum of D_c dV"),
         scalar("cloud_centroid", "m", dims=("xyz",), long_name="centroid of the cloud (x, y, z)"),
-        scalar("visible_mass", "m3", view="scalar", long_name="visible cloud outside the source region"),
-        scalar("soaring_height", "m", view="scalar", long_name="height above the basin floor below which the "
-               "quantile of the visible cloud in front of the rock face lies"),
-        scalar("crest_flux", "m3 s-1", view="scalar", long_name="visible cloud carried over the crest per second"),
-        scalar("crest_transport", "m3", view="scalar", long_name="visible cloud carried over the crest so far"),
-        scalar("beyond_crest_share", "1", view="scalar",
+        scalar("visible_mass", "m3", view="scalar", display=Display(label="visible cloud"),
+               long_name="visible cloud outside the source region"),
+        scalar("soaring_height", "m", view="scalar", display=Display(label="soaring height"),
+               long_name="height above the basin floor below which the quantile of the visible cloud in front "
+                         "of the rock face lies"),
+        scalar("crest_flux", "m3 s-1", view="scalar", display=Display(label="flux over the crest"),
+               long_name="visible cloud carried over the crest per second"),
+        scalar("crest_transport", "m3", view="scalar", display=Display(label="cloud over the crest"),
+               long_name="visible cloud carried over the crest so far"),
+        scalar("beyond_crest_share", "1", view="scalar", display=Display(label="share beyond the crest"),
                long_name="share of the visible cloud downstream of the rock crest"),
-        scalar("lee_circulation", "m2 s-1", view="scalar", long_name="circulation in the lee box above the rock"),
+        scalar("lee_circulation", "m2 s-1", view="scalar", display=Display(label="lee circulation"),
+               long_name="circulation in the lee box above the rock"),
         scalar("outflow_share", "1", dims=("face",), labels=FACES,
                long_name="cumulative outflow by face x-, x+, y-, y+, z-, z+"),
     )

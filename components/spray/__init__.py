@@ -29,6 +29,7 @@ from pydantic import model_validator
 from kegon.framework.core import (
     GRAVITY,
     Component,
+    Display,
     Grid,
     Parameters,
     ScenarioError,
@@ -197,7 +198,7 @@ class DragParticleSpray(Component):
                    description="the reaction of eq 18 averaged over the window (zero with one-way coupling)"),
         grid_field("droplet_water", "kg m-3", long_name="spray water per volume"),
         particles("droplet_position", "m", group="droplets", vector=True, dtype="float32", view="points",
-                  color_by="droplet_kind"),
+                  color_by="droplet_kind", display=Display(label="spray droplets", color=(232, 244, 255))),
         particles("droplet_velocity", "m s-1", group="droplets", vector=True, dtype="float32"),
         particles("droplet_age", "s", group="droplets", dtype="float32"),
         particles("droplet_diameter", "m", group="droplets", dtype="float32"),
@@ -364,6 +365,27 @@ class DragParticleSpray(Component):
 
     def max_dt(self):
         return self.params.max_step  # None: the update is unconditionally stable
+
+    def compile(self):
+        """Every kernel a step calls, on no droplets (n = 0) but the component's own arrays, so with the
+        real argument types; both builds of the twins only if the run can hold enough droplets."""
+        p, z = self.params, 0
+        builds = (0, 1) if p.max_particles >= kernels.PARALLEL_FROM else (0,)
+        ua, lam, delta = self._ua[:z], self._lam[:z], self._delta[:z]
+        for b in builds:
+            pick = kernels.PARALLEL_FROM if b else 0
+            kernels.rates.pick(pick)(self.pos, self.vel, self.diam, self.cell, z, self.air, self.dair, self.rho_air,
+                                     self.lo, self.inv_h, p.air_viscosity, p.particle_density, self.law,
+                                     p.drag_coefficient, self.g_eff, 0.0, ua, lam)
+            kernels.move.pick(pick)(self.pos, self.vel, self.age, self.kind_of, z, ua, lam, delta, self.sdf,
+                                    self.sdf_cells, False, self.lo, self.inv_h, self.shape, self.g_eff, 0.0,
+                                    self.lifetimes, self.pool_level, self.cell, self.cause)
+        kernels.exchange(self.vel, self.mass, self.cell, z, ua, lam, self.g_eff, 0.0, self.m_air, True, self._beta,
+                         self._s, self._dcell, self.dair, delta)
+        kernels.compact(self.pos, self.vel, self.age, self.diam, self.mass, self.kind_of, self.cell, z, self.cause,
+                        np.zeros_like(self.removed), np.zeros_like(self.removed_mass))
+        kernels.cell_index(self.pos, z, self.lo, self.inv_h, *self.grid.shape, self.cell)
+        self._deposit_and_publish()
 
     def diagnostics(self):
         """Cumulative budgets (droplets and kg): generated − Σ removed = present; the window's momentum

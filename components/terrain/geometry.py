@@ -152,6 +152,12 @@ class BasinRockSolid:
         kernels.signed_distance_points(pts.shape[0], pts, *self._pieces, dist, normal)
         return dist, normal
 
+    def compile(self) -> None:
+        """Compile (or load from numba's cache) both builds of the point query."""
+        pts, dist, normal = np.zeros((1, 3)), np.empty(1), np.empty((1, 3))
+        for build in (kernels.signed_distance_points.serial, kernels.signed_distance_points.parallel):
+            build(pts, *self._pieces, dist, normal)
+
     def sdf_on(self, grid: Grid) -> np.ndarray:
         """Signed distance [m] at the cell centres of ``grid``, float64 (nx, ny, nz)."""
         out = np.empty(tuple(grid.shape))

@@ -111,3 +111,7 @@ class BasinRockTerrain(Component):
 
     def get_outputs(self):
         return {"solid": self.solid}
+
+    def compile(self):
+        """Both builds of the point query: consumers query a few points per step (serial) or many at once."""
+        self.solid.compile()
