@@ -31,6 +31,9 @@ from .rundir import atomic_write
 from .scheduler import Observer, Simulation
 
 
+PARTICLE_CHUNK = 1 << 18  # particles per chunk of a ragged particle variable (1 MiB of float32)
+
+
 def selected(record: list[str], comp: str, port: str) -> bool:
     """Does an ``output.record`` pattern list select ``comp.port``?"""
     for pattern in record:
@@ -153,7 +156,10 @@ class NetCDFWriter(Observer):
         else:
             grid, names = component_grid(sim, name), port.dims
         dims, coords = cfnc.define_dims(grp, port, names, value.shape, grid)
-        var = grp.createVariable(port.name, cfnc.file_dtype(value.dtype), ("time", *dims))
+        # one frame per chunk: a frame is written with one chunk write, and a reader of one frame
+        # touches only its own chunk
+        var = grp.createVariable(port.name, cfnc.file_dtype(value.dtype), ("time", *dims),
+                                 chunksizes=(1, *value.shape) if value.ndim else None)
         cfnc.set_attrs(var, port, coords)
         return var
 
@@ -161,7 +167,8 @@ class NetCDFWriter(Observer):
         if port.name in grp.variables:
             return grp[port.name]
         dims, coords = cfnc.define_dims(grp, port, port.dims[1:], value.shape[1:], None)
-        var = grp.createVariable(port.name, cfnc.file_dtype(value.dtype), ("particle", *dims))
+        var = grp.createVariable(port.name, cfnc.file_dtype(value.dtype), ("particle", *dims),
+                                 chunksizes=(PARTICLE_CHUNK, *value.shape[1:]))
         cfnc.set_attrs(var, port, coords)
         return var
 
@@ -221,6 +228,8 @@ def compress_netcdf(path: Path) -> None:
 
 
 def _copy_group(src, dst, frames: int) -> None:
+    """Copy a group compressed, chunk by chunk: memory stays one chunk (a frame, or PARTICLE_CHUNK
+    particles) whatever the size of the file."""
     dst.setncatts({k: src.getncattr(k) for k in src.ncattrs()})
     limits: dict[str, int] = {}
     if "particle_count" in src.variables:
@@ -228,7 +237,9 @@ def _copy_group(src, dst, frames: int) -> None:
     for name, dim in src.dimensions.items():
         dst.createDimension(name, None if dim.isunlimited() else len(dim))
     for name, var in src.variables.items():
-        out = dst.createVariable(name, var.dtype, var.dimensions, zlib=True, complevel=1, shuffle=True)
+        chunks = var.chunking()
+        out = dst.createVariable(name, var.dtype, var.dimensions, zlib=True, complevel=1, shuffle=True,
+                                 chunksizes=None if chunks in (None, "contiguous") else chunks)
         out.setncatts({k: var.getncattr(k) for k in var.ncattrs()})
         var.set_auto_chartostring(False)   # label variables are copied as the characters they are
         out.set_auto_chartostring(False)
@@ -236,8 +247,9 @@ def _copy_group(src, dst, frames: int) -> None:
             continue
         first = var.dimensions[0]
         n = frames if first == "time" else limits.get(first, var.shape[0])
-        if n:
-            out[:n] = var[:n]
+        step = 1 if first == "time" else PARTICLE_CHUNK
+        for start in range(0, n, step):
+            out[start:min(start + step, n)] = var[start:min(start + step, n)]
     for name, grp in src.groups.items():
         _copy_group(grp, dst.createGroup(name), frames)
 

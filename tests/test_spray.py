@@ -494,12 +494,13 @@ def test_deposit_conserves_cross_section_water_and_momentum():
     mass = rng.uniform(0.01, 1.0, n)
     cells = int(np.prod(grid.shape))
     accs = np.zeros(cells), np.zeros(cells), np.zeros((cells, 3))
+    seen, touched = np.zeros(cells, np.int8), np.zeros(cells, np.int64)
     count, water = np.zeros(grid.shape, np.float32), np.zeros(grid.shape, np.float32)
     mean = np.zeros((*grid.shape, 3), np.float32)
     cell = np.zeros(n, np.int64)
     kernels.cell_index(pos, n, np.asarray(grid.lo), 1 / np.asarray(grid.spacing), *grid.shape, cell)
     unit = 0.25
-    inside = kernels.deposit(vel, diam, mass, cell, n, RHO_P, 1 / unit, *accs, count, mean, water)
+    inside = kernels.deposit(vel, diam, mass, cell, n, RHO_P, 1 / unit, *accs, seen, touched, count, mean, water)
     assert inside == n
     cross = 1.5 * mass / (RHO_P * diam)            # Σ over real drops of π D² / 4
     assert count.sum() == pytest.approx(cross.sum() / unit, rel=1e-5)
@@ -507,7 +508,7 @@ def test_deposit_conserves_cross_section_water_and_momentum():
     got = (water[..., None].astype(float) * mean).sum(axis=(0, 1, 2))
     np.testing.assert_allclose(got, (mass[:, None] * vel).sum(axis=0), rtol=0,
                                atol=1e-5 * (mass[:, None] * np.abs(vel)).sum())
-    assert not any(a.any() for a in accs)         # the accumulators are zero again
+    assert not any(a.any() for a in accs) and not seen.any()   # the accumulators are zero again
     assert np.all(mean[count == 0] == 0.0)
 
 
@@ -598,13 +599,13 @@ def test_serial_and_parallel_loops_agree_bit_for_bit():
     lo, inv_h, shape = np.zeros(3), np.ones(3) * 0.6, np.array(grid.shape)
     pos0, vel0 = rng.uniform(0, 10, (n, 3)), rng.normal(0, 5, (n, 3))
     diam, kind = rng.uniform(1e-6, 1e-3, n), rng.integers(0, 3, n).astype(np.int8)
-    delta0 = rng.normal(0, 1, (n, 3))
+    delta0 = rng.normal(0, 1, (cells, 3))
     out = []
     for rates, move in ((kernels.rates.serial, kernels.move.serial), (kernels.rates.parallel, kernels.move.parallel)):
         pos, vel, age = pos0.copy(), vel0.copy(), np.full(n, 0.3)
         cell = np.zeros(n, np.int64)
         kernels.cell_index(pos, n, lo, inv_h, *shape, cell)
-        ua, lam, delta = np.zeros((n, 3)), np.zeros(n), delta0.copy()
+        ua, lam, delta = np.zeros((n, 3)), np.zeros(n), delta0.copy()   # the air's change per cell
         rates(pos, vel, diam, cell, n, air, np.zeros((cells, 3)), np.full(cells, 1.2), lo, inv_h, 1.8e-5, 1000.0, 0,
               0.47, np.array([0, 0, -9.8]), 0.01, ua, lam)
         cause = np.zeros(n, np.int8)
@@ -663,3 +664,24 @@ def test_compile_loads_every_kernel_a_step_calls():
         comp.get_outputs()
     assert comp.n > kernels.PARALLEL_FROM
     assert loaded_kernels(kernels, drag, numerics) == before
+
+
+def test_the_tabulated_drag_law_is_the_morrison_formula():
+    """The kernels interpolate φ = C_r Re / 24 in a table, uniform in ln Re: within 1e-5 of the formula
+    from Re = 1e-3 to 1e4 (a 5 mm drop at 30 m/s), 2e-5 up to 1e6 (around the drag crisis, where no
+    droplet goes), and Stokes (φ = 1 to 1e-5) below."""
+    from numba import njit
+    from kegon.components.spray.drag import drag_factor, morrison_factor
+
+    @njit
+    def table(re):
+        out = np.empty_like(re)
+        for i in range(re.shape[0]):
+            out[i] = drag_factor(re[i], 0, 0.47)
+        return out
+
+    for hi, tol in ((1e4, 1e-5), (1e6, 2e-5)):
+        re = np.exp(np.random.default_rng(0).uniform(np.log(1e-3), np.log(hi), 20_000))
+        np.testing.assert_allclose(table(re), morrison_factor(re), rtol=tol)
+    small = np.geomspace(1e-9, 1e-3, 50)
+    np.testing.assert_allclose(table(small), morrison_factor(small), rtol=1e-5)

@@ -243,7 +243,7 @@ class DragParticleSpray(Component):
         self._kind = np.zeros(room, np.int8)
         self._cell = np.zeros(room, np.int64)   # each droplet's grid cell (derived: not in the state)
         self.cause = np.zeros(cap, np.int8)
-        self._ua, self._lam, self._delta = np.zeros((cap, 3)), np.zeros(cap), np.zeros((cap, 3))
+        self._ua, self._lam = np.zeros((cap, 3)), np.zeros(cap)
         self.head, self.n = 0, 0
         self.spent = np.zeros(0, np.int64)      # sorted ids of isolated parcels that have shed
         self.generated = np.zeros(3, np.int64)  # per kind (shed, splash, mist)
@@ -259,7 +259,9 @@ class DragParticleSpray(Component):
         self.air = self.zero_air
         self._beta, self._s, self._dcell = np.zeros(cells), np.zeros((cells, 3)), np.zeros((cells, 3))
         self._count_acc, self._mass_acc, self._mom_acc = np.zeros(cells), np.zeros(cells), np.zeros((cells, 3))
+        self._seen, self._touched = np.zeros(cells, np.int8), np.zeros(cells, np.int64)
         self.dair = np.zeros((cells, 3))        # the window's air velocity change per cell [m s-1]
+        self.window_cells = np.zeros(cells, np.int8)  # the cells where dair may be nonzero
         self.window_time = 0.0
         self.pending = False
         self._outputs = None
@@ -292,7 +294,9 @@ class DragParticleSpray(Component):
             self.rho_air = np.ascontiguousarray(rho.ravel())
             self.m_air = self.rho_air * self.grid.cell_volume
         self.pending = True          # this window's isolated parcels and impacts are still to be used
-        self.dair = np.zeros_like(self.dair)
+        was = np.flatnonzero(self.window_cells)
+        self.dair[was] = 0.0
+        self.window_cells[was] = 0
         self.window_time = 0.0
         self._outputs = None
 
@@ -312,19 +316,21 @@ class DragParticleSpray(Component):
         p, n = self.params, self.n
         if n == 0:
             return
-        ua, lam, delta = self._ua[:n], self._lam[:n], self._delta[:n]
+        ua, lam = self._ua[:n], self._lam[:n]
         kernels.rates(n, self.pos, self.vel, self.diam, self.cell, n, self.air, self.dair, self.rho_air, self.lo,
                       self.inv_h, p.air_viscosity, p.particle_density, self.law, p.drag_coefficient, self.g_eff,
                       dt, ua, lam)
         if p.air_coupling == "two-way":
-            kernels.exchange(self.vel, self.mass, self.cell, n, ua, lam, self.g_eff, dt, self.m_air,
-                             p.exchange == "point-implicit", self._beta, self._s, self._dcell, self.dair, delta)
+            touched = kernels.exchange(self.vel, self.mass, self.cell, n, ua, lam, self.g_eff, dt, self.m_air,
+                                       p.exchange == "point-implicit", self._beta, self._s, self._dcell, self.dair,
+                                       self._seen, self._touched, self.window_cells)
         else:
-            delta[...] = 0.0
+            touched = 0
         terrain_on_grid = self.solid is not None and p.terrain_test == "grid"
-        kernels.move(n, self.pos, self.vel, self.age, self.kind_of, n, ua, lam, delta, self.sdf, self.sdf_cells,
+        kernels.move(n, self.pos, self.vel, self.age, self.kind_of, n, ua, lam, self._dcell, self.sdf, self.sdf_cells,
                      terrain_on_grid, self.lo, self.inv_h, self.shape, self.g_eff, dt, self.lifetimes,
                      self.pool_level, self.cell, self.cause)
+        kernels.clear_cells(self._touched, touched, self._dcell, self._seen)
         if self.solid is not None and p.terrain_test == "exact":
             d, _ = self.solid.signed_distance(self.pos)
             hit = (np.asarray(d) < 0.0) & (self.cause[:n] == kernels.KEEP)
@@ -358,6 +364,7 @@ class DragParticleSpray(Component):
         self.spent = np.array(state["spent"], np.int64)
         for name in ("generated", "generated_mass", "removed", "removed_mass", "dair"):
             setattr(self, name, np.array(state[name], copy=True))
+        self.window_cells = (self.dair != 0.0).any(axis=1).astype(np.int8)
         self.removed_cap, self.removed_cap_mass = int(state["removed_cap"]), float(state["removed_cap_mass"])
         self.splashed, self.window_time = float(state["splashed"]), float(state["window_time"])
         self.rng.bit_generator.state = state["rng"]
@@ -371,17 +378,18 @@ class DragParticleSpray(Component):
         real argument types; both builds of the twins only if the run can hold enough droplets."""
         p, z = self.params, 0
         builds = (0, 1) if p.max_particles >= kernels.PARALLEL_FROM else (0,)
-        ua, lam, delta = self._ua[:z], self._lam[:z], self._delta[:z]
+        ua, lam = self._ua[:z], self._lam[:z]
         for b in builds:
             pick = kernels.PARALLEL_FROM if b else 0
             kernels.rates.pick(pick)(self.pos, self.vel, self.diam, self.cell, z, self.air, self.dair, self.rho_air,
                                      self.lo, self.inv_h, p.air_viscosity, p.particle_density, self.law,
                                      p.drag_coefficient, self.g_eff, 0.0, ua, lam)
-            kernels.move.pick(pick)(self.pos, self.vel, self.age, self.kind_of, z, ua, lam, delta, self.sdf,
+            kernels.move.pick(pick)(self.pos, self.vel, self.age, self.kind_of, z, ua, lam, self._dcell, self.sdf,
                                     self.sdf_cells, False, self.lo, self.inv_h, self.shape, self.g_eff, 0.0,
                                     self.lifetimes, self.pool_level, self.cell, self.cause)
         kernels.exchange(self.vel, self.mass, self.cell, z, ua, lam, self.g_eff, 0.0, self.m_air, True, self._beta,
-                         self._s, self._dcell, self.dair, delta)
+                         self._s, self._dcell, self.dair, self._seen, self._touched, self.window_cells)
+        kernels.clear_cells(self._touched, 0, self._dcell, self._seen)
         kernels.compact(self.pos, self.vel, self.age, self.diam, self.mass, self.kind_of, self.cell, z, self.cause,
                         np.zeros_like(self.removed), np.zeros_like(self.removed_mass))
         kernels.cell_index(self.pos, z, self.lo, self.inv_h, *self.grid.shape, self.cell)
@@ -513,14 +521,16 @@ class DragParticleSpray(Component):
         mean_velocity = np.zeros((*shape, 3), np.float32)
         inside = kernels.deposit(self.vel, self.diam, self.mass, self.cell, n, p.particle_density,
                                  1.0 / p.count_cross_section, self._count_acc, self._mass_acc, self._mom_acc,
-                                 count, mean_velocity, water)
+                                 self._seen, self._touched, count, mean_velocity, water)
         if inside != n:
             raise SimulationError(f"{self.name}: {n - inside} of {n} droplets lie outside the cloud grid "
                                   f"after removal; this is a bug in the domain test")
         water /= np.float32(self.grid.cell_volume)
         # the mean force over the window: the air's momentum change m_air δ over (window · V)
         per = 1.0 / (max(self.window_time, 1e-300) * self.grid.cell_volume)
-        drag = (self.dair * (self.m_air * per)[:, None]).reshape(*shape, 3).astype(np.float32)
+        drag = np.zeros((*shape, 3), np.float32)
+        cells = np.flatnonzero(self.window_cells)
+        drag.reshape(-1, 3)[cells] = self.dair[cells] * (self.m_air[cells] * per)[:, None]
         return {
             "spray_count": readonly(count, copy=False),
             "spray_velocity": readonly(mean_velocity, copy=False),

@@ -17,6 +17,8 @@ Re ~ 10^4, which makes a 10 µm droplet fall 150 times too fast).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -27,18 +29,36 @@ CONSTANT = 1
 LAWS = {"morrison": MORRISON, "constant": CONSTANT}
 
 
-@njit(inline="always", **JIT)
-def drag_factor(re, law, cd):
-    """φ = C_r Re / 24: the drag over Stokes' drag at the same relative speed (1 as Re -> 0)."""
-    if law == CONSTANT:
-        return cd * re / 24.0
-    if re < 1e-8:
-        return 1.0
+def morrison_factor(re):
+    """φ = C_r Re / 24 of Morrison's correlation (numpy, exact); the kernels read :data:`TABLE`."""
+    re = np.asarray(re, np.float64)
     a = re / 5.0
     x = re / 2.63e5
     tail = (2.6 * a / (1.0 + a ** 1.52) + 0.411 * x ** 0.06 / (1.0 + x ** 8.0)
             + 0.25 * (re / 1.0e6) / (1.0 + re / 1.0e6))
     return 1.0 + re * tail / 24.0
+
+
+# φ tabulated at Re = 1e-3 .. 1e6, uniform in ln Re (8192 points, 64 KiB: linear interpolation is within
+# 1e-5 of the formula up to Re = 1e4, 2e-5 beyond: tests); below 1e-3, φ = 1 to 6e-6 (Stokes); above 1e6
+# (no droplet gets there) held.
+RE_MIN, RE_MAX, TABLE_SIZE = 1e-3, 1e6, 8192
+_LN_MIN = math.log(RE_MIN)
+_PER_LN = (TABLE_SIZE - 1) / (math.log(RE_MAX) - _LN_MIN)
+TABLE = morrison_factor(np.exp(np.linspace(_LN_MIN, math.log(RE_MAX), TABLE_SIZE)))
+
+
+@njit(inline="always", **JIT)
+def drag_factor(re, law, cd):
+    """φ = C_r Re / 24: the drag over Stokes' drag at the same relative speed (1 as Re -> 0)."""
+    if law == CONSTANT:
+        return cd * re / 24.0
+    if re <= RE_MIN:
+        return 1.0
+    u = (math.log(re) - _LN_MIN) * _PER_LN
+    k = min(int(u), TABLE_SIZE - 2)
+    t = u - k
+    return TABLE[k] + t * (TABLE[k + 1] - TABLE[k])
 
 
 @njit(inline="always", **JIT)

@@ -143,44 +143,58 @@ def rates(pos, vel, diam, cell, n, air, dair, rho_air, lo, inv_h, mu, rho_p, law
 
 
 @njit(**JIT)
-def exchange(vel, mass, cell, n, ua, lam, g_eff, dt, m_air, implicit, beta_sum, s_sum, delta_cell, dair, delta):
-    """The air's side of the step (module docstring), serial in droplet order.
+def exchange(vel, mass, cell, n, ua, lam, g_eff, dt, m_air, implicit, beta_sum, s_sum, delta_cell, dair, seen,
+             touched, window_cells):
+    """The air's side of the step (module docstring): one serial pass over the droplets, then one over
+    the cells they are in.
 
-    Per cell: δ_c = Σ β_p (w_p + dt g') / (m_air,c + Σ β_p), added to ``dair`` (nx*ny*nz, 3); each
-    droplet's δ of its cell goes to ``delta`` (n, 3). With ``implicit`` False the droplets relax to
-    the air as it was (δ = 0 for them) and the air takes Σ β_p (w_p + dt g') / m_air,c: the same momentum
-    exchange, explicit in the air, which overshoots once the water's β outweighs the air. The
-    accumulators ``beta_sum`` (cells,), ``s_sum`` and ``delta_cell`` (cells, 3) are zero on entry and zero
-    again on return.
+    Per cell: δ_c = Σ β_p (w_p + dt g') / (m_air,c + Σ β_p), added to ``dair`` (cells, 3) and kept in
+    ``delta_cell`` (cells, 3), which the droplets of the cell relax to (:func:`move`). With ``implicit``
+    False the droplets relax to the air as it was (``delta_cell`` stays 0) and the air takes
+    Σ β_p (w_p + dt g') / m_air,c: the same momentum exchange, explicit in the air, which overshoots once
+    the water's β outweighs the air. ``touched`` (cells,) receives the cells holding droplets, ``seen``
+    (cells,) int8 marks them and ``window_cells`` (cells,) int8 collects them over the window; returns
+    their count m. ``beta_sum`` and ``s_sum`` are zero on entry and on return; ``delta_cell`` and
+    ``seen`` are cleared by :func:`clear_cells` after the move.
     """
+    m = 0
     for i in range(n):
         c = cell[i]
+        if seen[c] == 0:
+            seen[c] = 1
+            touched[m] = c
+            m += 1
         x = lam[i] * dt
         b = mass[i] * x / (1.0 + x)
         beta_sum[c] += b
         for a in range(3):
             s_sum[c, a] += b * (vel[i, a] - ua[i, a] + dt * g_eff[a])
-    for i in range(n):
-        c = cell[i]
-        if beta_sum[c] > 0.0:  # the first droplet of its cell: solve the cell
-            inv = 1.0 / (m_air[c] + beta_sum[c]) if implicit else 1.0 / m_air[c]
-            for a in range(3):
-                d = s_sum[c, a] * inv
+    for k in range(m):
+        c = touched[k]
+        inv = 1.0 / (m_air[c] + beta_sum[c]) if implicit else 1.0 / m_air[c]
+        for a in range(3):
+            d = s_sum[c, a] * inv
+            dair[c, a] += d
+            if implicit:
                 delta_cell[c, a] = d
-                dair[c, a] += d
-            beta_sum[c] = -1.0
-        for a in range(3):
-            delta[i, a] = delta_cell[c, a] if implicit else 0.0
-    for i in range(n):
-        c = cell[i]
-        beta_sum[c] = 0.0
-        for a in range(3):
             s_sum[c, a] = 0.0
+        beta_sum[c] = 0.0
+        window_cells[c] = 1
+    return m
+
+
+@njit(**JIT)
+def clear_cells(touched, m, delta_cell, seen):
+    """Zero ``delta_cell`` and ``seen`` on the first ``m`` cells of ``touched``."""
+    for k in range(m):
+        c = touched[k]
+        seen[c] = 0
+        for a in range(3):
             delta_cell[c, a] = 0.0
 
 
 @njit(inline="always", error_model="numpy", **JIT)
-def _move_one(i, pos, vel, age, kind, ua, lam, delta, sdf, sdf_cells, use_sdf, lo, inv_h, shape, g_eff, dt,
+def _move_one(i, pos, vel, age, kind, ua, lam, delta_cell, sdf, sdf_cells, use_sdf, lo, inv_h, shape, g_eff, dt,
               lifetimes, pool_level, cell, cause):
     l = lam[i]
     x = l * dt
@@ -191,8 +205,9 @@ def _move_one(i, pos, vel, age, kind, ua, lam, delta, sdf, sdf_cells, use_sdf, l
         big_l = math.log1p(x) / l
         big_m = (dt - big_l) / l
     inv = 1.0 / (1.0 + x)
+    c = cell[i]
     for a in range(3):
-        air = ua[i, a] + delta[i, a]          # the air of the cell after the step
+        air = ua[i, a] + delta_cell[c, a]     # the air of the cell after the step
         w = vel[i, a] - air
         pos[i, a] += air * dt + w * big_l + g_eff[a] * big_m
         vel[i, a] = air + (w + dt * g_eff[a]) * inv
@@ -214,16 +229,17 @@ def _move_one(i, pos, vel, age, kind, ua, lam, delta, sdf, sdf_cells, use_sdf, l
 
 
 @twin(parallel_from=PARALLEL_FROM, error_model="numpy")
-def move(pos, vel, age, kind, n, ua, lam, delta, sdf, sdf_cells, use_sdf, lo, inv_h, shape, g_eff, dt,
+def move(pos, vel, age, kind, n, ua, lam, delta_cell, sdf, sdf_cells, use_sdf, lo, inv_h, shape, g_eff, dt,
          lifetimes, pool_level, cell, cause):
-    """Move the first ``n`` droplets over ``dt`` towards the relaxed air ua + delta and flag removals.
+    """Move the first ``n`` droplets over ``dt`` towards the relaxed air ua + delta_cell[cell] and flag
+    removals.
 
     sdf (nx, ny, nz) [m] the terrain's signed distance at cell centres, sampled (when ``use_sdf``) only
     in the cells flagged by :func:`terrain_cells`; lifetimes (kinds,) [s]; pool_level [m] (-inf: off).
     Writes cell[i] (the new cell) and cause[i] in KEEP, DOMAIN, TERRAIN, POOL, LIFETIME. Droplets are
     independent here, so serial and parallel loops give the same bits."""
     for i in prange(n):
-        _move_one(i, pos, vel, age, kind, ua, lam, delta, sdf, sdf_cells, use_sdf, lo, inv_h, shape, g_eff, dt,
+        _move_one(i, pos, vel, age, kind, ua, lam, delta_cell, sdf, sdf_cells, use_sdf, lo, inv_h, shape, g_eff, dt,
                   lifetimes, pool_level, cell, cause)
 
 
@@ -258,35 +274,39 @@ def compact(pos, vel, age, diam, mass, kind, cell, n, cause, removed, removed_ma
 
 
 @njit(**JIT)
-def deposit(vel, diam, mass, cell, n, rho_p, inv_unit, count_acc, mass_acc, momentum_acc, count_out,
+def deposit(vel, diam, mass, cell, n, rho_p, inv_unit, count_acc, mass_acc, momentum_acc, seen, touched, count_out,
             velocity_out, water_out):
     """Nearest-cell deposit of the first ``n`` droplets onto the cloud grid, serial in droplet order
-    (the same bits for any thread count); only the occupied voxels are visited.
+    (the same bits for any thread count): one pass over the droplets, one over the voxels they are in.
 
     count_out (nx, ny, nz) receives eq 20's n: the droplets' cross-section Σ 1.5 M / (ρ_p D) [m2] times
     ``inv_unit`` (1 / the cross-section that counts as one particle); velocity_out (nx, ny, nz, 3) the
     mass-weighted mean droplet velocity [m s-1]; water_out (nx, ny, nz) the droplets' water mass [kg] per
-    voxel. All three must be zero on entry; the accumulators (cells,), (cells,), (cells, 3) are zero on
-    entry and on return. Returns the number of droplets deposited (cell >= 0).
+    voxel. All three must be zero on entry; the accumulators (cells,), (cells,), (cells, 3) and ``seen``
+    (cells,) int8 are zero on entry and on return; ``touched`` (cells,) is work space. Returns the number
+    of droplets deposited (cell >= 0).
     """
     inside = 0
+    m = 0
     for p in range(n):
         c = cell[p]
         if c < 0:
             continue
-        m = mass[p]
-        count_acc[c] += 1.5 * m / (rho_p * diam[p]) * inv_unit
-        mass_acc[c] += m
+        if seen[c] == 0:
+            seen[c] = 1
+            touched[m] = c
+            m += 1
+        w = mass[p]
+        count_acc[c] += 1.5 * w / (rho_p * diam[p]) * inv_unit
+        mass_acc[c] += w
         for a in range(3):
-            momentum_acc[c, a] += m * vel[p, a]
+            momentum_acc[c, a] += w * vel[p, a]
         inside += 1
     count_flat = count_out.reshape(-1)
     velocity_flat = velocity_out.reshape(-1, 3)
     water_flat = water_out.reshape(-1)
-    for p in range(n):
-        c = cell[p]
-        if c < 0 or mass_acc[c] == 0.0 and count_acc[c] == 0.0:
-            continue
+    for k in range(m):
+        c = touched[k]
         count_flat[c] = count_acc[c]
         water_flat[c] = mass_acc[c]
         if mass_acc[c] > 0.0:
@@ -294,6 +314,7 @@ def deposit(vel, diam, mass, cell, n, rho_p, inv_unit, count_acc, mass_acc, mome
                 velocity_flat[c, a] = momentum_acc[c, a] / mass_acc[c]
         count_acc[c] = 0.0
         mass_acc[c] = 0.0
+        seen[c] = 0
         for a in range(3):
             momentum_acc[c, a] = 0.0
     return inside
