@@ -149,3 +149,27 @@ def flat_cell(x, y, z, lo, inv_h, nx, ny, nz):
     if not (0.0 <= fi < nx and 0.0 <= fj < ny and 0.0 <= fk < nz):
         return -1
     return (int(fi) * ny + int(fj)) * nz + int(fk)
+
+
+# -- cloud
+# Shared by the cloud's kernels, generic enough for any other: the 7-point stencil on a padded grid, and
+# trilinear sampling at fractional indices (the form an advection scheme traces in), with the bounds of
+# the blended samples for a limiter.
+
+
+@njit(inline="always", **JIT)
+def stencil7(s, x, i, j, k, cx, cy, cz):
+    """s + cx (x[i-1,j,k] + x[i+1,j,k]) + cy (x[i,j-1,k] + x[i,j+1,k]) + cz (x[i,j,k-1] + x[i,j,k+1]),
+    added in this order: the 7-point stencil's neighbour terms added to ``s`` (a Jacobi or Gauss-Seidel
+    update reads ``b + N x``). ``x`` needs the neighbours of (i, j, k): a padded array, or an interior
+    cell."""
+    return (s + cx * (x[i - 1, j, k] + x[i + 1, j, k]) + cy * (x[i, j - 1, k] + x[i, j + 1, k])
+            + cz * (x[i, j, k - 1] + x[i, j, k + 1]))
+
+
+@njit(inline="always", **JIT)
+def poisson7(x, d, i, j, k, cx, cy, cz):
+    """(A x) at cell (i, j, k) for the 7-point operator with diagonal ``d`` and couplings -cx, -cy, -cz:
+    d x - cx (x₋ + x₊) - cy (...) - cz (...), subtracted in this order (A = -∇² with c = 1/h²).
+    Negating a coupling is exact, so this is :func:`stencil7` with the couplings negated."""
+    return stencil7(d * x[i, j, k], x, i, j, k, -cx, -cy, -cz)

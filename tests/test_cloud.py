@@ -478,7 +478,7 @@ def test_spray_velocity_rate_is_the_same_relaxation_for_any_window():
         comp.set_inputs({"spray_count": count, "spray_velocity": velocity})
         w = comp.faces[2]
         for _ in range(steps):
-            K.blend_spray_velocity(w, 2, comp.count, comp.spray, -math.expm1(-3.0 * 0.2 / steps),
+            K.blend_spray_velocity(w.size, w, 2, comp.count, comp.spray, -math.expm1(-3.0 * 0.2 / steps),
                                    comp.mac.open[2], *comp.spray_box)
         values.append(w[7, 5, 7])
     assert values[0] == pytest.approx(2.0 * (1 - math.exp(-0.6)), rel=1e-12)

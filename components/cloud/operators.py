@@ -10,6 +10,7 @@ import dataclasses
 
 import numpy as np
 
+from . import advection_kernels as A
 from . import kernels as K
 from .pressure import PoissonProblem, SolveResult
 
@@ -83,21 +84,21 @@ class Advector:
         buffers = self._buffers(q.shape)
         qmin, qmax = buffers[0], buffers[1]
         if self.scheme == "semi-lagrangian":
-            K.advect(q, *offsets, u, v, w, hx, hy, hz, dt, self.rk2, outside_zero,
+            A.advect(q.size, q, *offsets, u, v, w, hx, hy, hz, dt, self.rk2, outside_zero,
                      self._ones(q.shape) if mask is None else mask, out, qmin, qmax, False)
             return
         ones = self._ones(q.shape)
         forward, backward, scratch = buffers[2:]
         # MacCormack: forward step, backward step of the result, half the round-trip error back
-        K.advect(q, *offsets, u, v, w, hx, hy, hz, dt, self.rk2, outside_zero, ones, forward, qmin,
+        A.advect(q.size, q, *offsets, u, v, w, hx, hy, hz, dt, self.rk2, outside_zero, ones, forward, qmin,
                  qmax, True)
         # (the backward trace leaves through outflow faces: it extrapolates, never samples clean air)
-        K.advect(forward, *offsets, u, v, w, hx, hy, hz, -dt, self.rk2, False, ones, backward,
+        A.advect(q.size, forward, *offsets, u, v, w, hx, hy, hz, -dt, self.rk2, False, ones, backward,
                  scratch, scratch, False)
-        K.maccormack_correct(forward.ravel(), q.ravel(), backward.ravel(), qmin.ravel(), qmax.ravel(),
+        A.maccormack_correct(q.size, forward.ravel(), q.ravel(), backward.ravel(), qmin.ravel(), qmax.ravel(),
                              out.ravel())
         if mask is not None:
-            K.multiply(out.ravel(), mask.ravel())
+            A.multiply(q.size, out.ravel(), mask.ravel())
 
 
 @dataclasses.dataclass(frozen=True)
@@ -125,11 +126,11 @@ def diffuse(grid: MacGrid, faces: list[np.ndarray], nu: float, dt: float, *, ski
             continue
         it, res = 0, np.inf
         while it < max_iterations:
-            K.viscous_sweep(q, q0, open_face, *alphas, 0)
-            K.viscous_sweep(q, q0, open_face, *alphas, 1)
+            K.viscous_sweep(q.size, q, q0, open_face, *alphas, 0)
+            K.viscous_sweep(q.size, q, q0, open_face, *alphas, 1)
             it += 1
             if it % 4 == 0 or it == max_iterations:
-                res = K.viscous_residual(q, q0, open_face, *alphas) / scale
+                res = K.viscous_residual(q.size, q, q0, open_face, *alphas) / scale
                 if res <= tol:
                     break
         worst_res, worst_it = max(worst_res, res), max(worst_it, it)
@@ -151,7 +152,7 @@ class Projector:
         self.max_speed = 0.0          # max |face velocity| after it [m s-1]
 
     def divergence_rhs(self, faces) -> np.ndarray:
-        self.divergence_before = float(K.negative_divergence(*faces, *self.grid.inv_spacing,
+        self.divergence_before = float(K.negative_divergence(self.rhs.size, *faces, *self.grid.inv_spacing,
                                                              self.poisson.levels[0].diag, self.rhs))
         return self.rhs
 
@@ -163,9 +164,9 @@ class Projector:
         if not warm_start:
             self.phi[...] = 0.0
         result = self.poisson.solve(method, rhs, self.phi, tol, max_iterations)
-        self.max_speed = float(max(K.subtract_gradient(*faces, self.phi, *self.grid.inv_spacing,
+        self.max_speed = float(max(K.subtract_gradient(self.phi.size, *faces, self.phi, *self.grid.inv_spacing,
                                                        *self.grid.open)))
         return result
 
     def max_divergence(self, faces) -> float:
-        return float(K.max_abs_divergence(*faces, *self.grid.inv_spacing, self.grid.fluid))
+        return float(K.max_abs_divergence(self.grid.fluid.size, *faces, *self.grid.inv_spacing, self.grid.fluid))

@@ -19,14 +19,13 @@ import math
 
 import numpy as np
 
-from . import kernels as K
+from . import pressure_kernels as K
 
 CHECK_EVERY = 10  # sweeps between residual checks of the stationary solvers (jacobi, sor)
 # The multigrid preconditioner runs in float32: it only has to be a fixed symmetric positive operator
 # (CG in float64 reaches the tolerance either way), and with the couplings passed as float32 too the
 # smoother and residual vectorise twice as wide (measured: the V-cycle at 80³ about 2x faster).
 MG_DTYPE = np.float32
-SERIAL_BELOW = 40_000  # cells: smaller multigrid levels run the serial builds of the kernels
 
 
 @dataclasses.dataclass
@@ -49,8 +48,9 @@ class Level:
     r: np.ndarray
 
     @property
-    def serial(self) -> bool:
-        return self.diag.size < SERIAL_BELOW
+    def work(self) -> int:
+        """Cells of the level: what picks the serial or parallel build of a kernel (twins)."""
+        return self.diag.size
 
 
 @dataclasses.dataclass(frozen=True)
@@ -172,31 +172,25 @@ class PoissonProblem:
         self.work = {name: np.zeros_like(top.diag) for name in ("r", "p", "q", "tmp")}
 
     # -- operators ---------------------------------------------------------------------------------
-    def apply(self, x: np.ndarray, out: np.ndarray, level: int = 0) -> None:
-        lv = self.levels[level]
-        K.poisson_apply(x, lv.diag, *lv.c, out)
-
     def residual(self, x, b, r) -> float:
         """r = b - A x on level 0; returns ‖r‖₂."""
         lv = self.levels[0]
-        return math.sqrt(K.poisson_residual(x, b, lv.diag, *lv.c, r))
+        return math.sqrt(K.poisson_residual(lv.work, x, b, lv.diag, *lv.c, r))
 
     def _rb(self, lv: Level, x, b, color: int, omega: float = 1.0) -> None:
         """A red-black half sweep of the solver (float64, level 0)."""
-        kernel = K.redblack_sweep_serial if lv.serial else K.redblack_sweep
-        kernel(x, b, lv.inv_diag, *lv.c, color, omega)
+        K.redblack_sweep(lv.work, x, b, lv.inv_diag, *lv.c, color, omega)
 
     def _mg_rb(self, lv: Level, color: int) -> None:
         """A Gauss-Seidel half sweep of the multigrid smoother on the level's own arrays."""
-        kernel = K.redblack_sweep_serial if lv.serial else K.redblack_sweep
-        kernel(lv.x, lv.b, lv.minv, *lv.mc, color, MG_DTYPE(1.0))
+        K.redblack_sweep(lv.work, lv.x, lv.b, lv.minv, *lv.mc, color, MG_DTYPE(1.0))
 
     def precondition(self, r: np.ndarray) -> tuple[np.ndarray, float]:
         """z = M r, one V-cycle on the residual: returns z (``levels[0].x``, MG_DTYPE; CG reads it
         as it is, no float64 copy) and r·z."""
         z = self.levels[0].x
         self.vcycle(0, r)
-        return z, K.dot(r.ravel(), z.ravel())
+        return z, K.dot(r.size, r.ravel(), z.ravel())
 
     def vcycle(self, level: int, source: np.ndarray) -> None:
         """levels[level].x ≈ A⁻¹ source by one V-cycle from x = 0; symmetric (red–black pre,
@@ -210,17 +204,16 @@ class PoissonProblem:
                 lv.b[...] = source
             K.symmetric_gauss_seidel(lv.x, lv.b, lv.minv, *lv.mc, self.coarse_sweeps)
             return
-        serial = lv.serial
-        (K.first_half_sweep_serial if serial else K.first_half_sweep)(source, lv.b, lv.x, lv.minv, 0)
+        K.first_half_sweep(lv.work, source, lv.b, lv.x, lv.minv, 0)
         self._mg_rb(lv, 1)
         for _ in range(self.smoothing - 1):
             self._mg_rb(lv, 0)
             self._mg_rb(lv, 1)
-        (K.mg_residual_serial if serial else K.mg_residual)(lv.x, lv.b, lv.mdiag, *lv.mc, lv.r)
+        K.mg_residual(lv.work, lv.x, lv.b, lv.mdiag, *lv.mc, lv.r)
         nxt = self.levels[level + 1]
-        (K.restrict_serial if serial else K.restrict)(lv.r, nxt.b, nxt.mdiag, *lv.factors)
+        K.restrict(lv.work, lv.r, nxt.b, nxt.mdiag, *lv.factors)
         self.vcycle(level + 1, nxt.b)
-        (K.prolong_add_serial if serial else K.prolong_add)(nxt.x, lv.x, lv.mdiag, *lv.factors)
+        K.prolong_add(lv.work, nxt.x, lv.x, lv.mdiag, *lv.factors)
         for _ in range(self.smoothing):
             self._mg_rb(lv, 1)
             self._mg_rb(lv, 0)
@@ -228,7 +221,7 @@ class PoissonProblem:
     # -- solvers -----------------------------------------------------------------------------------
     def solve(self, method: str, b: np.ndarray, x: np.ndarray, tol: float, max_iterations: int) -> SolveResult:
         """Solve A x = b in place of x (x holds the initial guess, zero on solid and ghost cells)."""
-        bnorm = math.sqrt(K.dot(b.ravel(), b.ravel()))
+        bnorm = math.sqrt(K.dot(b.size, b.ravel(), b.ravel()))
         if bnorm == 0.0:
             x[...] = 0.0
             return SolveResult(0, 0.0, True)
@@ -247,7 +240,7 @@ class PoissonProblem:
         while it < cap:
             n = min(CHECK_EVERY, cap - it)
             for _ in range(n):
-                K.jacobi_sweep(x, b, lv.inv_diag, *lv.c, tmp)
+                K.jacobi_sweep(lv.work, x, b, lv.inv_diag, *lv.c, tmp)
                 x, tmp = tmp, x
             it += n
             if self.residual(x, b, self.work["r"]) <= target:
@@ -286,25 +279,25 @@ class PoissonProblem:
         if precondition:
             z, rz = self.precondition(r)
             zf = z.ravel()
-            K.cast_copy(zf, pf)
+            K.cast_copy(lv.work, zf, pf)
         else:
             p[...] = r
             rz = rn * rn
         it = 0
         while it < cap:
-            pq = K.poisson_apply_dot(p, lv.diag, *lv.c, q)  # q = A p and pᵀq in one pass
+            pq = K.poisson_apply_dot(lv.work, p, lv.diag, *lv.c, q)  # q = A p and pᵀq in one pass
             if pq <= 0.0 or not math.isfinite(pq):
                 break
             alpha = rz / pq
-            rr = K.cg_step(xf, rf, pf, qf, alpha)
+            rr = K.cg_step(lv.work, xf, rf, pf, qf, alpha)
             it += 1
             if math.sqrt(rr) <= target:
                 break
             if precondition:
                 z, rz_new = self.precondition(r)
-                K.cg_direction(pf, zf, rz_new / rz)
+                K.cg_direction(lv.work, pf, zf, rz_new / rz)
             else:
                 rz_new = rr
-                K.cg_direction(pf, rf, rz_new / rz)
+                K.cg_direction(lv.work, pf, rf, rz_new / rz)
             rz = rz_new
         return it

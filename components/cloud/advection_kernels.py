@@ -1,0 +1,258 @@
+"""Numba kernels of the cloud's advection (step 3, and the cloud density of B4) and of its outflow through
+the open box faces. Arrays and scalars in, results into preallocated arrays.
+
+Layout (a MAC grid, see ``model``): cell arrays ``(nx, ny, nz)``; face arrays ``u (nx+1, ny, nz)``,
+``v (nx, ny+1, nz)``, ``w (nx, ny, nz+1)``. Positions are local: 0 at the grid corner ``lo``.
+Every loop kernel is a :func:`~kegon.framework.numerics.twin`, called with its number of items first.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from kegon.framework.numerics import FAST, JIT, twin
+
+# ------------------------------------------------------------------------------------------------
+# Interpolation helpers (serial, inlined into the kernels)
+
+
+@njit(inline="always", **JIT)
+def _axis(f, n):
+    """Clamped index ``i0`` and weight ``t`` of fractional index ``f`` on ``n`` samples."""
+    if n == 1:
+        return 0, 0.0
+    if f <= 0.0:
+        return 0, 0.0
+    if f >= n - 1:
+        return n - 2, 1.0
+    i0 = int(f)
+    return i0, f - i0
+
+
+@njit(inline="always", **JIT)
+def _trilinear(q, fx, fy, fz):
+    """Trilinear value of ``q`` at fractional indices, with min and max of the 8 corner samples."""
+    nx, ny, nz = q.shape
+    i, tx = _axis(fx, nx)
+    j, ty = _axis(fy, ny)
+    k, tz = _axis(fz, nz)
+    i1 = min(i + 1, nx - 1)
+    j1 = min(j + 1, ny - 1)
+    k1 = min(k + 1, nz - 1)
+    c000 = q[i, j, k]
+    c100 = q[i1, j, k]
+    c010 = q[i, j1, k]
+    c110 = q[i1, j1, k]
+    c001 = q[i, j, k1]
+    c101 = q[i1, j, k1]
+    c011 = q[i, j1, k1]
+    c111 = q[i1, j1, k1]
+    c00 = c000 + tx * (c100 - c000)
+    c10 = c010 + tx * (c110 - c010)
+    c01 = c001 + tx * (c101 - c001)
+    c11 = c011 + tx * (c111 - c011)
+    c0 = c00 + ty * (c10 - c00)
+    c1 = c01 + ty * (c11 - c01)
+    lo = min(min(min(c000, c100), min(c010, c110)), min(min(c001, c101), min(c011, c111)))
+    hi = max(max(max(c000, c100), max(c010, c110)), max(max(c001, c101), max(c011, c111)))
+    return c0 + tz * (c1 - c0), lo, hi
+
+
+@njit(**JIT)
+def _velocity(u, v, w, px, py, pz, ihx, ihy, ihz):
+    """Velocity of the MAC field at local point p [m s-1] (constant extrapolation outside)."""
+    a, _, _ = _trilinear(u, px * ihx, py * ihy - 0.5, pz * ihz - 0.5)
+    b, _, _ = _trilinear(v, px * ihx - 0.5, py * ihy, pz * ihz - 0.5)
+    c, _, _ = _trilinear(w, px * ihx - 0.5, py * ihy - 0.5, pz * ihz)
+    return a, b, c
+
+
+@njit(inline="always", **JIT)
+def _pair(i, d, n):
+    """Indices averaged along one axis for a node offset d: 0 exact, +1 (i, i+1), -1 (i-1, i); clamped."""
+    if d == 0:
+        return i, i
+    if d > 0:
+        return i, min(i + 1, n - 1)
+    return max(i - 1, 0), min(i, n - 1)
+
+
+@njit(inline="always", **JIT)
+def _row_mean(q, i0, i1, j, k, dx):
+    return q[i0, j, k] if dx == 0 else 0.5 * (q[i0, j, k] + q[i1, j, k])
+
+
+@njit(inline="always", **JIT)
+def _plane_mean(q, i0, i1, j0, j1, k, dx, dy):
+    a = _row_mean(q, i0, i1, j0, k, dx)
+    return a if dy == 0 else 0.5 * (a + _row_mean(q, i0, i1, j1, k, dx))
+
+
+@njit(inline="always", **JIT)
+def _node_sample(q, i, j, k, dx, dy, dz):
+    """q averaged onto a grid node of another staggering (offsets dx, dy, dz as in :func:`_pair`).
+
+    Separably, axis by axis, reading only the distinct samples (1, 2 or 4 on a MAC grid instead of
+    8 with repeats: measured 12-25 % off the advection at 80³)."""
+    nx, ny, nz = q.shape
+    i0, i1 = _pair(np.int64(i), dx, nx)
+    j0, j1 = _pair(np.int64(j), dy, ny)
+    k0, k1 = _pair(np.int64(k), dz, nz)
+    a = _plane_mean(q, i0, i1, j0, j1, k0, dx, dy)
+    return a if dz == 0 else 0.5 * (a + _plane_mean(q, i0, i1, j0, j1, k1, dx, dy))
+
+
+@njit(inline="always", **JIT)
+def _offset(o, s):
+    """Averaging direction from a storage offset s to a node offset o (both 0 or 0.5)."""
+    if o == s:
+        return 0
+    return 1 if o > s else -1
+
+
+# ------------------------------------------------------------------------------------------------
+# Advection (step 3) and the MacCormack correction
+
+
+@twin(fastmath=set(FAST))
+def advect(q, ox, oy, oz, u, v, w, hx, hy, hz, dt, rk2, outside_zero, mask, out, qmin, qmax,
+           bounds):
+    """Semi-Lagrangian advection of ``q`` stored at local positions ((i+ox)hx, (j+oy)hy, (k+oz)hz).
+
+    out = mask q(departure point) (``mask``: q's shape, 1.0 / 0.0, the open faces or fluid cells: no
+    separate masking pass, and masked samples are not traced, 0 as a multiplication would give);
+    when ``bounds``, qmin/qmax get the stencil bounds there (MacCormack's limiter; semi-Lagrangian
+    skips them: two stores per sample fewer).
+    ``outside_zero``: a departure point outside the box samples 0 (clean air entering), else the
+    nearest value (zero-gradient open boundary).
+    """
+    nx, ny, nz = q.shape
+    ihx, ihy, ihz = 1.0 / hx, 1.0 / hy, 1.0 / hz
+    # box extent: a face array has one more sample than cells along its own axis (offset 0)
+    lx = (nx - 1) * hx if ox == 0.0 else nx * hx
+    ly = (ny - 1) * hy if oy == 0.0 else ny * hy
+    lz = (nz - 1) * hz if oz == 0.0 else nz * hz
+    # how each velocity component is averaged onto this field's nodes (the Euler departure velocity)
+    ux, uy, uz = _offset(ox, 0.0), _offset(oy, 0.5), _offset(oz, 0.5)
+    vx, vy, vz = _offset(ox, 0.5), _offset(oy, 0.0), _offset(oz, 0.5)
+    wx, wy, wz = _offset(ox, 0.5), _offset(oy, 0.5), _offset(oz, 0.0)
+    for i in prange(nx):
+        for j in range(ny):
+            for k in range(nz):
+                if mask[i, j, k] == 0.0:  # a closed face or solid cell: 0, nothing to trace
+                    out[i, j, k] = 0.0
+                    if bounds:
+                        qmin[i, j, k] = 0.0
+                        qmax[i, j, k] = 0.0
+                    continue
+                px = (i + ox) * hx
+                py = (j + oy) * hy
+                pz = (k + oz) * hz
+                # departure point: x - u dt (the paper), or the midpoint rule when rk2
+                a = _node_sample(u, i, j, k, ux, uy, uz)
+                b = _node_sample(v, i, j, k, vx, vy, vz)
+                c = _node_sample(w, i, j, k, wx, wy, wz)
+                if rk2:
+                    a, b, c = _velocity(u, v, w, px - 0.5 * dt * a, py - 0.5 * dt * b, pz - 0.5 * dt * c,
+                                        ihx, ihy, ihz)
+                dx = px - dt * a
+                dy = py - dt * b
+                dz = pz - dt * c
+                if outside_zero and (dx < 0.0 or dx > lx or dy < 0.0 or dy > ly or dz < 0.0 or dz > lz):
+                    out[i, j, k] = 0.0
+                    if bounds:
+                        qmin[i, j, k] = 0.0
+                        qmax[i, j, k] = 0.0
+                    continue
+                val, lo, hi = _trilinear(q, dx * ihx - ox, dy * ihy - oy, dz * ihz - oz)
+                out[i, j, k] = val * mask[i, j, k]
+                if bounds:
+                    qmin[i, j, k] = lo
+                    qmax[i, j, k] = hi
+
+
+@twin
+def maccormack_correct(forward, original, backward, qmin, qmax, out):
+    """out = forward + (original - backward)/2, clamped to the forward stencil bounds (the limiter).
+
+    Flat (1-d) views of equally shaped arrays.
+    """
+    for n in prange(forward.size):
+        val = forward[n] + 0.5 * (original[n] - backward[n])
+        out[n] = min(max(val, qmin[n]), qmax[n])
+
+
+
+@twin
+def multiply(q, mask):
+    """q *= mask, elementwise on flat views (zero the closed faces or solid cells)."""
+    for n in prange(q.size):
+        q[n] *= mask[n]
+
+
+
+# ------------------------------------------------------------------------------------------------
+# Outflow through the open boundary (budget of the cloud)
+
+
+@njit(**JIT)
+def _face_outflow(density, u, v, w, px, py, pz, un, dt, hx, hy, hz, area, hn):
+    """Mass leaving through one boundary face in dt: ∫ D(x_f - u s) u_n ds along the characteristic."""
+    if un <= 0.0:
+        return 0.0
+    ihx, ihy, ihz = 1.0 / hx, 1.0 / hy, 1.0 / hz
+    a, b, c = _velocity(u, v, w, px, py, pz, ihx, ihy, ihz)
+    steps = int(math.ceil(un * dt / hn)) * 2 + 1
+    if steps > 256:
+        steps = 256
+    acc = 0.0
+    for s in range(steps):
+        tau = (s + 0.5) * dt / steps
+        qx = px - a * tau
+        qy = py - b * tau
+        qz = pz - c * tau
+        val, _, _ = _trilinear(density, qx * ihx - 0.5, qy * ihy - 0.5, qz * ihz - 0.5)
+        acc += val
+    return acc / steps * un * dt * area
+
+
+@twin
+def boundary_outflow(density, u, v, w, hx, hy, hz, dt):
+    """Cloud (sum of D times cell volume) leaving through the six open box faces during dt.
+
+    Each face integrates D along the straight characteristic through it (the density sampled
+    upstream), so the estimate holds for time steps far above the CFL limit too.
+    """
+    nx, ny, nz = density.shape
+    lx, ly, lz = nx * hx, ny * hy, nz * hz
+    ax, ay, az = hy * hz, hx * hz, hx * hy
+    out_x = 0.0
+    for j in prange(ny):
+        for k in range(nz):
+            py = (j + 0.5) * hy
+            pz = (k + 0.5) * hz
+            lo_face = _face_outflow(density, u, v, w, 0.0, py, pz, -u[0, j, k], dt, hx, hy, hz, ax, hx)
+            hi_face = _face_outflow(density, u, v, w, lx, py, pz, u[nx, j, k], dt, hx, hy, hz, ax, hx)
+            out_x += lo_face + hi_face
+    out_y = 0.0
+    for i in prange(nx):
+        for k in range(nz):
+            px = (i + 0.5) * hx
+            pz = (k + 0.5) * hz
+            lo_face = _face_outflow(density, u, v, w, px, 0.0, pz, -v[i, 0, k], dt, hx, hy, hz, ay, hy)
+            hi_face = _face_outflow(density, u, v, w, px, ly, pz, v[i, ny, k], dt, hx, hy, hz, ay, hy)
+            out_y += lo_face + hi_face
+    out_z = 0.0
+    for i in prange(nx):
+        for j in range(ny):
+            px = (i + 0.5) * hx
+            py = (j + 0.5) * hy
+            lo_face = _face_outflow(density, u, v, w, px, py, 0.0, -w[i, j, 0], dt, hx, hy, hz, az, hz)
+            hi_face = _face_outflow(density, u, v, w, px, py, lz, w[i, j, nz], dt, hx, hy, hz, az, hz)
+            out_z += lo_face + hi_face
+    out = out_x + out_y + out_z
+    return out
+

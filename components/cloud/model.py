@@ -1,0 +1,376 @@
+"""cloud.stable-fluids: the spray cloud on a Stable Fluids voxel grid (paper §4.3, algorithm B4–B6).
+
+The air in the box solid.lo..solid.hi moves by the incompressible Navier–Stokes equations (eqs 21–22),
+advanced by Stam's six steps (the paper's "Algorithm for spray cloud"):
+
+1. u0 = u + f dt with f the push of the water on the air per unit mass: the spray's ``spray_drag``
+   (already solved with the droplets point-implicitly by the spray: the momentum the droplets lost) and
+   the falling curtain's ``curtain_drag`` f_c, applied implicitly in its sensitivity K
+   (``curtain_drag_rate``), Δu = f_c dt / (ρ + K dt), so that the air never overtakes the water however
+   long the window. Each cell's change is shared half and half by its two faces per axis. The paper's
+   rule (§4.3: "the velocity of the voxel is also defined as the average velocity of the particles")
+   is the option ``spray_velocity_rate`` r: faces bordering voxels with spray relax towards their mean
+   spray velocity by 1 - exp(-r dt) per step (the same for any window; 0, the default, turns it off).
+2. u1 = u0 + f dt, f the buoyancy of the atmosphere (eq 31, vertical, on the z faces).
+3. u2(x) = u1(x - u1 dt): semi-Lagrangian (the paper) or MacCormack with a min/max limiter.
+4. (1 - ν dt ∇²) u3 = u2 (implicit), skipped when ν dt / h² is negligible.
+5. A φ = -∇·u3 with A = -∇², φ = dt p / ρ (eq 28): jacobi, sor, cg or mgpcg.
+6. u4 = u3 - ∇φ.
+
+The cloud density D_c (eq 20) is then carried by u4, removed at the rate 1/``cloud_lifetime``
+(B4: "remove them after a constant time"; an exponential decay whose e-folding time is the mean
+residence time) and set to zero below ``density_floor`` (the far tail of the advection, which would
+otherwise sink into subnormal floats and slow every step by an order of magnitude), and raised to β n in the voxels holding spray: D <- max(D, β n), which makes eq 20
+hold where the spray is, independently of the time step.
+
+Grid: MAC (staggered). The discrete divergence and gradient are then exact adjoints, the projection is
+an orthogonal projection (kinetic energy never grows in it), the 7-point Poisson matrix has no
+checkerboard null modes, and a face next to a solid is simply a zero unknown: no flow through solids
+to solver precision. (A collocated grid leaves a divergence that the projection cannot remove.) The
+published ``air_velocity`` is the cell-centred mean of each cell's faces.
+
+Boundaries: terrain voxels (solid.occupancy on the grid) are solid: their faces carry no flow and the
+cloud inside them is zero. Air pockets sealed off from the box faces are treated as solid too (they
+have no pressure reference). The six box faces are open: φ = 0 outside (Dirichlet), velocity free, so
+air and cloud leave ("the spray cloud that goes out of the boundary is just removed"); air entering
+through them carries no cloud.
+
+Budget: per step, mass(after) = mass(before) + source - outflow - decay (+ advection_error, zero with
+``conserve_mass``), mass = Σ D_c · cell volume [m3]; diagnostics() gives every term for the window.
+The outflow integrates D along the characteristic through each box face. Semi-Lagrangian advection
+does not conserve mass by itself; with ``conserve_mass`` the advected density is rescaled globally so
+that the advection changes the mass by exactly -outflow, and the relative size of that correction is
+reported (``advection_mass_correction``).
+
+Precision: float64 inside (the pressure solve must reach relative residuals well below float32's
+reach), except the multigrid preconditioner of mgpcg (float32: CG in float64 still reaches the
+tolerance, and float32 kernels with float32 constants vectorise twice as wide), float32 on the
+output ports. Memory: about 45 float64 arrays of the grid, measured 230 MB at 80³ semi-Lagrangian,
+280 MB MacCormack (before the multigrid went float32, which saves about 15 MB by count).
+
+Speed: one numba kernel per operator (``kernels``), parallel over x-planes; multigrid levels below
+40k cells run serial builds of the same kernels. The multigrid preconditioner runs in float32 with
+semi-coarsening of anisotropic grids (``pressure``); diagnostics come out of passes that read the
+data anyway (the divergence before the projection with its right-hand side, the speed with the
+gradient subtraction), and the advection writes the masked result directly and skips closed faces
+and solid cells. ``threads`` limits the kernels' threads (on a machine shared with other work,
+OMP_WAIT_POLICY=passive or one thread is faster than busy-waiting threads). ``kegon bench cloud``
+measures it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+import numba
+import numpy as np
+from pydantic import field_validator, model_validator
+
+from kegon.framework.core import (Component, Grid, Parameters, SimulationError, geometry, grid_field,
+                                  param, readonly)
+
+from . import advection_kernels as A
+from . import kernels as K
+from .operators import CELL, FACE, Advector, MacGrid, Projector, diffuse
+
+__all__ = ["StableFluidsCloud"]
+
+
+class StableFluidsCloud(Component):
+    """Spray cloud: Stable Fluids air flow on a voxel grid carrying the cloud density D_c = β n."""
+
+    kind = "cloud"
+    impl = "stable-fluids"
+
+    class Parameters(Parameters):
+        grid: tuple[int, int, int] = param((80, 80, 80), description="voxels along x, y, z (paper: 80³)")
+        beta: float = param(500.0, gt=0, description="β of eq 20: cloud density per spray droplet in a voxel")
+        spray_velocity_rate: float = param(
+            0.0, units="s-1", ge=0, description="step 1, the paper's rule as a rate: faces of voxels with spray "
+                                                "relax towards the spray's mean velocity by 1 - exp(-rate dt) "
+                                                "(0: off; the momentum of spray_drag is the physical push)")
+        air_density: float = param(1.2, units="kg m-3", gt=0,
+                                   description="ρ of the air where the input air_density is not connected")
+        cloud_lifetime: float | None = param(
+            10.0, units="s", gt=0, description="B4: e-folding time of the cloud's removal (None: never)")
+        density_floor: float = param(1e-6, ge=0, description="D_c below this is set to 0 (and counted as "
+                                     "decay): the far tail of advection, 8 orders below one particle per voxel")
+        viscosity: float = param(1.5e-5, units="m2 s-1", ge=0, description="ν of eq 21 (air: 1.5e-5)")
+        viscosity_skip: float = param(1e-4, ge=0, description="step 4 is skipped when ν dt / h² is below this")
+        viscosity_tolerance: float = param(1e-6, gt=0, lt=1, description="relative residual of step 4")
+        viscosity_max_iterations: int = param(200, ge=1, description="Gauss-Seidel sweeps of step 4 at most")
+        advection: Literal["semi-lagrangian", "maccormack"] = param(
+            "semi-lagrangian", description="step 3: the paper's semi-Lagrangian, or MacCormack (about "
+                                           "twice the cost, less numerical diffusion) with a min/max limiter")
+        backtrace: Literal["euler", "rk2"] = param(
+            "euler", description="departure point: x - u dt (the paper) or the midpoint rule")
+        pressure_solver: Literal["jacobi", "sor", "cg", "mgpcg"] = param(
+            "mgpcg", description="step 5: Jacobi sweeps, red-black SOR, conjugate gradients, or "
+                                 "multigrid-preconditioned CG")
+        pressure_tolerance: float = param(1e-5, gt=0, lt=1, description="relative residual ‖b-Aφ‖/‖b‖")
+        pressure_max_iterations: int = param(
+            1000, ge=1, description="iteration cap (sweeps for jacobi and sor)")
+        sor_omega: float | None = param(None, gt=0, lt=2, description="SOR factor (None: optimal for the "
+                                                                     "box)")
+        multigrid_smoothing: int = param(2, ge=1, le=8, description="red-black sweeps before and after "
+                                                                    "each coarse correction")
+        warm_start: bool = param(True, description="start the pressure solve from the last step's φ")
+        require_convergence: bool = param(
+            False, description="raise when the pressure solve stops at its cap above the tolerance "
+                               "(otherwise the residual is reported in diagnostics)")
+        conserve_mass: bool = param(True, description="rescale the advected cloud so that only the "
+                                                      "outflow changes its mass")
+        threads: int | None = param(None, ge=1, description="numba threads for this component's kernels "
+                                                           "(None: numba's setting); 1 can be faster "
+                                                           "on an oversubscribed machine")
+
+        @field_validator("grid")
+        @classmethod
+        def _grid_size(cls, value):
+            if any(n < 4 for n in value) or any(n > 1024 for n in value):
+                raise ValueError(f"grid: each of the three counts must lie in 4..1024, got {value}")
+            return value
+
+        @model_validator(mode="after")
+        def _jacobi_cap(self):
+            if self.pressure_solver in ("jacobi", "sor") and self.pressure_max_iterations < 10:
+                raise ValueError("pressure_max_iterations: jacobi and sor check the residual every 10 "
+                                 "sweeps; give at least 10")
+            return self
+
+    inputs = (
+        geometry("solid", "terrain: the box and the occupied voxels"),
+        grid_field("spray_count", "1", required=False, description="droplets per voxel n(x) (eq 20)"),
+        grid_field("spray_velocity", "m s-1", vector=True, required=False,
+                   description="mean droplet velocity per voxel (u0 of step 1)"),
+        grid_field("buoyancy", "m s-2", required=False, description="vertical acceleration (eq 31)"),
+        grid_field("spray_drag", "N m-3", vector=True, required=False,
+                   description="force of the spray on the air per volume (eq 18's reaction)"),
+        grid_field("curtain_drag", "N m-3", vector=True, required=False,
+                   description="force of the falling stream on the air per volume (eq 16's reaction)"),
+        grid_field("curtain_drag_rate", "kg m-3 s-1", required=False,
+                   description="sensitivity of curtain_drag to the air velocity (applied implicitly)"),
+        grid_field("air_density", "kg m-3", required=False, description="ρ of the air per voxel"),
+    )
+    outputs = (
+        geometry("cloud_grid", "the voxel grid over solid.lo..solid.hi"),
+        grid_field("air_velocity", "m s-1", vector=True, description="air velocity at cell centres (u_a of eq 18)"),
+        grid_field("cloud_density", "1", view="volume", long_name="spray cloud density D_c (eq 20)"),
+    )
+
+    # -- lifecycle ---------------------------------------------------------------------------------
+    def setup(self, context):
+        super().setup(context)
+        p = self.params
+        solid = context.inputs["solid"]
+        self.grid = Grid.over_box(solid.lo, solid.hi, p.grid)
+        occupied = np.asarray(solid.occupancy(self.grid), bool)
+        if occupied.shape != tuple(p.grid):
+            raise SimulationError(f"{self.name}: solid.occupancy returned shape {occupied.shape}, "
+                                  f"expected the grid {tuple(p.grid)}")
+        fluid = K.connected_to_boundary(~occupied)
+        self.sealed_cells = int((~occupied).sum() - fluid.sum())
+        self.mac = MacGrid.from_fluid(fluid, self.grid.spacing)
+        self.advector = Advector(p.advection, p.backtrace == "rk2", self.grid.spacing)
+        self.projector = Projector(self.mac, smoothing=p.multigrid_smoothing, omega=p.sor_omega)
+        self.faces = self.mac.zeros_faces()
+        self.faces_next = self.mac.zeros_faces()
+        self.density = np.zeros(self.mac.shape)
+        self.density_next = np.zeros(self.mac.shape)
+        self.count = np.zeros(self.mac.shape)
+        self.spray = np.zeros((*self.mac.shape, 3))
+        self.accel = np.zeros(self.mac.shape)
+        self.rho = np.full(self.mac.shape, p.air_density)
+        self.forces = {}                                   # spray_drag, curtain_drag: (nx, ny, nz, 3)
+        self.curtain_rate = np.zeros(self.mac.shape)
+        self.dv = np.zeros((*self.mac.shape, 3))
+        self.has_spray = False
+        self.has_buoyancy = False
+        self._reset_window()
+
+    def _reset_window(self):
+        self.window_terms = {"source": 0.0, "outflow": 0.0, "decay": 0.0, "correction": 0.0,
+                             "advection_error": 0.0, "mass_start": self.mass()}
+        self.last = {}
+
+    def _field(self, values, name, shape):
+        value = np.asarray(values[name], dtype=np.float64)
+        if value.shape != shape:
+            raise SimulationError(f"{self.name}: input {name!r} has shape {value.shape}, expected {shape} "
+                                  f"(the cloud_grid of parameter grid={tuple(self.params.grid)})")
+        return np.ascontiguousarray(value)
+
+    def set_inputs(self, values):
+        super().set_inputs(values)
+        shape = self.mac.shape
+        if values.get("spray_count") is not None:
+            self.count = self._field(values, "spray_count", shape) * self.mac.fluid
+            where = np.nonzero(self.count > 0)
+            self.has_spray = where[0].size > 0
+            if self.has_spray:  # the box of spray voxels, where step 1 has work
+                self.spray_box = (np.array([w.min() for w in where], np.int64),
+                                  np.array([w.max() + 1 for w in where], np.int64))
+        if values.get("spray_velocity") is not None:
+            self.spray = self._field(values, "spray_velocity", (*shape, 3))
+        if values.get("buoyancy") is not None:
+            self.accel = self._field(values, "buoyancy", shape)
+            self.has_buoyancy = bool(self.accel.any())
+        if values.get("air_density") is not None:
+            self.rho = self._field(values, "air_density", shape)
+        for name in ("spray_drag", "curtain_drag"):
+            if values.get(name) is not None:
+                force = self._field(values, name, (*shape, 3))
+                if force.any():
+                    self.forces[name] = force
+                else:
+                    self.forces.pop(name, None)
+        if values.get("curtain_drag_rate") is not None:
+            self.curtain_rate = self._field(values, "curtain_drag_rate", shape)
+        self._reset_window()
+
+    def mass(self) -> float:
+        """Σ D_c · cell volume [m3]."""
+        return float(K.total(self.density.size, self.density.ravel())) * self.grid.cell_volume
+
+    def do_step(self, t, dt):
+        if self.params.threads is None:
+            self._step(t, dt)
+            return
+        previous = numba.get_num_threads()
+        numba.set_num_threads(min(self.params.threads, numba.config.NUMBA_NUM_THREADS))
+        try:
+            self._step(t, dt)
+        finally:
+            numba.set_num_threads(previous)
+
+    def _step(self, t, dt):
+        """The paper's six steps on the air, then B4–B5 on the cloud."""
+        p, g = self.params, self.mac
+        u = self.faces
+        # step 1 (u0): the water's push on the air, and the paper's spray velocity rule if asked for
+        if self.forces:
+            self._push(u, dt)
+        if self.has_spray and p.spray_velocity_rate > 0:
+            weight = -math.expm1(-p.spray_velocity_rate * dt)
+            for axis in range(3):
+                K.blend_spray_velocity(u[axis].size, u[axis], axis, self.count, self.spray, weight, g.open[axis],
+                                       *self.spray_box)
+        # step 2 (eq 31): buoyancy of the air density difference, added to f
+        if self.has_buoyancy:
+            K.add_vertical_force(u[2].size, u[2], self.accel, dt, g.open[2])
+        # step 3: self-advection u2(x) = u1(x - u1 dt)
+        nxt = self.faces_next
+        for axis in range(3):
+            self.advector(u[axis], FACE[axis], u, dt, nxt[axis], mask=g.open[axis])  # closed faces: 0
+        self.faces, self.faces_next = nxt, u
+        u = self.faces
+        # step 4: implicit viscosity (1 - ν dt ∇²) u3 = u2
+        visc = diffuse(g, u, p.viscosity, dt, skip_below=p.viscosity_skip, tol=p.viscosity_tolerance,
+                       max_iterations=p.viscosity_max_iterations)
+        # steps 5–6 (eq 28): pressure Poisson solve and projection u4 = u3 - ∇φ
+        solve = self.projector(u, p.pressure_solver, p.pressure_tolerance, p.pressure_max_iterations,
+                               warm_start=p.warm_start)
+        if not math.isfinite(solve.residual):
+            raise SimulationError(f"{self.name}: the pressure solve ({p.pressure_solver}) diverged at "
+                                  f"t={t:.4g} s; try pressure_solver='mgpcg' or check the inputs")
+        if p.require_convergence and not solve.converged:
+            raise SimulationError(
+                f"{self.name}: pressure_solver={p.pressure_solver!r} stopped after {solve.iterations} "
+                f"iterations at relative residual {solve.residual:.3g} > pressure_tolerance="
+                f"{p.pressure_tolerance:g}; raise pressure_max_iterations or use 'mgpcg'")
+        div_before = self.projector.divergence_before  # computed with the right-hand side
+        div_after = self.projector.max_divergence(u)
+
+        # B4–B5: the cloud is carried by the divergence-free air, leaves through the box, decays
+        volume = self.grid.cell_volume
+        mass_before = self.mass()
+        outflow = min(A.boundary_outflow(self.density.size, self.density, *u, *self.grid.spacing, dt), mass_before)
+        self.advector(self.density, CELL, u, dt, self.density_next, outside_zero=True, mask=g.fluid)
+        self.density, self.density_next = self.density_next, self.density
+        mass_advected = self.mass()
+        correction, error = 0.0, 0.0
+        if p.conserve_mass and mass_advected > 0.0:
+            factor = (mass_before - outflow) / mass_advected
+            K.scale(self.density.size, self.density.ravel(), factor)
+            correction = factor - 1.0
+        else:  # what advection created or destroyed besides the outflow (kept in the budget)
+            error = mass_advected - (mass_before - outflow)
+        factor = 1.0 if p.cloud_lifetime is None else math.exp(-dt / p.cloud_lifetime)
+        removed = K.decay(self.density.size, self.density.ravel(), factor, p.density_floor) * volume
+        # eq 20: D_c = β n where the spray is
+        added = 0.0
+        if self.has_spray:
+            added = K.raise_to_source(self.density.size, self.density, self.count, p.beta, g.fluid) * volume
+        if not math.isfinite(self.mass()):
+            raise SimulationError(f"{self.name}: the cloud density became non-finite at t={t:.4g} s")
+
+        w = self.window_terms
+        w["source"] += added
+        w["outflow"] += outflow
+        w["decay"] += removed
+        w["correction"] = correction
+        w["advection_error"] += error
+        h = min(self.grid.spacing)
+        speed = self.projector.max_speed  # max |u| over the faces, from the projection's pass
+        self.last = {
+            "pressure_iterations": float(solve.iterations),
+            "pressure_residual": float(solve.residual),
+            "pressure_converged": float(solve.converged),
+            "max_divergence": div_after,
+            "max_divergence_before_projection": div_before,
+            "viscosity_skipped": float(visc.skipped),
+            "viscosity_iterations": float(visc.iterations),
+            "viscosity_residual": float(visc.residual),
+            "max_speed": speed,
+            "cfl": speed * dt / h,
+        }
+
+    def _push(self, u, dt):
+        """Δu = dt (f_spray / ρ + f_curtain / (ρ + K dt)) per cell, shared by the cell's faces."""
+        dv = self.dv
+        dv[...] = 0.0
+        if "spray_drag" in self.forces:
+            dv += self.forces["spray_drag"] * (dt / self.rho)[..., None]
+        if "curtain_drag" in self.forces:
+            dv += self.forces["curtain_drag"] * (dt / (self.rho + self.curtain_rate * dt))[..., None]
+        for axis in range(3):
+            K.add_cell_velocity_change(u[axis].size, u[axis], axis, dv, self.mac.open[axis])
+
+    def get_outputs(self):
+        velocity = np.empty((*self.mac.shape, 3), dtype=np.float32)
+        K.cell_velocity(velocity.size // 3, *self.faces, velocity)
+        return {
+            "cloud_grid": self.grid,
+            "air_velocity": readonly(velocity, copy=False),
+            "cloud_density": readonly(self.density.astype(np.float32), copy=False),
+        }
+
+    def diagnostics(self):
+        w = self.window_terms
+        mass = self.mass()
+        out = {
+            "cloud_mass": mass,
+            "cloud_mass_change": mass - w["mass_start"],
+            "cloud_source": w["source"],
+            "cloud_outflow": w["outflow"],
+            "cloud_decay": w["decay"],
+            "advection_mass_correction": w["correction"],
+            "cloud_advection_error": w["advection_error"],
+            "sealed_cells": float(self.sealed_cells),
+        }
+        out.update(self.last)
+        return out
+
+    def get_state(self):
+        return {"faces": [q.copy() for q in self.faces], "density": self.density.copy(),
+                "phi": self.projector.phi.copy()}
+
+    def set_state(self, state):
+        for q, saved in zip(self.faces, state["faces"]):
+            q[...] = saved
+        self.density[...] = state["density"]
+        self.projector.phi[...] = state["phi"]
+
+    def max_dt(self):
+        return None  # unconditionally stable (semi-Lagrangian advection, implicit viscosity)

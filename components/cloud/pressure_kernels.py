@@ -1,0 +1,276 @@
+"""Numba kernels of the pressure Poisson problem (steps 5–6): the operator, smoothers, multigrid transfers
+and the pieces of conjugate gradients. Arrays and scalars in, results into preallocated arrays.
+
+Arrays are *padded* cell arrays ``(nx+2, ny+2, nz+2)``: the ghost layer is the open (Dirichlet, zero)
+boundary, solid cells keep the value 0 and have ``diag == 0``. A = -∇² with couplings c = 1/h² per axis
+(:func:`kegon.framework.numerics.poisson7`). The multigrid kernels take any float dtype: pass the
+couplings in the arrays' dtype (a float64 scalar would widen a float32 kernel).
+
+Every loop kernel is a :func:`~kegon.framework.numerics.twin`, called with its number of cells first.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from kegon.framework.numerics import FAST, JIT, poisson7, stencil7, twin
+
+# cells of a padded level from which the multigrid kernels run on threads: the coarse levels are small,
+# and there a thread launch costs more than the sweep
+PARALLEL_FROM = 40_000
+
+
+# -- the operator and its residual ------------------------------------------------------------------
+
+
+@twin(fastmath=set(FAST))
+def poisson_apply_dot(x, diag, cx, cy, cz, out):
+    """out = A x on fluid cells (0 elsewhere; x must be 0 on solid and ghost cells); returns x·out
+    (CG's pᵀAp in the same pass)."""
+    px, py, pz = x.shape
+    acc = 0.0
+    for i in prange(1, px - 1):
+        for j in range(1, py - 1):
+            for k in range(1, pz - 1):
+                d = diag[i, j, k]
+                val = 0.0
+                if d > 0.0:
+                    val = poisson7(x, d, i, j, k, cx, cy, cz)
+                out[i, j, k] = val
+                acc += x[i, j, k] * val
+    return acc
+
+
+@twin(fastmath=set(FAST))
+def poisson_residual(x, b, diag, cx, cy, cz, r):
+    """r = b - A x on fluid cells, 0 elsewhere; returns |r|²."""
+    px, py, pz = x.shape
+    acc = 0.0
+    for i in prange(1, px - 1):
+        for j in range(1, py - 1):
+            for k in range(1, pz - 1):
+                d = diag[i, j, k]
+                if d > 0.0:
+                    val = b[i, j, k] - poisson7(x, d, i, j, k, cx, cy, cz)
+                    r[i, j, k] = val
+                    acc += val * val
+                else:
+                    r[i, j, k] = 0.0
+    return acc
+
+
+@twin(parallel_from=PARALLEL_FROM)
+def mg_residual(x, b, diag, cx, cy, cz, r):
+    """r = b - A x on fluid cells, 0 elsewhere, without the norm (multigrid levels)."""
+    px, py, pz = x.shape
+    for i in prange(1, px - 1):
+        for j in range(1, py - 1):
+            for k in range(1, pz - 1):
+                d = diag[i, j, k]
+                val = b[i, j, k] - poisson7(x, d, i, j, k, cx, cy, cz)
+                r[i, j, k] = val if d > 0.0 else 0.0
+
+
+# -- smoothers --------------------------------------------------------------------------------------
+
+
+@twin
+def jacobi_sweep(x, b, inv_diag, cx, cy, cz, out):
+    """out = D⁻¹ (b + off-diagonal x): one Jacobi sweep (inv_diag = 0 keeps solids at 0)."""
+    px, py, pz = x.shape
+    for i in prange(1, px - 1):
+        for j in range(1, py - 1):
+            for k in range(1, pz - 1):
+                out[i, j, k] = inv_diag[i, j, k] * stencil7(b[i, j, k], x, i, j, k, cx, cy, cz)
+
+
+@twin(parallel_from=PARALLEL_FROM)
+def redblack_sweep(x, b, inv_diag, cx, cy, cz, color, omega):
+    """Over-relaxed Gauss-Seidel on the cells of one colour ((i+j+k) % 2 == color).
+
+    Each line is computed whole into a buffer (a loop the compiler vectorises; a cell of one colour
+    reads only the other colour), then stored on its colour's cells through a select, which
+    vectorises too."""
+    px, py, pz = x.shape
+    for i in prange(1, px - 1):
+        line = np.empty(pz, x.dtype)
+        for j in range(1, py - 1):
+            for k in range(1, pz - 1):
+                line[k] = inv_diag[i, j, k] * stencil7(b[i, j, k], x, i, j, k, cx, cy, cz)
+            parity = (color + i + j) % 2
+            for k in range(1, pz - 1):
+                if k % 2 == parity:
+                    x[i, j, k] += omega * (line[k] - x[i, j, k])
+
+
+@twin(parallel_from=PARALLEL_FROM)
+def first_half_sweep(source, b, x, inv_diag, color):
+    """The start of a V-cycle level from x = 0: b = source (cast to b's dtype), then the first
+    Gauss-Seidel half sweep, which from x = 0 is x = b / diag on the cells of ``color`` and 0 on the
+    others. One pass instead of a cast, a fill and a sweep. Interior cells only (ghosts stay 0)."""
+    px, py, pz = x.shape
+    for i in prange(1, px - 1):
+        for j in range(1, py - 1):
+            parity = (color + i + j) % 2
+            for k in range(1, pz - 1):
+                val = b.dtype.type(source[i, j, k])
+                b[i, j, k] = val
+                x[i, j, k] = inv_diag[i, j, k] * val if k % 2 == parity else 0.0
+
+
+_redblack_serial = redblack_sweep.serial  # a kernel calls a build, not the Twin object
+
+
+@njit(**JIT)
+def symmetric_gauss_seidel(x, b, inv_diag, cx, cy, cz, sweeps):
+    """``sweeps`` red-black Gauss–Seidel sweeps then as many black-red ones (a symmetric smoother),
+    serial: the coarsest multigrid level, where a parallel launch costs more than the work."""
+    one = x.dtype.type(1.0)
+    for s in range(2 * sweeps):
+        first = 0 if s < sweeps else 1
+        for c in range(2):
+            _redblack_serial(x, b, inv_diag, cx, cy, cz, first if c == 0 else 1 - first, one)
+
+
+# -- conjugate gradients ----------------------------------------------------------------------------
+
+
+@twin
+def cast_copy(src, dst):
+    """dst[:] = src, converting the dtype (flat arrays)."""
+    for n in prange(src.size):
+        dst[n] = src[n]
+
+
+@twin(fastmath=set(FAST))
+def dot(a, b):
+    """a·b of flat arrays (any float dtypes), accumulated in float64."""
+    acc = 0.0
+    for n in prange(a.size):
+        acc += a[n] * b[n]
+    return acc
+
+
+@twin(fastmath=set(FAST))
+def cg_step(x, r, p, q, alpha):
+    """x += α p, r -= α q (flat arrays); returns |r|²."""
+    acc = 0.0
+    for n in prange(x.size):
+        x[n] += alpha * p[n]
+        rn = r[n] - alpha * q[n]
+        r[n] = rn
+        acc += rn * rn
+    return acc
+
+
+@twin
+def cg_direction(p, z, beta):
+    """p = z + β p (flat arrays; z may be the float32 preconditioner output)."""
+    for n in prange(p.size):
+        p[n] = z[n] + beta * p[n]
+
+
+# -- multigrid transfers between a padded fine level and its padded coarse level ---------------------
+
+
+@njit(**JIT)
+def _restrict_weight(a, factor):
+    """Weight of fine tap ``a`` (0..3 when coarsened by 2, 0 only when not) along one axis; sum 1."""
+    if factor == 1:
+        return 1.0
+    return 0.125 if (a == 0 or a == 3) else 0.375
+
+
+@twin(parallel_from=PARALLEL_FROM)
+def restrict(fine, coarse, coarse_diag, fx, fy, fz):
+    """coarse = Pᵀ fine / (fx fy fz): the transpose of :func:`prolong_add`'s trilinear weights.
+
+    ``fx, fy, fz`` (1 or 2): the coarsening factor per axis (1: that axis is not coarsened, the
+    semi-coarsening of an anisotropic grid). Per coarse row, the fine rows of its x and y taps are
+    first summed into one line (a vectorised loop), then the z taps are taken from that line.
+    The fine array's ghost layer must be 0 (a residual's is).
+    """
+    nx, ny, nz = fine.shape[0] - 2, fine.shape[1] - 2, fine.shape[2] - 2
+    cx, cy, cz = coarse.shape[0] - 2, coarse.shape[1] - 2, coarse.shape[2] - 2
+    ta = 4 if fx == 2 else 1
+    tb = 4 if fy == 2 else 1
+    tc = 4 if fz == 2 else 1
+    # z taps per coarse cell: padded fine index of tap 0 and the weights (ghost taps read 0)
+    kw = np.empty(tc, fine.dtype)
+    for c in range(tc):
+        kw[c] = _restrict_weight(c, fz)
+    for ci in prange(cx):
+        line = np.empty(nz + 2, fine.dtype)
+        # padded fine index of the first x tap (fine index 2 ci - 1 when coarsened)
+        pi0 = np.int64(2 * ci if fx == 2 else ci + 1)
+        for cj in range(cy):
+            pj0 = np.int64(2 * cj if fy == 2 else cj + 1)
+            line[:] = 0.0
+            for a in range(ta):
+                pi = pi0 + a
+                if pi < 1 or pi > nx:
+                    continue
+                for b in range(tb):
+                    pj = pj0 + b
+                    if pj < 1 or pj > ny:
+                        continue
+                    wab = fine.dtype.type(_restrict_weight(a, fx) * _restrict_weight(b, fy))
+                    for kk in range(nz + 2):
+                        line[kk] += wab * fine[pi, pj, kk]
+            for ck in range(cz):
+                if coarse_diag[ci + 1, cj + 1, ck + 1] <= 0.0:
+                    coarse[ci + 1, cj + 1, ck + 1] = 0.0
+                    continue
+                k0 = 2 * ck if fz == 2 else ck + 1  # padded index of the first tap (fine k0 - 1)
+                acc = line[k0] * kw[0]
+                for c in range(1, tc):
+                    if k0 + c <= nz + 1:
+                        acc += kw[c] * line[k0 + c]
+                coarse[ci + 1, cj + 1, ck + 1] = acc
+
+
+@njit(**JIT)
+def _prolong_pair(i, factor):
+    """Padded coarse indices (own, neighbour) and weights of fine cell ``i`` along one axis."""
+    if factor == 1:
+        return i + 1, i + 1, 1.0, 0.0
+    c = i // 2
+    n = c + 1 if i % 2 == 1 else c - 1
+    return c + 1, n + 1, 0.75, 0.25
+
+
+@twin(parallel_from=PARALLEL_FROM)
+def prolong_add(coarse, fine, fine_diag, fx, fy, fz):
+    """fine += P coarse on fluid fine cells: trilinear interpolation of the cell-centred coarse values
+    (linear along the axes coarsened by 2, identity along those with factor 1).
+
+    Coarse values outside the coarse grid are the open boundary's 0 (the padded ghost layer). Per
+    fine row, the four coarse rows around it are first blended into one line (a vectorised loop),
+    then interpolated along z.
+    """
+    nx, ny, nz = fine.shape[0] - 2, fine.shape[1] - 2, fine.shape[2] - 2
+    pcz = coarse.shape[2]
+    # z interpolation per fine cell: the two padded coarse indices and their weights
+    kc0 = np.empty(nz, np.int64)
+    kc1 = np.empty(nz, np.int64)
+    kw0 = np.empty(nz, coarse.dtype)
+    kw1 = np.empty(nz, coarse.dtype)
+    for k in range(nz):
+        c0, c1, w0, w1 = _prolong_pair(k, fz)
+        kc0[k], kc1[k], kw0[k], kw1[k] = c0, c1, w0, w1
+    for i in prange(nx):
+        a0, a1, wa0, wa1 = _prolong_pair(i, fx)
+        line = np.empty(pcz, coarse.dtype)
+        for j in range(ny):
+            b0, b1, wb0, wb1 = _prolong_pair(j, fy)
+            w00 = coarse.dtype.type(wa0 * wb0)
+            w01 = coarse.dtype.type(wa0 * wb1)
+            w10 = coarse.dtype.type(wa1 * wb0)
+            w11 = coarse.dtype.type(wa1 * wb1)
+            for kk in range(pcz):
+                line[kk] = (w00 * coarse[a0, b0, kk] + w01 * coarse[a0, b1, kk]
+                            + w10 * coarse[a1, b0, kk] + w11 * coarse[a1, b1, kk])
+            for k in range(nz):
+                if fine_diag[i + 1, j + 1, k + 1] > 0.0:
+                    fine[i + 1, j + 1, k + 1] += kw0[k] * line[kc0[k]] + kw1[k] * line[kc1[k]]
