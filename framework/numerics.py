@@ -149,3 +149,41 @@ def flat_cell(x, y, z, lo, inv_h, nx, ny, nz):
     if not (0.0 <= fi < nx and 0.0 <= fj < ny and 0.0 <= fk < nz):
         return -1
     return (int(fi) * ny + int(fj)) * nz + int(fk)
+
+
+# -- stream ------------------------------------------------------------------------------------------
+
+
+@njit(inline="always", **JIT)
+def sample_scalar_gradient(field, x, y, z, lo, inv_h):
+    """Trilinear sample of a cell-centred (nx, ny, nz) field at one point with the gradient of the
+    interpolant: a tuple (value, d/dx, d/dy, d/dz), the gradient in field units per metre.
+
+    The value is held beyond the outer centres (as ``sample_scalar`` with ``clamp``); the gradient there
+    is that of the outer cell's trilinear polynomial, so that a direction (a wall normal from a signed
+    distance) is defined up to the grid's faces. An axis of one centre has no gradient (0).
+    """
+    nx, ny, nz = field.shape[0], field.shape[1], field.shape[2]
+    i0, i1, tx = axis_weights((x - lo[0]) * inv_h[0] - 0.5, nx, True)
+    j0, j1, ty = axis_weights((y - lo[1]) * inv_h[1] - 0.5, ny, True)
+    k0, k1, tz = axis_weights((z - lo[2]) * inv_h[2] - 0.5, nz, True)
+    g000 = field[i0, j0, k0]
+    g100 = field[i1, j0, k0]
+    g010 = field[i0, j1, k0]
+    g110 = field[i1, j1, k0]
+    g001 = field[i0, j0, k1]
+    g101 = field[i1, j0, k1]
+    g011 = field[i0, j1, k1]
+    g111 = field[i1, j1, k1]
+    c00 = g000 + (g100 - g000) * tx
+    c10 = g010 + (g110 - g010) * tx
+    c01 = g001 + (g101 - g001) * tx
+    c11 = g011 + (g111 - g011) * tx
+    c0 = c00 + (c10 - c00) * ty
+    c1 = c01 + (c11 - c01) * ty
+    dx0 = (g100 - g000) * (1.0 - ty) + (g110 - g010) * ty
+    dx1 = (g101 - g001) * (1.0 - ty) + (g111 - g011) * ty
+    d_dx = (dx0 * (1.0 - tz) + dx1 * tz) * inv_h[0]
+    d_dy = ((c10 - c00) * (1.0 - tz) + (c11 - c01) * tz) * inv_h[1]
+    d_dz = (c1 - c0) * inv_h[2]
+    return c0 + (c1 - c0) * tz, d_dx, d_dy, d_dz

@@ -265,10 +265,12 @@ def test_check_component(cls):
     assert len(outs["water_id"]) > 0
 
 
-def test_results_do_not_depend_on_the_thread_count():
+def test_results_do_not_depend_on_the_thread_count(monkeypatch):
     """Neighbour sums are gathers in a fixed order: the parallel kernels on 1 and 2 threads give the
     same bits."""
     import numba
+
+    from kegon.components.stream import kernels, neighbours
 
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("needs 2 numba threads")
@@ -278,8 +280,9 @@ def test_results_do_not_depend_on_the_thread_count():
     try:
         for threads in (1, 2):
             numba.set_num_threads(threads)
+            for build in kernels.TWINS + neighbours.TWINS:  # the parallel builds even for this small scene
+                monkeypatch.setattr(build, "parallel_from", 0)
             comp = make(SPHStream, solid)
-            comp.parallel_from = 0  # the parallel kernels even for this small scene
             run(comp, 60)
             outs.append(comp.get_outputs())
     finally:
@@ -395,3 +398,73 @@ def test_two_way_coupling_without_a_cloud_grid_is_a_scenario_error():
     comp = SPHStream(SPHStream.Parameters(air_coupling="two-way"), "stream")
     with pytest.raises(ScenarioError, match="cloud_grid"):
         comp.setup(Context("stream", np.random.default_rng(0), 0.01, inputs={"solid": tall_air()}))
+
+
+# -- what can be known before the run; what compiles before it ------------------------------------------
+
+def test_check_names_parameter_value_and_remedy_and_setup_raises_the_same():
+    """check() finds a lip sheet outside the domain or not above the removal level, each problem a
+    sentence with the parameter, its value and the remedy; setup raises exactly those as ScenarioError;
+    without the terrain (or without flow) there is nothing to check."""
+    poking_out = WallAndFloor(height=10.0, width=20.0, top=10.5)
+    problems = SPHStream.check(SPHStream.Parameters(), {"solid": poking_out})
+    assert len(problems) == 1
+    assert "lip_width = 8 m" in problems[0] and "outside the terrain's domain" in problems[0]
+    assert "lower lip_width or flow_rate, or enlarge the terrain's domain" in problems[0]
+    low = BallisticStream.check(BallisticStream.Parameters(removal_level=12.0), {"solid": WallAndFloor(height=10.0)})
+    assert len(low) == 1 and "removal_level = 12 m" in low[0] and "set removal_level below the lip" in low[0]
+    assert SPHStream.check(SPHStream.Parameters(), {}) == []
+    assert SPHStream.check(SPHStream.Parameters(flow_rate=0.0), {"solid": poking_out}) == []
+    with pytest.raises(ScenarioError) as err:
+        make(SPHStream, poking_out)
+    assert err.value.problems == [f"stream 'stream': {problems[0]}"]
+
+
+def test_validation_reports_the_lip_sheet_before_any_compute():
+    """The scenario check (kegon validate, every load) runs the stream's check against the terrain."""
+    from kegon.framework import api
+    with pytest.raises(ScenarioError, match="components.stream: the lip sheet .*lip_width = 1000 m"):
+        api.load(None, ["components.stream.params.lip_width=1000"])
+
+
+def test_compile_loads_every_kernel_a_step_calls():
+    """After compile(), steps with few parcels and with more than PARALLEL_FROM (both builds of every
+    twin), near the wall and coupled to the air, load no further kernel: nothing compiles mid-run.
+    compile() leaves the outputs as they were. Run in a fresh process, so that kernels which other
+    tests loaded cannot hide one that compile() misses."""
+    import subprocess
+    import sys
+    import textwrap
+
+    script = textwrap.dedent("""
+        import numpy as np
+        from kegon.framework import numerics
+        from kegon.framework.core import Context, Grid
+        from kegon.framework.testing import loaded_kernels, step_window
+        from kegon.components.stream import BallisticStream, SPHStream, kernels, neighbours
+        from kegon.components.stream.standin import WallAndFloor
+
+        for cls in (SPHStream, BallisticStream):
+            solid = WallAndFloor(height=10.0, length=60.0, width=60.0, depth=5.0, pool_level=1.0)
+            grid = Grid.over_box(solid.lo, solid.hi, (6, 5, 4))
+            comp = cls(cls.Parameters(max_particles=40_000, air_coupling="two-way", prefill=True), "stream")
+            comp.setup(Context("stream", np.random.default_rng(0), 0.01,
+                               inputs={"solid": solid, "cloud_grid": grid}))
+            outputs = comp.get_outputs()
+            comp.compile()
+            for key, value in comp.get_outputs().items():
+                assert np.array_equal(value, outputs[key]), key
+            before = loaded_kernels(kernels, neighbours, numerics)
+            wind = np.ones((*grid.shape, 3), np.float32)
+            for k in range(4):
+                if k == 2:  # a block of parcels: the parallel builds
+                    idx = np.stack(np.meshgrid(*(np.arange(28),) * 3, indexing="ij"), -1).reshape(-1, 3)
+                    comp.add_particles(np.array([20.0, -7.0, 0.2]) + 0.5 * idx)  # its lowest layers below the pool
+                comp.set_inputs({"air_velocity": wind})
+                step_window(comp, 0.01 * k, 0.01)
+            assert comp.present > numerics.PARALLEL_FROM and comp.counts["removed_basin"] > 0
+            after = loaded_kernels(kernels, neighbours, numerics)
+            assert after == before, {k: (before.get(k), v) for k, v in after.items() if before.get(k) != v}
+    """)
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=900)
+    assert out.returncode == 0, out.stderr[-3000:]

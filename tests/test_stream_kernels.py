@@ -8,27 +8,25 @@ import math
 import numpy as np
 import pytest
 
-from kegon.components.stream import kernels
+from kegon.components.stream import kernels, neighbours
 
 RE = 1.0
 C_DENSITY = 315.0 / (64.0 * math.pi * RE ** 9)   # eq 8
 C_GRAD = 45.0 / (math.pi * RE ** 6)              # eqs 9, 10
 
 
-def cell_list(pos):
-    """Sort (3, n) positions by cells of r_e as the component does; returns the sorted positions, the
-    sort order and the cell list (occupied cells, cell starts, dims, grid corner)."""
+def neighbour_lists(pos):
+    """Sort (3, n) positions by cells of r_e as the component does (neighbours.CellSearch) and build the
+    candidate lists; returns the sort order, the sorted float32 positions and the search."""
     n = pos.shape[1]
-    lo = pos.min(axis=1).astype(np.float64)
-    dims = (np.floor((pos.max(axis=1) - lo) / RE).astype(np.int64) + 1)
-    n_cells = int(np.prod(dims))
-    keys = np.empty(n, np.int32)
-    kernels.cell_keys(pos.astype(np.float32), np.ones(n, bool), lo, 1.0 / RE, dims, keys)
-    order = np.empty(n, np.int32)
-    cell_start = np.empty(n_cells + 2, np.int32)
-    kernels.counting_sort(keys, n_cells, order, cell_start)
-    cells = np.flatnonzero(cell_start[1:n_cells + 1] != cell_start[:n_cells])
-    return order, (cells, cell_start, dims, lo)
+    p32 = np.ascontiguousarray(pos, dtype=np.float32)
+    search = neighbours.CellSearch(RE, p32.min(axis=1).astype(np.float64) - 0.5 * RE)
+    kept, _ = search.sort(p32, n, np.zeros(n, np.int8))
+    assert kept == n
+    order = search.order[:n].copy()
+    sorted_pos = np.ascontiguousarray(p32[:, order])
+    search.find_candidates(sorted_pos, n)
+    return order, sorted_pos, search
 
 
 def lattice(n, h):
@@ -40,11 +38,11 @@ def lattice(n, h):
 def density_of(pos, mass):
     """eq 11 densities and neighbour counts of (3, n) positions, in their original order."""
     n = pos.shape[1]
-    order, (cells, cell_start, dims, lo) = cell_list(pos)
+    order, sorted_pos, search = neighbour_lists(pos)
     rho = np.empty(n, np.float32)
     nn = np.empty(n, np.int32)
-    kernels.density(np.ascontiguousarray(pos[:, order], dtype=np.float32), cells, cell_start, dims, lo,
-                    mass, RE, C_DENSITY, 1000.0, np.full(n, RE, np.float32), rho, nn)
+    kernels.density(n, sorted_pos, search.lists(), mass, RE, C_DENSITY, 1000.0, np.full(n, RE, np.float32),
+                    rho, nn)
     out_rho, out_nn = np.empty_like(rho), np.empty_like(nn)
     out_rho[order], out_nn[order] = rho, nn
     return out_rho, out_nn
@@ -53,14 +51,13 @@ def density_of(pos, mass):
 def accel_of(pos, vel, rho, gas_k=100.0, rho0=1000.0, nu=0.0, mass=1.0):
     """eqs 12–14 accelerations (no gravity, drag or wall) of (3, n) particles, in their original order."""
     n = pos.shape[1]
-    order, (cells, cell_start, dims, lo) = cell_list(pos)
+    order, sorted_pos, search = neighbour_lists(pos)
     inv_rho = np.empty(n, np.float32)
     p_over_rho = np.empty(n, np.float32)
-    kernels.pressure_terms(rho[order].astype(np.float32), gas_k, rho0, inv_rho, p_over_rho)
+    kernels.pressure_terms(rho[order].astype(np.float32), n, gas_k, rho0, inv_rho, p_over_rho)
     acc = np.empty((3, n), np.float32)
-    kernels.sph_acceleration(np.ascontiguousarray(pos[:, order], dtype=np.float32),
-                             np.ascontiguousarray(vel[:, order], dtype=np.float32), inv_rho, p_over_rho,
-                             cells, cell_start, dims, lo, mass, RE, C_GRAD, nu, np.zeros(3),
+    kernels.sph_acceleration(n, sorted_pos, np.ascontiguousarray(vel[:, order], dtype=np.float32), inv_rho,
+                             p_over_rho, search.lists(), mass, RE, C_GRAD, nu, np.zeros(3),
                              np.full(n, RE, np.float32), np.zeros((3, n), np.float32), acc)
     out = np.empty((3, n))
     out[:, order] = acc
@@ -162,7 +159,7 @@ def test_lattice_mass_calibration():
 
 
 @pytest.mark.parametrize("parallel", [False, True])
-def test_cell_list_sums_equal_brute_force_float64(parallel):
+def test_cell_list_sums_equal_brute_force_float64(parallel, monkeypatch):
     """Density (eq 11) and acceleration (eqs 12–16) of the component, with its cell list, sorting and
     wall terms, against a float64 brute-force evaluation over all pairs (rel. 1e-4 of the scale)."""
     from kegon.components.stream import SPHStream
@@ -173,7 +170,8 @@ def test_cell_list_sums_equal_brute_force_float64(parallel):
     solid = BoxCavity(size=(4.0, 3.0, 6.0))
     comp = SPHStream(SPHStream.Parameters(spacing=0.25, flow_rate=0.0, viscosity=0.3, sound_speed=20.0), "s")
     comp.setup(Context("s", np.random.default_rng(0), 0.01, inputs={"solid": solid}))
-    comp.parallel_from = 0 if parallel else 10**9
+    for build in kernels.TWINS + neighbours.TWINS:  # every twin takes the build under test
+        monkeypatch.setattr(build, "parallel_from", 0 if parallel else 10**9)
     idx = np.stack(np.meshgrid(np.arange(16), np.arange(12), np.arange(12), indexing="ij"), -1).reshape(-1, 3)
     pos = (idx + 0.5) * 0.25 * 0.97 + rng.normal(0.0, 0.02, size=idx.shape)   # compressed, jittered
     comp.add_particles(pos, rng.normal(0.0, 0.5, size=pos.shape))
@@ -183,7 +181,7 @@ def test_cell_list_sums_equal_brute_force_float64(parallel):
     d = x[:, :, None] - x[:, None, :]
     r = np.sqrt((d ** 2).sum(axis=0))
     inside = r < re
-    wd, wn, _ = comp._enforce_boundaries()
+    wd, wn = comp.store.live("wall_d").astype(np.float64), comp.store.live("wall_n").astype(np.float64)
     rho = m * comp.c_density * np.where(inside, re ** 2 - r ** 2, 0.0) ** 3
     rho = rho.sum(axis=1) + 1000.0 * np.array([kernels.wall_density_fraction(float(v), re) for v in wd])
     np.testing.assert_allclose(comp.rho, rho, rtol=1e-5)
@@ -201,3 +199,72 @@ def test_cell_list_sums_equal_brute_force_float64(parallel):
     acc = -grad_p / rho + lap + comp.gravity[:, None] - comp.drag_k * speed * u + wall
     scale = np.abs(acc).max()
     assert np.abs(comp.acc - acc).max() <= 1e-4 * scale
+
+
+# -- the neighbour search -----------------------------------------------------------------------------
+
+def test_every_neighbour_is_a_candidate_of_its_cell():
+    """A random cloud with a dense clump: for every particle, each other particle within r_e is among
+    its cell's candidates (brute force in float64), and the candidates hold each particle at most once."""
+    rng = np.random.default_rng(7)
+    pos = np.concatenate([rng.uniform(0.0, 4.0 * RE, (3, 300)), rng.normal(2.0 * RE, 0.2 * RE, (3, 100))], axis=1)
+    order, sorted_pos, search = neighbour_lists(pos)
+    x = sorted_pos.astype(np.float64)
+    near = np.sqrt(((x[:, :, None] - x[:, None, :]) ** 2).sum(axis=0)) < RE
+    cells, n_occ, cell_start, cand_start, cand_count = search.lists()[:5]
+    cand = search.cand
+    for q in range(n_occ):
+        c = cells[q]
+        own = cand[cand_start[q]:cand_start[q] + cand_count[q]]
+        assert len(np.unique(own)) == len(own)
+        for i in range(cell_start[c], cell_start[c + 1]):
+            assert set(np.flatnonzero(near[i])) <= set(own.tolist()), i
+
+
+def test_the_sort_moves_nothing_while_no_particle_changes_cell():
+    """The counting sort starts from the previous order: sorted particles that keep their cells are not
+    moved; a particle that crosses a cell face is; removing the last particles moves nothing."""
+    rng = np.random.default_rng(2)
+    pos = rng.uniform(0.0, 5.0 * RE, (3, 200)).astype(np.float32)
+    search = neighbours.CellSearch(RE, np.zeros(3))
+    fate = np.zeros(200, np.int8)
+    kept, moved = search.sort(pos, 200, fate)
+    assert kept == 200 and moved
+    pos = np.ascontiguousarray(pos[:, search.order[:200]])
+    assert search.sort(pos, 200, fate) == (200, False)
+    nudged = pos.copy()
+    nudged[:, 0] += 1e-3 * RE  # stays inside its cell unless it sits at a face
+    inside = np.all(np.floor(nudged / RE) == np.floor(pos / RE), axis=0)
+    assert inside[0] and search.sort(nudged, 200, fate) == (200, False)
+    assert np.any(np.floor(pos[:, 0] / RE) != np.floor(pos[:, -1] / RE))
+    pos[:, 0] = pos[:, -1]  # particle 0 moves into the last particle's cell
+    assert search.sort(pos, 200, fate)[1]
+    fate[-5:] = kernels.BASIN
+    assert search.sort(np.ascontiguousarray(pos[:, search.order[:200]]), 200, fate) == (195, False)
+
+
+def test_signed_distance_sample_and_its_gradient():
+    """numerics.sample_scalar_gradient: the value is sample_scalar's (clamped), and the gradient is the
+    derivative of the trilinear interpolant (central differences inside a cell, tolerance 1e-9), that of
+    the outer cell beyond the outer centres, and 0 along an axis of one centre."""
+    from kegon.framework import numerics
+    rng = np.random.default_rng(4)
+    field = rng.normal(size=(4, 5, 3))
+    lo, inv_h = np.array([1.0, -2.0, 0.5]), np.array([2.0, 1.0, 4.0])
+    for p in rng.uniform([1.0, -2.0, 0.5], [3.0, 3.0, 1.25], (20, 3)):
+        v, gx, gy, gz = numerics.sample_scalar_gradient(field, *p, lo, inv_h)
+        assert v == pytest.approx(numerics.sample_scalar(field, *p, lo, inv_h, True), abs=1e-12)
+        s = (p - lo) * inv_h - 0.5
+        if np.all((s > 0) & (s < np.array(field.shape) - 1)):   # inside the centres: a smooth polynomial
+            for a, g in enumerate((gx, gy, gz)):
+                e = np.zeros(3)
+                e[a] = 1e-6 / inv_h[a]
+                up = numerics.sample_scalar(field, *(p + e), lo, inv_h, True)
+                down = numerics.sample_scalar(field, *(p - e), lo, inv_h, True)
+                assert g == pytest.approx((up - down) / (2 * e[a]), abs=1e-6 * (1 + abs(g)))
+    beyond = numerics.sample_scalar_gradient(field, 0.0, -3.0, 0.0, lo, inv_h)   # below every first centre
+    inside = numerics.sample_scalar_gradient(field, lo[0] + 0.5 / inv_h[0], lo[1] + 0.5 / inv_h[1],
+                                             lo[2] + 0.5 / inv_h[2], lo, inv_h)
+    assert beyond[0] == pytest.approx(field[0, 0, 0]) and beyond[1:] == pytest.approx(inside[1:])
+    flat = numerics.sample_scalar_gradient(field[:, :, :1], 2.0, 0.0, 0.7, lo, inv_h)
+    assert flat[3] == 0.0 and flat[1] != 0.0

@@ -1,0 +1,261 @@
+"""The stream's neighbour search: particles sorted by cell, and for each occupied cell the particles that
+may lie within r_e of one of its own (its *candidates*), found once per step and read by both pair
+passes (density, then forces).
+
+Cells are cubes of side r_e on a lattice anchored at a fixed origin (the domain's corner), so that cell
+faces stay put from step to step. A step's cell grid spans the lattice cells its particles occupy:
+grid cell (i, j, k) is lattice cell ``c_lo + (i, j, k)``, its key is i + nx (j + ny k) (x fastest).
+
+Sorting is a stable counting sort by key. It starts from the previous step's order, so it is the
+identity except for the particles that changed cell; when it is the identity (and none was removed)
+the particle data are not moved at all.
+
+Sorted by key, the 27 cells around a cell are 9 runs of up to 3 consecutive cells, each contiguous in
+memory (:func:`block_run` is the one walk of that neighbourhood). A cell's candidates are the particles
+of those runs that lie within r_e (+1e-5 r_e) of the cell's box: every neighbour of every particle of
+the cell, about 3/4 of the 27 cells' particles. They are stored per occupied cell q, in walk order, at
+``cand[cand_start[q]:cand_start[q] + cand_count[q]]``; ``cand_start`` leaves room for the whole block.
+
+The pair passes copy a cell's candidates into a scratch buffer of their thread (``scratch``, one
+(8, width) float32 block per thread: it stays in the L1 cache) and loop each particle of the cell over
+it: a long, branch-free float32 loop that vectorises. Every particle gathers its own sum in a fixed
+order, so the results do not depend on the thread count.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from numba import njit, prange
+
+from kegon.framework.core import SimulationError
+from kegon.framework.numerics import JIT, twin
+
+SCRATCH_ROWS = 8  # float32 rows per candidate in a pass's scratch buffer (the force pass uses all 8)
+
+
+@njit(inline="always", **JIT)
+def cell_of(key, nx, ny):
+    """(i, j, k) of a cell key."""
+    i = key % nx
+    r = key // nx
+    return i, r % ny, r // ny
+
+
+@njit(inline="always", **JIT)
+def block_run(key, r, cell_start, nx, ny, nz):
+    """[start, end) in sorted order of run r (0..8) of the 27 cells around cell ``key``: the x-run of up
+    to 3 cells at (j + r % 3 − 1, k + r // 3 − 1); an empty range where that row leaves the grid."""
+    i, j, k = cell_of(key, nx, ny)
+    cy = j + r % 3 - 1
+    cz = k + r // 3 - 1
+    if cy < 0 or cy >= ny or cz < 0 or cz >= nz:
+        return 0, 0
+    base = nx * (cy + ny * cz)
+    return cell_start[base + max(i - 1, 0)], cell_start[base + min(i + 1, nx - 1) + 1]
+
+
+@njit(**JIT)
+def cell_range(pos, n, fate, origin, inv_cell, c_lo, c_hi):
+    """Lowest and highest lattice cell (c_lo, c_hi: int64 (3,)) of the kept particles (fate 0) among
+    the first n of ``pos`` (3, capacity); returns how many are kept."""
+    kept = 0
+    for a in range(3):
+        c_lo[a] = 2**62
+        c_hi[a] = -(2**62)
+    for i in range(n):
+        if fate[i] != 0:
+            continue
+        kept += 1
+        for a in range(3):
+            c = int((pos[a, i] - origin[a]) * inv_cell)
+            c_lo[a] = min(c_lo[a], c)
+            c_hi[a] = max(c_hi[a], c)
+    return kept
+
+
+@twin
+def cell_keys(pos, n, fate, origin, inv_cell, c_lo, dims, keys):
+    """Key of each of the first n particles on the step's grid; removed ones (fate ≠ 0) get n_cells."""
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    for i in prange(n):
+        if fate[i] != 0:
+            keys[i] = nx * ny * nz
+            continue
+        ix = min(max(int((pos[0, i] - origin[0]) * inv_cell) - c_lo[0], 0), nx - 1)
+        iy = min(max(int((pos[1, i] - origin[1]) * inv_cell) - c_lo[1], 0), ny - 1)
+        iz = min(max(int((pos[2, i] - origin[2]) * inv_cell) - c_lo[2], 0), nz - 1)
+        keys[i] = ix + nx * (iy + ny * iz)
+
+
+@njit(**JIT)
+def counting_sort(keys, n, n_cells, order, cell_start):
+    """Stable counting sort of the first n keys (0..n_cells, n_cells = removed): ``order`` lists them by
+    cell and ``cell_start[c]`` is the first sorted slot of cell c (n_cells + 3 entries; c = n_cells is
+    where the removed ones start). Returns (kept, moved): moved is False when the kept particles are
+    already in sorted order in front of the removed ones, so that nothing needs to move."""
+    for c in range(n_cells + 3):
+        cell_start[c] = 0
+    for i in range(n):
+        cell_start[keys[i] + 2] += 1
+    for c in range(n_cells + 2):
+        cell_start[c + 1] += cell_start[c]
+    moved = False
+    for i in range(n):  # cell_start[k + 1] is the next free slot of cell k; afterwards the start of k + 1
+        slot = cell_start[keys[i] + 1]
+        order[slot] = i
+        cell_start[keys[i] + 1] = slot + 1
+        moved |= slot != i and keys[i] != n_cells
+    return cell_start[n_cells], moved
+
+
+@njit(**JIT)
+def occupied_cells(cell_start, n_cells, cells):
+    """The keys of the cells holding particles, ascending, into ``cells``; returns their count."""
+    m = 0
+    for c in range(n_cells):
+        if cell_start[c + 1] > cell_start[c]:
+            cells[m] = c
+            m += 1
+    return m
+
+
+@njit(**JIT)
+def candidate_room(cells, n_occ, cell_start, dims, cand_start):
+    """``cand_start`` (n_occ + 1): room for each occupied cell's candidates, the particle count of its 27
+    cells; returns (total room, the largest block)."""
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    cand_start[0] = 0
+    widest = 0
+    for q in range(n_occ):
+        m = 0
+        for r in range(9):
+            a, b = block_run(cells[q], r, cell_start, nx, ny, nz)
+            m += b - a
+        widest = max(widest, m)
+        cand_start[q + 1] = cand_start[q] + m
+    return cand_start[n_occ], widest
+
+
+@twin
+def find_candidates(pos, cells, n_occ, cell_start, dims, box_lo, size, cand_start, cand_count, cand):
+    """Each occupied cell's candidates (module docstring): the particles of its 27 cells closer than
+    size·(1 + 1e-5) to its box [box_lo + (i, j, k) size, + size), in walk order."""
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    reach = size * (1.0 + 1e-5)
+    reach2 = reach * reach
+    for q in prange(n_occ):
+        key = cells[q]
+        i, j, k = cell_of(key, nx, ny)
+        x0 = box_lo[0] + i * size
+        y0 = box_lo[1] + j * size
+        z0 = box_lo[2] + k * size
+        m = cand_start[q]
+        for r in range(9):
+            a, b = block_run(key, r, cell_start, nx, ny, nz)
+            for p in range(a, b):
+                gx = max(x0 - pos[0, p], pos[0, p] - (x0 + size), 0.0)
+                gy = max(y0 - pos[1, p], pos[1, p] - (y0 + size), 0.0)
+                gz = max(z0 - pos[2, p], pos[2, p] - (z0 + size), 0.0)
+                cand[m] = p
+                m += 1 if gx * gx + gy * gy + gz * gz < reach2 else 0
+        cand_count[q] = m - cand_start[q]
+
+
+class CellSearch:
+    """The cell grid, the sort and the candidate lists of one stream (module docstring).
+
+    ``sort`` computes the order of a step (into ``order``), the caller moves its particle data if needed
+    and ``find_candidates`` then builds the lists for the sorted particles; ``lists()`` is what the pair
+    kernels take. Arrays are kept and grown, never reallocated per step.
+    """
+
+    def __init__(self, size: float, origin, max_cells: int = 2**31 - 4):
+        self.size = float(size)
+        self.inv_cell = 1.0 / self.size
+        self.origin = np.asarray(origin, np.float64)
+        self.max_cells = int(max_cells)
+        self.c_lo = np.zeros(3, np.int64)
+        self.c_hi = np.zeros(3, np.int64)
+        self.dims = np.ones(3, np.int64)
+        self.box_lo = self.origin.copy()
+        self.n_cells = 0
+        self.n_occ = 0
+        self.keys = np.zeros(0, np.int32)
+        self.order = np.zeros(0, np.int32)
+        self.cells = np.zeros(0, np.int32)
+        self.cell_start = np.zeros(3, np.int32)
+        self.cand_start = np.zeros(1, np.int64)
+        self.cand_count = np.zeros(0, np.int32)
+        self.cand = np.zeros(0, np.int32)
+        self.scratch = np.zeros((numba.config.NUMBA_NUM_THREADS, SCRATCH_ROWS, 0), np.float32)
+        # The pair kernels pick their scratch block with numba.get_thread_id(). Loaded from numba's cache
+        # into a process whose thread pool has not started, that call crashes (numba 0.68):
+        # get_num_threads() starts the pool.
+        numba.get_num_threads()
+
+    def reserve(self, capacity: int) -> None:
+        """Room for ``capacity`` particles in the per-particle arrays."""
+        if self.keys.shape[0] < capacity:
+            self.keys = np.zeros(capacity, np.int32)
+            self.order = np.zeros(capacity, np.int32)
+            self.cells = np.zeros(capacity, np.int32)
+            self.cand_start = np.zeros(capacity + 1, np.int64)
+            self.cand_count = np.zeros(capacity, np.int32)
+
+    def sort(self, pos, n: int, fate, name: str = "stream") -> tuple[int, bool]:
+        """The step's grid and the sorted order of the first n particles, the removed ones (fate ≠ 0)
+        last: returns (kept, moved) as :func:`counting_sort`."""
+        self.reserve(n)
+        kept = cell_range(pos, n, fate, self.origin, self.inv_cell, self.c_lo, self.c_hi)
+        if kept == 0:
+            self.c_hi[:] = self.c_lo[:] = 0
+        self.dims[:] = self.c_hi - self.c_lo + 1
+        n_cells = int(np.prod(self.dims))
+        if n_cells > self.max_cells:
+            raise SimulationError(f"stream '{name}': the particles span {n_cells} cells of r_e = {self.size:.3g} m; "
+                                  "enlarge spacing or shrink the domain")
+        self.n_cells = n_cells
+        self.box_lo[:] = self.origin + self.c_lo * self.size
+        if self.cell_start.shape[0] < n_cells + 3:
+            self.cell_start = np.zeros(n_cells + 3 + n_cells // 4, np.int32)
+        cell_keys(n, pos, n, fate, self.origin, self.inv_cell, self.c_lo, self.dims, self.keys)
+        kept, moved = counting_sort(self.keys, n, n_cells, self.order, self.cell_start)
+        return kept, moved
+
+    def find_candidates(self, pos, n: int) -> None:
+        """The candidate lists of the n particles (sorted by :meth:`sort`, data moved)."""
+        self.n_occ = occupied_cells(self.cell_start, self.n_cells, self.cells)
+        room, widest = candidate_room(self.cells, self.n_occ, self.cell_start, self.dims, self.cand_start)
+        if self.cand.shape[0] < room:
+            self.cand = np.zeros(room + room // 4, np.int32)
+        if self.scratch.shape[2] < widest:
+            self.scratch = np.zeros((self.scratch.shape[0], SCRATCH_ROWS, widest + widest // 4), np.float32)
+        find_candidates(n, pos, self.cells, self.n_occ, self.cell_start, self.dims, self.box_lo, self.size,
+                        self.cand_start, self.cand_count, self.cand)
+
+    def compile(self, pos, work: int) -> None:
+        """Every kernel of :meth:`sort` and :meth:`find_candidates` on no particles (the builds of the twins
+        for ``work`` items), with this search's arrays: the argument types of a step."""
+        self.reserve(1)
+        cell_range(pos, 0, self.keys.astype(np.int8), self.origin, self.inv_cell, self.c_lo, self.c_hi)
+        cell_keys(work, pos, 0, self.keys.astype(np.int8), self.origin, self.inv_cell, self.c_lo, self.dims,
+                  self.keys)
+        counting_sort(self.keys, 0, 0, self.order, self.cell_start)
+        occupied_cells(self.cell_start, 0, self.cells)
+        candidate_room(self.cells, 0, self.cell_start, self.dims, self.cand_start)
+        find_candidates(work, pos, self.cells, 0, self.cell_start, self.dims, self.box_lo, self.size,
+                        self.cand_start, self.cand_count, self.cand)
+
+    def lists(self) -> tuple:
+        """(cells, n_occ, cell_start, cand_start, cand_count, cand, scratch): the pair kernels' view."""
+        return (self.cells, self.n_occ, self.cell_start, self.cand_start, self.cand_count, self.cand, self.scratch)
+
+    def candidates_total(self) -> int:
+        """Σ over particles of their cell's candidate count: the pair evaluations of one pass."""
+        q = self.n_occ
+        sizes = self.cell_start[self.cells[:q] + 1] - self.cell_start[self.cells[:q]]
+        return int(np.dot(sizes.astype(np.int64), self.cand_count[:q].astype(np.int64)))
+
+
+TWINS = (cell_keys, find_candidates)  # with kernels.TWINS: every stream kernel that can run on threads

@@ -1,0 +1,41 @@
+"""The stream's ports: the terrain in; the parcels, the isolated ones and the impacts on the pool out; with
+``air_coupling: two-way`` also the cloud's grid and air in and the curtain's drag on the air out."""
+
+from __future__ import annotations
+
+from kegon.framework.core import geometry, grid_field, particles
+
+from .params import ISOLATED, MAIN, SURFACE
+
+INPUTS = (geometry("solid", "terrain: signed distance, lip, pool level"),)
+OUTPUTS = (
+    particles("water_id", "1", group="water", dtype="int64", description="stable parcel id"),
+    particles("water_position", "m", group="water", vector=True, dtype="float32", view="points",
+              color_by="water_class"),
+    particles("water_velocity", "m s-1", group="water", vector=True, dtype="float32"),
+    particles("water_density", "kg m-3", group="water", dtype="float32", description="eq 11"),
+    particles("water_class", "1", group="water", dtype="int8",
+              description="eqs 1-3: 0 main, 1 free surface, 2 isolated",
+              attrs={"flag_values": (MAIN, SURFACE, ISOLATED), "flag_meanings": "main free_surface isolated"}),
+    particles("isolated_id", "1", group="isolated", dtype="int64"),
+    particles("isolated_position", "m", group="isolated", vector=True, dtype="float32", view="points"),
+    particles("isolated_velocity", "m s-1", group="isolated", vector=True, dtype="float32"),
+    particles("isolated_mass", "kg", group="isolated", dtype="float32", description="water mass of the parcel"),
+    particles("impact_position", "m", group="impacts", vector=True, dtype="float32", view="points",
+              description="where a parcel reached the pool this window (on the removal level)"),
+    particles("impact_velocity", "m s-1", group="impacts", vector=True, dtype="float32",
+              description="its velocity as it reached the pool"),
+    particles("impact_mass", "kg", group="impacts", dtype="float32", description="its water mass"),
+)
+COUPLING_INPUTS = (
+    geometry("cloud_grid", "the cloud's grid: air_velocity lives there and curtain_drag is deposited there"),
+    grid_field("air_velocity", "m s-1", vector=True, lag=True, initial=0.0, required=False,
+               description="u_a of eq 16 at the cloud's cell centres (still air when not connected)"),
+)
+COUPLING_OUTPUTS = (
+    grid_field("curtain_drag", "N m-3", vector=True, long_name="force of the falling water on the air per volume",
+               description="the reaction of eq 16, averaged over the window"),
+    grid_field("curtain_drag_rate", "kg m-3 s-1", long_name="sensitivity of curtain_drag to the air velocity",
+               description="Σ m 2 k_d |u − u_a| / V: the cloud applies curtain_drag implicitly with it"),
+)
+
