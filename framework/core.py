@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import time
 from collections.abc import Mapping
 from typing import Any, ClassVar, Protocol, runtime_checkable
 
@@ -314,6 +315,24 @@ def readonly(array: Any, copy: bool = True) -> np.ndarray:
     return out
 
 
+class PhaseTimer:
+    """Wall seconds per phase of the step, accumulated: ``with timer("density"): ...`` (phases do not nest)."""
+
+    def __init__(self):
+        self.seconds: dict[str, float] = {}
+        self._name, self._t0 = "", 0.0
+
+    def __call__(self, name: str) -> PhaseTimer:
+        self._name = name
+        return self
+
+    def __enter__(self):
+        self._t0 = time.perf_counter()
+
+    def __exit__(self, *exc):
+        self.seconds[self._name] = self.seconds.get(self._name, 0.0) + time.perf_counter() - self._t0
+
+
 class Component:
     """Base class of every component. Subclasses set the class attributes and override the lifecycle.
 
@@ -386,6 +405,11 @@ class Component:
 
     def diagnostics(self) -> dict[str, float]:
         """Scalars describing the last window (residuals, iterations, counts): recorded per window."""
+        return {}
+
+    def timings(self) -> dict[str, float]:
+        """Wall seconds spent in each phase of the step since setup (a :class:`PhaseTimer`'s totals),
+        for the component's benchmark. Default: none."""
         return {}
 
     def terminate(self) -> None:

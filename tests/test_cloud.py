@@ -483,3 +483,43 @@ def test_spray_velocity_rate_is_the_same_relaxation_for_any_window():
         values.append(w[7, 5, 7])
     assert values[0] == pytest.approx(2.0 * (1 - math.exp(-0.6)), rel=1e-12)
     assert values[1] == pytest.approx(values[0], rel=1e-12)
+
+
+def test_compile_loads_every_kernel_a_step_calls_and_leaves_the_state():
+    """After compile(), steps with spray, buoyancy and both drags load no further kernel (nothing
+    compiles mid-run), and compile() leaves the state as it was. 32³ runs the parallel builds on the
+    fine grid and the serial ones on the multigrid's coarse levels. In a fresh process, so that
+    kernels other tests loaded cannot hide one that compile() misses."""
+    import subprocess
+    import sys
+    import textwrap
+
+    script = textwrap.dedent("""
+        import numpy as np
+        from kegon.framework import numerics
+        from kegon.framework.testing import loaded_kernels
+        from kegon.components.cloud import advection_kernels, kernels, pressure_kernels
+        from kegon.components.cloud.bench import make, scene_inputs
+
+        for advection in ("semi-lagrangian", "maccormack"):
+            comp = make(32, advection=advection)
+            state = comp.get_state()
+            comp.compile()
+            after = comp.get_state()
+            assert all(np.array_equal(a, b) for a, b in zip(state["faces"], after["faces"]))
+            assert np.array_equal(state["density"], after["density"]) and comp.timings() == {}
+            modules = (advection_kernels, kernels, pressure_kernels, numerics)
+            before = loaded_kernels(*modules)
+            values = scene_inputs(comp.grid)
+            push = np.zeros((*comp.grid.shape, 3))
+            push[10:20, 10:20, 5:25, 2] = -1.0      # N m-3, downward, where the curtain falls
+            values.update(spray_drag=0.1 * push, curtain_drag=push, curtain_drag_rate=np.full(comp.grid.shape, 0.5))
+            for k in range(3):
+                comp.set_inputs(values)
+                comp.do_step(0.05 * k, 0.05)
+            assert comp.diagnostics()["pressure_iterations"] > 0
+            loaded = loaded_kernels(*modules)
+            assert loaded == before, {k: (before.get(k), v) for k, v in loaded.items() if before.get(k) != v}
+    """)
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=900)
+    assert out.returncode == 0, out.stderr[-3000:]

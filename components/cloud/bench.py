@@ -2,6 +2,7 @@
 
     kegon bench cloud --grid 80 --steps 10 --pressure mgpcg [--json]
     kegon bench cloud --all-solvers [--grids 40 80 128]     # each pressure solver: time, iterations, residual
+    kegon bench cloud --scaling [--grids 40 80 128]         # the step per voxel on each grid
 
 The scene (built here, so the benchmark needs no other component): a 200 x 100 x 100 m box with the
 wall at low x, a floor slab, and a rock block in front of the basin; spray rising at the foot of the
@@ -81,7 +82,10 @@ def run_steps(n: int, steps: int, warmup: int = 2, dt: float = 0.05, **params) -
     comp = make(n, **params)
     values = scene_inputs(comp.grid)
     times, diags = [], []
+    comp.compile()
     for k in range(warmup + steps):
+        if k == warmup:
+            phases0 = comp.timings()
         comp.set_inputs(values)
         start = time.perf_counter()
         comp.do_step(k * dt, dt)
@@ -98,6 +102,8 @@ def run_steps(n: int, steps: int, warmup: int = 2, dt: float = 0.05, **params) -
         "max_pressure_residual": max(d["pressure_residual"] for d in diags),
         "max_divergence": max(d["max_divergence"] for d in diags),
         "cloud_mass": diags[-1]["cloud_mass"],
+        "ns_per_voxel": 1e9 * statistics.median(times) / comp.density.size,
+        "phase_mean_s": {k: (v - phases0.get(k, 0.0)) / steps for k, v in comp.timings().items()},
     }
 
 
@@ -135,7 +141,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tolerance", type=float, default=1e-5, help="relative pressure residual")
     ap.add_argument("--max-iterations", type=int, default=1000, help="pressure iteration cap")
     ap.add_argument("--all-solvers", action="store_true", help="table of every pressure solver")
-    ap.add_argument("--grids", type=int, nargs="+", default=[40, 80, 128], help="grids of --all-solvers")
+    ap.add_argument("--grids", type=int, nargs="+", default=[40, 80, 128],
+                    help="grids of --all-solvers and --scaling")
+    ap.add_argument("--scaling", action="store_true", help="the step on each of --grids: ns per voxel")
     ap.add_argument("--repeats", type=int, default=3, help="repeats of each solve in --all-solvers")
     ap.add_argument("--threads", type=int, default=None, help="numba threads (default: all)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
@@ -159,6 +167,20 @@ def main(argv: list[str] | None = None) -> int:
                       f"{r['residual']:>10.2e}  {'yes' if r['converged'] else 'no (cap ' + str(r['cap']) + ')'}")
         return 0
 
+    if args.scaling:
+        rows = [run_steps(n, args.steps, pressure_solver=args.pressure, advection=args.advection,
+                          pressure_tolerance=args.tolerance, pressure_max_iterations=args.max_iterations)
+                for n in args.grids]
+        if args.json:
+            print(json.dumps({"threads": threads, "scaling": rows}))
+        else:
+            print(f"cloud.stable-fluids, {args.advection}, pressure {args.pressure}, {threads} threads")
+            print(f"{'grid':>6} {'median step [s]':>16} {'ns per voxel':>13} {'iterations':>11}")
+            for r in rows:
+                print(f"{r['grid']:>5}³ {r['median_step_s']:>16.4f} {r['ns_per_voxel']:>13.1f} "
+                      f"{r['median_pressure_iterations']:>11.0f}")
+        return 0
+
     result = run_steps(args.grid, args.steps, pressure_solver=args.pressure, advection=args.advection,
                        pressure_tolerance=args.tolerance, pressure_max_iterations=args.max_iterations)
     result["threads"] = threads
@@ -171,6 +193,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  pressure         {result['median_pressure_iterations']:.0f} iterations (median), "
               f"residual ≤ {result['max_pressure_residual']:.2e}")
         print(f"  max |div u|      {result['max_divergence']:.2e} s-1 after projection")
+        print(f"  per voxel        {result['ns_per_voxel']:.1f} ns (median step / voxels)")
+        print("  phases (mean s)  " + ", ".join(f"{k} {v:.4f}" for k, v in result["phase_mean_s"].items()))
     return 0
 
 

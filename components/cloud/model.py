@@ -67,8 +67,8 @@ import numba
 import numpy as np
 from pydantic import field_validator, model_validator
 
-from kegon.framework.core import (Component, Grid, Parameters, SimulationError, geometry, grid_field,
-                                  param, readonly)
+from kegon.framework.core import (Component, Grid, Parameters, PhaseTimer, SimulationError, geometry,
+                                  grid_field, param, readonly)
 
 from . import advection_kernels as A
 from . import kernels as K
@@ -187,6 +187,8 @@ class StableFluidsCloud(Component):
         self.dv = np.zeros((*self.mac.shape, 3))
         self.has_spray = False
         self.has_buoyancy = False
+        self.spray_box = (np.zeros(3, np.int64), np.zeros(3, np.int64))  # the box of spray voxels
+        self.timer = PhaseTimer()
         self._reset_window()
 
     def _reset_window(self):
@@ -245,10 +247,37 @@ class StableFluidsCloud(Component):
             numba.set_num_threads(previous)
 
     def _step(self, t, dt):
-        """The paper's six steps on the air, then B4–B5 on the cloud."""
-        p, g = self.params, self.mac
-        u = self.faces
-        # step 1 (u0): the water's push on the air, and the paper's spray velocity rule if asked for
+        """The paper's six steps on the air, then B4–B5 on the cloud, each timed (:meth:`timings`)."""
+        timer = self.timer
+        with timer("forces"):      # steps 1–2: the water's push, buoyancy
+            self._add_forces(dt)
+        with timer("advect"):      # step 3: self-advection
+            self._advect_air(dt)
+        with timer("diffuse"):     # step 4: implicit viscosity
+            visc = self._diffuse(dt)
+        with timer("project"):     # steps 5–6: pressure solve and projection
+            solve, div_before, div_after = self._project(t)
+        with timer("cloud"):       # B4–B5: the cloud carried, removed, raised to β n at the spray
+            self._carry_cloud(t, dt)
+        h = min(self.grid.spacing)
+        speed = self.projector.max_speed  # max |u| over the faces, from the projection's pass
+        self.last = {
+            "pressure_iterations": float(solve.iterations),
+            "pressure_residual": float(solve.residual),
+            "pressure_converged": float(solve.converged),
+            "max_divergence": div_after,
+            "max_divergence_before_projection": div_before,
+            "viscosity_skipped": float(visc.skipped),
+            "viscosity_iterations": float(visc.iterations),
+            "viscosity_residual": float(visc.residual),
+            "max_speed": speed,
+            "cfl": speed * dt / h,
+        }
+
+    def _add_forces(self, dt):
+        """Steps 1–2: u1 = u + f dt, f the water's push (and the paper's spray velocity rule if asked
+        for), then the buoyancy of eq 31 on the z faces."""
+        p, g, u = self.params, self.mac, self.faces
         if self.forces:
             self._push(u, dt)
         if self.has_spray and p.spray_velocity_rate > 0:
@@ -256,19 +285,25 @@ class StableFluidsCloud(Component):
             for axis in range(3):
                 K.blend_spray_velocity(u[axis].size, u[axis], axis, self.count, self.spray, weight, g.open[axis],
                                        *self.spray_box)
-        # step 2 (eq 31): buoyancy of the air density difference, added to f
         if self.has_buoyancy:
             K.add_vertical_force(u[2].size, u[2], self.accel, dt, g.open[2])
-        # step 3: self-advection u2(x) = u1(x - u1 dt)
-        nxt = self.faces_next
+
+    def _advect_air(self, dt):
+        """Step 3: u2(x) = u1(x - u1 dt), closed faces 0."""
+        u, nxt = self.faces, self.faces_next
         for axis in range(3):
-            self.advector(u[axis], FACE[axis], u, dt, nxt[axis], mask=g.open[axis])  # closed faces: 0
+            self.advector(u[axis], FACE[axis], u, dt, nxt[axis], mask=self.mac.open[axis])
         self.faces, self.faces_next = nxt, u
-        u = self.faces
-        # step 4: implicit viscosity (1 - ν dt ∇²) u3 = u2
-        visc = diffuse(g, u, p.viscosity, dt, skip_below=p.viscosity_skip, tol=p.viscosity_tolerance,
-                       max_iterations=p.viscosity_max_iterations)
-        # steps 5–6 (eq 28): pressure Poisson solve and projection u4 = u3 - ∇φ
+
+    def _diffuse(self, dt):
+        """Step 4: (1 - ν dt ∇²) u3 = u2."""
+        p = self.params
+        return diffuse(self.mac, self.faces, p.viscosity, dt, skip_below=p.viscosity_skip,
+                       tol=p.viscosity_tolerance, max_iterations=p.viscosity_max_iterations)
+
+    def _project(self, t):
+        """Steps 5–6 (eq 28): A φ = -∇·u3, u4 = u3 - ∇φ. Returns the solve and max |∇·u| before and after."""
+        p, u = self.params, self.faces
         solve = self.projector(u, p.pressure_solver, p.pressure_tolerance, p.pressure_max_iterations,
                                warm_start=p.warm_start)
         if not math.isfinite(solve.residual):
@@ -279,10 +314,12 @@ class StableFluidsCloud(Component):
                 f"{self.name}: pressure_solver={p.pressure_solver!r} stopped after {solve.iterations} "
                 f"iterations at relative residual {solve.residual:.3g} > pressure_tolerance="
                 f"{p.pressure_tolerance:g}; raise pressure_max_iterations or use 'mgpcg'")
-        div_before = self.projector.divergence_before  # computed with the right-hand side
-        div_after = self.projector.max_divergence(u)
+        return solve, self.projector.divergence_before, self.projector.max_divergence(u)
 
-        # B4–B5: the cloud is carried by the divergence-free air, leaves through the box, decays
+    def _carry_cloud(self, t, dt):
+        """B4–B5: D_c carried by the divergence-free air (leaving through the box faces), removed at
+        1/cloud_lifetime, and raised to β n where the spray is (eq 20); every term into the budget."""
+        p, g, u = self.params, self.mac, self.faces
         volume = self.grid.cell_volume
         mass_before = self.mass()
         outflow = min(A.boundary_outflow(self.density.size, self.density, *u, *self.grid.spacing, dt), mass_before)
@@ -298,33 +335,17 @@ class StableFluidsCloud(Component):
             error = mass_advected - (mass_before - outflow)
         factor = 1.0 if p.cloud_lifetime is None else math.exp(-dt / p.cloud_lifetime)
         removed = K.decay(self.density.size, self.density.ravel(), factor, p.density_floor) * volume
-        # eq 20: D_c = β n where the spray is
         added = 0.0
-        if self.has_spray:
+        if self.has_spray:  # eq 20: D_c = β n where the spray is
             added = K.raise_to_source(self.density.size, self.density, self.count, p.beta, g.fluid) * volume
         if not math.isfinite(self.mass()):
             raise SimulationError(f"{self.name}: the cloud density became non-finite at t={t:.4g} s")
-
         w = self.window_terms
         w["source"] += added
         w["outflow"] += outflow
         w["decay"] += removed
         w["correction"] = correction
         w["advection_error"] += error
-        h = min(self.grid.spacing)
-        speed = self.projector.max_speed  # max |u| over the faces, from the projection's pass
-        self.last = {
-            "pressure_iterations": float(solve.iterations),
-            "pressure_residual": float(solve.residual),
-            "pressure_converged": float(solve.converged),
-            "max_divergence": div_after,
-            "max_divergence_before_projection": div_before,
-            "viscosity_skipped": float(visc.skipped),
-            "viscosity_iterations": float(visc.iterations),
-            "viscosity_residual": float(visc.residual),
-            "max_speed": speed,
-            "cfl": speed * dt / h,
-        }
 
     def _push(self, u, dt):
         """Δu = dt (f_spray / ρ + f_curtain / (ρ + K dt)) per cell, shared by the cell's faces."""
@@ -374,3 +395,30 @@ class StableFluidsCloud(Component):
 
     def max_dt(self):
         return None  # unconditionally stable (semi-Lagrangian advection, implicit viscosity)
+
+    def timings(self):
+        """Wall seconds per phase since setup: forces (steps 1–2), advect (3), diffuse (4), project
+        (5–6), cloud (B4–B5)."""
+        return dict(self.timer.seconds)
+
+    def compile(self):
+        """One step of a window with every forcing present but zero (so that each branch's kernels
+        load, on this grid, hence with the builds the run uses), then the state as it was."""
+        saved = self.get_state()
+        held = (self.forces, self.count, self.has_spray, self.spray_box, self.accel, self.has_buoyancy,
+                self.window_terms, self.last)
+        zero = np.zeros((*self.mac.shape, 3))
+        self.forces = {"spray_drag": zero, "curtain_drag": zero}
+        self.count, self.has_spray = np.zeros(self.mac.shape), True
+        self.spray_box = (np.zeros(3, np.int64), np.array(self.mac.shape, np.int64))
+        # a buoyancy with divergence (a checkerboard), so that the pressure solve iterates
+        i, j, k = np.indices(self.mac.shape)
+        self.accel, self.has_buoyancy = 1e-3 * ((i + j + k) % 2), True
+        self.density[...] = self.mac.fluid  # a cloud to carry, rescale and decay
+        try:
+            self.do_step(self.context.t_start, self.context.window)
+        finally:
+            (self.forces, self.count, self.has_spray, self.spray_box, self.accel, self.has_buoyancy,
+             self.window_terms, self.last) = held
+            self.set_state(saved)
+            self.timer = PhaseTimer()

@@ -5,11 +5,10 @@ Subclasses provide the accelerations (``_accelerations``) and the signal speed o
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 
-from kegon.framework.core import GRAVITY, Component, Grid, ScenarioError, SimulationError, readonly
+from kegon.framework.core import GRAVITY, Component, Grid, PhaseTimer, ScenarioError, SimulationError, readonly
 from kegon.framework.numerics import PARALLEL_FROM
 
 from . import emission, kernels, ports
@@ -18,24 +17,6 @@ from .params import ISOLATED, MAIN, SURFACE, StreamParameters
 from .store import FIELDS, ParcelStore
 
 _F32 = np.float32
-
-
-class PhaseTimer:
-    """Wall seconds per phase of the step, accumulated: ``with timer("density"): ...`` (phases do not nest)."""
-
-    def __init__(self):
-        self.seconds: dict[str, float] = {}
-        self._name, self._t0 = "", 0.0
-
-    def __call__(self, name: str) -> PhaseTimer:
-        self._name = name
-        return self
-
-    def __enter__(self):
-        self._t0 = time.perf_counter()
-
-    def __exit__(self, *exc):
-        self.seconds[self._name] = self.seconds.get(self._name, 0.0) + time.perf_counter() - self._t0
 
 
 def _live(name):
