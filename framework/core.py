@@ -21,6 +21,18 @@ bit-identically (rollback for implicit coupling, checkpoints for resume), the ra
 The state is plain data (:mod:`kegon.framework.statedata`: dicts, lists and tuples of numpy arrays,
 numbers, strings, bytes), since checkpoints hold no pickled objects.
 
+Layout of a component package (``components/<kind>/``): ``model.py`` holds the component class and its
+algorithm, reading like the paper; ``params.py`` and ``ports.py`` hold its parameters and ports where they
+are long; ``kernels.py`` (and ``*_kernels.py``) hold the numba kernels: pure functions of arrays and
+scalars, every constant an argument, built with :mod:`kegon.framework.numerics`' flags and twins; ``bench.py``
+is its ``kegon bench`` entry. ``__init__.py`` only re-exports the public names.
+
+Inputs: the base :meth:`Component.set_inputs` keeps the latest value of every port in ``input_values``
+(a port absent from a window's values keeps its last value). A component that converts an input (dtype,
+mask, a shape check against its grid) overrides ``set_inputs``, calls ``super().set_inputs(values)`` and
+converts there, once per window; ``do_step`` reads ``input_values`` or those converted arrays, never the
+scheduler's.
+
 Conventions: SI units written CF/UDUNITS style (``"m s-1"``, ``"kg m-3"``, ``"1"`` for dimensionless);
 z up, gravity (0, 0, -9.81); the wall behind the fall at low x. Dimension names: ``"xyz"`` is a vector
 component of size 3; ``"particle"`` is a particle index (its size varies); ``"x", "y", "z"`` are the

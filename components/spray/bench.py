@@ -23,7 +23,6 @@ import time
 
 import numba
 import numpy as np
-
 from kegon.framework.core import Context, Grid
 
 from . import DragParticleSpray

@@ -20,9 +20,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
-
 from kegon.framework.numerics import JIT
+from numba import njit
 
 MORRISON = 0
 CONSTANT = 1

@@ -37,9 +37,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
-
 from kegon.framework.numerics import JIT, flat_cell, sample_scalar, sample_vector, twin
+from numba import njit, prange
 
 from .drag import relaxation_rate
 
