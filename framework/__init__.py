@@ -3,11 +3,11 @@
 import os as _os
 
 # numba's OpenMP threads busy-wait between parallel regions by default; on a shared 2-core machine that
-# waiting took 3x the cloud's step time under load (measured). Passive waiting costs nothing when idle.
+# waiting multiplies the step time under load. Passive waiting costs nothing when idle.
 # Set before numba starts its thread pool; an explicit setting in the environment wins.
 _os.environ.setdefault("OMP_WAIT_POLICY", "passive")
 # numba takes TBB when a libtbb is on the system (Debian's OpenVDB brings one): its workers spin in
-# sched_yield, a launch cost 1.5 ms under load and the process span for minutes at exit (measured).
+# sched_yield: launches are slow under load and the process can spin for minutes at exit.
 # OpenMP is the layer these settings and kegon's timings are for; an explicit setting wins.
 _os.environ.setdefault("NUMBA_THREADING_LAYER", "omp")
 if "numba" in __import__("sys").modules:  # imported before kegon: its configuration was read already

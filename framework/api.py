@@ -22,6 +22,7 @@ import socket
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +32,7 @@ import yaml
 from . import checkpoint, registry, rundir
 from . import scenario as scen
 from .checkpoint import Checkpointer
-from .core import Context, Interrupted, KegonError, Parameters, ScenarioError, SimulationError
+from .core import Context, Interrupted, KegonError, KegonWarning, Parameters, ScenarioError, SimulationError
 from .graph import Node, Plan, build_plan
 from .interrupt import stop_on_signals
 from .output import DiagnosticsCSV, NetCDFWriter, Progress, write_summary
@@ -223,7 +224,7 @@ def _summary(run_dir: Path, sim: Simulation, status: str, wall: float, error: st
     except OSError as exc:
         if status == "completed":
             raise SimulationError(f"{rundir.os_error_text(exc)}; every frame and the checkpoint are written") from None
-        print(f"kegon: warning: {rundir.os_error_text(exc)}", file=sys.stderr)
+        warnings.warn(rundir.os_error_text(exc), KegonWarning, stacklevel=2)
 
 
 def _execute(setup: Setup, run_dir: Path, shown: Path, observers: list, state: dict | None,
@@ -269,7 +270,7 @@ def _export_after_run(setup: Setup, run_dir: Path) -> None:
     try:
         export(run_dir, formats)
     except KegonError as exc:
-        print(f"warning: output.export failed (the run itself completed): {exc}", file=sys.stderr)
+        warnings.warn(f"output.export failed (the run itself completed): {exc}", KegonWarning, stacklevel=2)
 
 
 def run(setup: Setup | str | Path | dict | None = None, *, out: str | Path | None = None,
@@ -329,9 +330,9 @@ def resume(run_dir: str | Path, *, progress: bool = True, rerun: bool | None = N
                 print(f"kegon: {shown} is already complete; nothing to resume", file=sys.stderr)
             return Results(shown)
         if state["threads"] != _threads():
-            print(f"warning: the checkpoint was written with {state['threads']} numba threads, this process "
-                  f"has {_threads()}; results may differ in the last digits "
-                  f"(set NUMBA_NUM_THREADS={state['threads']})", file=sys.stderr)
+            warnings.warn(f"the checkpoint was written with {state['threads']} numba threads, this process "
+                          f"has {_threads()}; results may differ in the last digits "
+                          f"(set NUMBA_NUM_THREADS={state['threads']})", KegonWarning, stacklevel=2)
         _tidy(shown)
         run_dir = shown.absolute()
         obs = observers_for(setup, run_dir, rerun=marker.get("rerun", True) if rerun is None else rerun,

@@ -23,15 +23,15 @@ from __future__ import annotations
 import hashlib
 import json
 import re
-import sys
 import time
+import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from . import statedata
-from .core import ScenarioError, SimulationError, StateUnavailable
+from .core import KegonWarning, ScenarioError, SimulationError, StateUnavailable
 from .rundir import MARKER, PROVENANCE, SCENARIO, atomic_write, os_error_text
 from .scheduler import Observer, Simulation
 
@@ -296,7 +296,7 @@ class Checkpointer(Observer):
         try:
             state = sim.get_state()
         except StateUnavailable as exc:
-            print(f"warning: no checkpoints for this run (it cannot be resumed): {exc}", file=sys.stderr)
+            warnings.warn(f"no checkpoints for this run (it cannot be resumed): {exc}", KegonWarning, stacklevel=2)
             self.enabled = False
             return None
         try:

@@ -12,11 +12,12 @@ import argparse
 import json
 import os
 import sys
+import warnings
 from importlib.metadata import entry_points
 
 from . import api, registry
 from . import scenario as scen
-from .core import DataKind, KegonError, ScenarioError, SimulationError
+from .core import DataKind, KegonError, KegonWarning, ScenarioError, SimulationError
 from .schema import numeric
 from .text import first_paragraph, plain
 
@@ -211,8 +212,20 @@ def cmd_bench(a) -> int:
     return int(benches[a.name].load()(list(a.args)) or 0)
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    """kegon's own warnings as one line for the user; others as Python prints them."""
+    if issubclass(category, KegonWarning):
+        print(f"kegon: warning: {message}", file=sys.stderr if file is None else file)
+    else:
+        _python_showwarning(message, category, filename, lineno, file, line)
+
+
+_python_showwarning = warnings.showwarning
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    warnings.showwarning = _show_warning
     extra = _commands()
     if argv and argv[0] in extra:
         try:

@@ -69,6 +69,11 @@ class SimulationError(KegonError):
     """A failure during a run: names the component, the step and what to change."""
 
 
+class KegonWarning(UserWarning):
+    """Something the user should know that does not stop the work (issued with ``warnings.warn``; the CLI
+    prints it as ``kegon: warning: ...``)."""
+
+
 class StateUnavailable(SimulationError):
     """A component cannot save or restore its state: no rollback, no checkpoint."""
 

@@ -150,3 +150,20 @@ def test_fmu_scenario_runs_end_to_end_from_the_cli(lag_fmu, tmp_path):
     import xarray as xr
     y = xr.open_dataset(tmp_path / "run" / "fields.nc", group="lag")["y"].values
     assert y[-1] == pytest.approx(1 - np.exp(-2.0), abs=1e-12)
+
+
+def test_kegon_warnings_print_as_one_line_others_as_python_does(capsys, monkeypatch):
+    import warnings
+
+    from kegon.framework import cli
+    from kegon.framework.core import KegonWarning
+
+    others = []
+    monkeypatch.setattr(cli, "_python_showwarning", lambda message, category, *rest: others.append(category))
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        warnings.showwarning = cli._show_warning
+        warnings.warn("the checkpoint was written with 4 numba threads", KegonWarning, stacklevel=1)
+        warnings.warn("something else", DeprecationWarning, stacklevel=1)
+    assert capsys.readouterr().err == "kegon: warning: the checkpoint was written with 4 numba threads\n"
+    assert others == [DeprecationWarning]

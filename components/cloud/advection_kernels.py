@@ -96,7 +96,7 @@ def _node_sample(q, i, j, k, dx, dy, dz):
     """q averaged onto a grid node of another staggering (offsets dx, dy, dz as in :func:`_pair`).
 
     Separably, axis by axis, reading only the distinct samples (1, 2 or 4 on a MAC grid instead of
-    8 with repeats: measured 12-25 % off the advection at 80³)."""
+    8 with repeats; ``kegon bench cloud`` times the advection phase)."""
     nx, ny, nz = q.shape
     i0, i1 = _pair(np.int64(i), dx, nx)
     j0, j1 = _pair(np.int64(j), dy, ny)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import os
 
 # On a shared machine OpenMP's default busy-waiting makes every parallel launch wait for a descheduled
-# thread (measured: 0.78 s per 80³ step active against 0.26 s passive, 2 threads, load ≈ 3). Set before
+# thread (several times slower under load). Set before
 # numba starts its OpenMP pool; an explicit setting in the environment wins.
 os.environ.setdefault("OMP_WAIT_POLICY", "passive")
 

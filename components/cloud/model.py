@@ -45,8 +45,7 @@ reported (``advection_mass_correction``).
 Precision: float64 inside (the pressure solve must reach relative residuals well below float32's
 reach), except the multigrid preconditioner of mgpcg (float32: CG in float64 still reaches the
 tolerance, and float32 kernels with float32 constants vectorise twice as wide), float32 on the
-output ports. Memory: about 45 float64 arrays of the grid, measured 230 MB at 80³ semi-Lagrangian,
-280 MB MacCormack (before the multigrid went float32, which saves about 15 MB by count).
+output ports. Memory: about 45 float64 arrays of the grid (more with MacCormack).
 
 Speed: one numba kernel per operator (``kernels``), parallel over x-planes; multigrid levels below
 40k cells run serial builds of the same kernels. The multigrid preconditioner runs in float32 with

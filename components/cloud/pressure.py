@@ -24,7 +24,7 @@ from . import pressure_kernels as K
 CHECK_EVERY = 10  # sweeps between residual checks of the stationary solvers (jacobi, sor)
 # The multigrid preconditioner runs in float32: it only has to be a fixed symmetric positive operator
 # (CG in float64 reaches the tolerance either way), and with the couplings passed as float32 too the
-# smoother and residual vectorise twice as wide (measured: the V-cycle at 80³ about 2x faster).
+# smoother and residual vectorise twice as wide (the project phase of ``kegon bench cloud``).
 MG_DTYPE = np.float32
 
 
@@ -97,9 +97,8 @@ def _coarse_ghosts(ghost_open: np.ndarray, fluid: np.ndarray, factors, coarse_sh
 
     Without it a coarse cell that merges fluid with a solid floor or wall lying on the box boundary
     would see the open (Dirichlet) boundary where the fine grid has a closed (Neumann) one, and the
-    coarse correction would be wrong for the smoothest errors (measured on the bench scene at 80³,
-    mgpcg from zero to 1e-5: 9 instead of 10 iterations for a random right-hand side, 12 instead
-    of 14 for a constant one)."""
+    coarse correction would be wrong for the smoothest errors: mgpcg would need more iterations
+    (``kegon bench cloud --all-solvers`` reports them)."""
     o = np.asarray(ghost_open, float).copy()
     o[1:-1, 1:-1, 1:-1] = fluid
     fx, fy, fz = factors
@@ -129,9 +128,8 @@ def coarsening_factors(shape, spacing) -> tuple[int, int, int]:
     An axis is coarsened when its spacing is within √2 of the finest one (and it has cells to
     spare), so that the coarse grids approach equal spacings: a point smoother damps the error only
     along the strongly coupled (finely spaced) axes, and coarsening those alone keeps the coarse
-    correction effective (measured on the bench scene, 80³ over 200 x 100 x 100 m, to 1e-5 from zero:
-    10 instead of 13 mgpcg iterations for a random right-hand side, 14 instead of 19 for a constant
-    one; 8.6 instead of 10.9 per warm-started bench step).
+    correction effective: fewer mgpcg iterations on anisotropic grids such as the bench scene's
+    (``kegon bench cloud --all-solvers``).
     """
     finest = min(spacing)
     return tuple(2 if (h <= math.sqrt(2.0) * finest and n > 1) else 1 for n, h in zip(shape, spacing))
