@@ -24,19 +24,21 @@ from .text import first_paragraph
 def bench_scene(scenario: str, steps: int, warmup: int = 3, overrides: list[str] = (),
                 start_from: str | None = None, progress: bool = True) -> dict:
     overrides = [*overrides, "output.netcdf=false", "output.rerun=false", "output.checkpoint=false"]
-    state = None
+    state, source = None, scenario
     if start_from:
         state = read_checkpoint(start_from, flag="--from")  # plain arrays and JSON, checked against the manifest
-        setup = api.load(Path(start_from) / "scenario.yaml", overrides)
-    else:
-        setup = api.load(scenario, overrides)
+        source = Path(start_from) / "scenario.yaml"
+    # the run lasts exactly the bench's windows: time.end set like any other override
+    time_cfg = api.load(source, overrides).scenario.time
+    k0 = 0 if state is None else int(state["sim"]["k"])
+    overrides.append(f"time.end={time_cfg.start + (k0 + warmup + steps) * time_cfg.window!r}")
+    setup = api.load(source, overrides)
     sim = Simulation(setup.scenario, setup.plan)
     t0 = time.perf_counter()
     sim.setup()
     setup_s = time.perf_counter() - t0
     if state is not None:
         sim.set_state(state["sim"])
-    sim.n_windows = sim.k + warmup + steps  # the bench decides how long it runs
     for _ in range(warmup):
         sim.step_window()
     windows, per, overhead = [], {n: [] for n in sim.plan.step_order}, []

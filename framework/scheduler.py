@@ -44,6 +44,16 @@ class WindowRecord:
     compiled: list[tuple[str, Compilation]] = dataclasses.field(default_factory=list)  # mid-run JIT
 
 
+def substep_count(window: float, max_dt: float | None) -> int:
+    """Substeps of a window: the fewest equal steps no longer than ``max_dt`` (None: one step).
+    A ``max_dt`` that is not a positive finite number is a ValueError."""
+    if max_dt is None:
+        return 1
+    if not (max_dt > 0 and math.isfinite(max_dt)):
+        raise ValueError(f"max_dt() returned {max_dt!r}")
+    return max(1, math.ceil(window / max_dt - 1e-9))
+
+
 class Observer:
     """Watches the scheduler; output and visualisation are observers (components do no I/O)."""
 
@@ -79,6 +89,7 @@ class Simulation:
         self._compiled = False
         self.record = WindowRecord()
         self._inputs = {n: plan.inputs_of(n) for n in plan.nodes}
+        self._reads = self._plan_reads()
         self._exchanged_ports = {n: {e.src_port for e in plan.edges if e.src == n and not e.static}
                                  for n in plan.nodes}
         self._ready = False
@@ -153,38 +164,41 @@ class Simulation:
         return sum(self.compile_wall.values())
 
     # -- inputs --------------------------------------------------------------------------------------
-    def _value(self, e: Edge, source: dict[str, dict[str, Any]]):
-        value = source[e.src][e.src_port]
-        if e.initial is not None and e.lag and source is self.previous and self.k == 0:
-            value = np.full_like(np.asarray(value), e.initial)
-            value.flags.writeable = False
-        return e.convert(value)
+    def _plan_reads(self) -> dict[str, tuple[list[tuple[Edge, bool]], list[tuple[Edge, bool]]]]:
+        """Where each input is read from, decided once from the scheme and the step order: per
+        component, (edge, read this window's output?) for the first sweep of a window and for the
+        further sweeps of the implicit scheme. Lagged edges, and under gauss-seidel the outputs of
+        components stepped later, are the previous window's; under jacobi every input is."""
+        reads = {}
+        for position, name in enumerate(self.plan.step_order):
+            before = set(self.plan.step_order[:position])
+            edges = [e for e in self._inputs[name] if not e.static]
+            first = [(e, self.scheme != "jacobi" and not e.lag and e.src in before) for e in edges]
+            later = [(e, True) for e in edges] if self.scheme == "implicit" else first
+            reads[name] = (first, later)
+        return reads
 
-    def gather(self, name: str, stepped: set[str], iteration: int) -> dict[str, Any]:
+    def gather(self, name: str, iteration: int) -> dict[str, Any]:
+        """The inputs of ``name`` for sweep ``iteration`` of this window, converted to its units."""
         out = {}
-        for e in self._inputs[name]:
-            if e.static:
-                continue
-            if self.scheme == "jacobi":
-                src = self.previous
-            elif self.scheme == "implicit" and iteration > 0:
-                src = self.published
-            elif e.lag or e.src not in stepped:
-                src = self.previous
+        for e, current in self._reads[name][0 if iteration == 0 else 1]:
+            if current:
+                value = self.published[e.src][e.src_port]
+            elif e.lag and e.initial is not None and self.k == 0:  # a lagged edge's value before any window
+                value = np.full_like(np.asarray(self.previous[e.src][e.src_port]), e.initial)
+                value.flags.writeable = False
             else:
-                src = self.published
-            out[e.dst_port] = self._value(e, src)
+                value = self.previous[e.src][e.src_port]
+            out[e.dst_port] = e.convert(value)
         return out
 
     # -- stepping ------------------------------------------------------------------------------------
     def substeps(self, name: str, comp: Component) -> int:
         max_dt = comp.max_dt()
-        if max_dt is None:
-            return 1
-        if not (max_dt > 0 and math.isfinite(max_dt)):
-            raise SimulationError(f"{name}: max_dt() returned {max_dt!r} at window {self.k}; "
-                                  f"the component's state is not usable")
-        n = max(1, math.ceil(self.window / max_dt - 1e-9))
+        try:
+            n = substep_count(self.window, max_dt)
+        except ValueError as exc:
+            raise SimulationError(f"{name}: {exc} at window {self.k}; the component's state is not usable") from None
         if n > MAX_SUBSTEPS:
             raise SimulationError(f"{name}: needs {n} substeps per {self.window} s window "
                                   f"(stable dt {max_dt:.3g} s); shorten time.window or change its parameters")
@@ -241,16 +255,14 @@ class Simulation:
     def _sweep(self, iteration: int) -> None:
         k = self.k + 1
         frame_follows = k % self.frame_windows == 0 or k >= self.n_windows
-        stepped: set[str] = set()
         for name in self.plan.step_order:
             g0 = time.perf_counter()
-            inputs = self.gather(name, stepped, iteration)
+            inputs = self.gather(name, iteration)
             self.record.overhead += time.perf_counter() - g0
             self.step_component(name, inputs)
             g0 = time.perf_counter()
             self.check_finite(name, all_ports=frame_follows)
             self.record.overhead += time.perf_counter() - g0
-            stepped.add(name)
 
     def _exchanged(self) -> list[tuple[Edge, np.ndarray]]:
         return [(e, self.published[e.src][e.src_port]) for e in self.plan.edges if not e.static]

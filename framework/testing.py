@@ -17,7 +17,6 @@ It asserts that
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -25,6 +24,7 @@ import numpy as np
 
 from . import statedata
 from .core import Component, Context, DataKind, Port
+from .scheduler import substep_count
 from .units import is_known
 
 InputsLike = Mapping[str, Any] | Callable[[int, float], Mapping[str, Any]]
@@ -93,8 +93,7 @@ def _make(cls, params, static_inputs, window, seed, name) -> Component:
 
 def step_window(comp: Component, t: float, window: float) -> int:
     """One coupling window: substeps from ``max_dt`` exactly as the scheduler takes them."""
-    max_dt = comp.max_dt()
-    n = 1 if not max_dt else max(1, math.ceil(window / max_dt - 1e-9))
+    n = substep_count(window, comp.max_dt())
     for j in range(n):
         comp.do_step(t + j * window / n, window / n)
     return n

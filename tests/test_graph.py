@@ -113,7 +113,7 @@ def test_feedback_loop_needs_a_lagged_edge():
     assert any("lagged edge: right.x -> left.u" in n and "initial: 0.25" in n for n in setup.plan.notes)
     sim = Simulation(setup.scenario, setup.plan)
     sim.setup()
-    assert float(sim.gather("left", set(), 0)["u"]) == 0.25  # the stated initial value, not right's x0 = 0
+    assert float(sim.gather("left", 0)["u"]) == 0.25  # the stated initial value, not right's x0 = 0
 
 
 def test_order_decides_which_edge_is_lagged():
