@@ -217,6 +217,10 @@ class Parameters(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
 
+# The base under a second name, for the annotations in Component, whose class attribute shadows it.
+_BaseParameters = Parameters
+
+
 def param(default: Any = ..., *, units: str = "1", description: str = "", **constraints) -> Any:
     """A parameter field with its SI units in the schema, e.g. ``param(0.79, units="1", gt=0, lt=1)``."""
     return Field(default, description=description, json_schema_extra={"units": units}, **constraints)
@@ -326,13 +330,13 @@ class Component:
     inputs: ClassVar[tuple[Port, ...]] = ()
     outputs: ClassVar[tuple[Port, ...]] = ()
 
-    def __init__(self, params: Parameters | None = None, name: str | None = None):
+    def __init__(self, params: _BaseParameters | None = None, name: str | None = None):
         self.params = params if params is not None else self.Parameters()
         self.name = name or self.kind
         self.input_values: dict[str, Any] = {}
 
     @classmethod
-    def check(cls, params: Parameters, static_inputs: Mapping[str, Any]) -> list[str]:
+    def check(cls, params: _BaseParameters, static_inputs: Mapping[str, Any]) -> list[str]:
         """Problems that can be known before the run (a lip outside the domain, a grid the terrain
         seals, ...), each a sentence naming the parameter, its value and the remedy. ``kegon validate``
         (every ``api.load``) reports them all with exit code 2. ``static_inputs`` holds the geometry
@@ -341,12 +345,12 @@ class Component:
         return []
 
     @classmethod
-    def ports(cls, params: Parameters) -> tuple[tuple[Port, ...], tuple[Port, ...]]:
+    def ports(cls, params: _BaseParameters) -> tuple[tuple[Port, ...], tuple[Port, ...]]:
         """(inputs, outputs) for these parameters."""
         return tuple(cls.inputs), tuple(cls.outputs)
 
     @classmethod
-    def port_notes(cls, params: Parameters) -> list[str]:
+    def port_notes(cls, params: _BaseParameters) -> list[str]:
         """What a user should know about the ports, e.g. model variables that could not become ports."""
         return []
 

@@ -28,8 +28,9 @@ from typing import Any
 import numpy as np
 from pydantic import Field
 
-from .core import (Component, EndOfSimulation, Parameters, Port, ScenarioError, SimulationError,
+from .core import (Component, EndOfSimulation, Port, ScenarioError, SimulationError,
                    StateUnavailable, param, readonly, scalar)
+from .core import Parameters as BaseParameters  # the nested class Parameters below shadows the name
 from .units import is_known
 
 _PLAIN = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
@@ -111,11 +112,13 @@ class FMUComponent(Component):
     kind = "*"
     impl = "fmu"
 
-    class Parameters(Parameters):
+    class Parameters(BaseParameters):
         path: str = param(..., description="the .fmu file")
         parameters: dict[str, float] = Field(default_factory=dict,
                                              description="start values of the FMU's parameters, by name")
         max_step: float | None = param(None, units="s", gt=0, description="largest communication step")
+
+    params: Parameters  # an instance of the nested class above (Component types it as the base)
 
     @classmethod
     def ports(cls, params) -> tuple[tuple[Port, ...], tuple[Port, ...]]:

@@ -16,7 +16,8 @@ import netCDF4
 import numpy as np
 
 from . import cfnetcdf as cfnc
-from .core import Component, DataKind, Parameters, Port, ScenarioError, param, readonly
+from .core import Component, DataKind, Port, ScenarioError, param, readonly
+from .core import Parameters as BaseParameters  # the nested class Parameters below shadows the name
 from .output import NetCDFWriter
 
 
@@ -66,7 +67,7 @@ class Replay(Component):
     kind = "*"
     impl = "replay"
 
-    class Parameters(Parameters):
+    class Parameters(BaseParameters):
         path: str = param(..., description="run directory holding the recording")
         component: str = param(..., description="name of the recorded component in that run")
         source: Literal["exchange", "frames"] = param(
