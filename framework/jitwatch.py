@@ -14,6 +14,7 @@ import contextlib
 import dataclasses
 import threading
 import time
+from typing import TYPE_CHECKING
 
 
 @dataclasses.dataclass(frozen=True)
@@ -30,7 +31,11 @@ def _listener_base():
     return event, event.Listener
 
 
-_event, _Base = _listener_base()
+if TYPE_CHECKING:  # mypy cannot take a base class from a call; _listener_base() gives these with numba
+    from numba.core import event as _event
+    from numba.core.event import Listener as _Base
+else:
+    _event, _Base = _listener_base()
 
 
 class _Listener(_Base):

@@ -24,10 +24,18 @@ from __future__ import annotations
 
 import math
 import types
+from typing import TypedDict
 
 from numba import njit
 
-JIT = {"cache": True}
+
+class _JitFlags(TypedDict):
+    """The type of ``JIT``: a plain dict[str, bool] matches none of njit's typed keyword overloads."""
+
+    cache: bool
+
+
+JIT: _JitFlags = {"cache": True}
 FAST = frozenset({"nsz", "reassoc", "contract"})
 PARALLEL_FROM = 16_384
 

@@ -124,7 +124,7 @@ def run_variant(data: dict, out: str, threads: int | None = None) -> dict:
     if threads:
         try:
             import numba
-            numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+            numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
         except Exception:  # a worker without numba threads still runs, only slower
             pass
     t0 = time.perf_counter()

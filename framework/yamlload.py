@@ -13,7 +13,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
@@ -28,7 +28,13 @@ SCALAR_TAGS = {_T + t for t in ("null", "bool", "int", "float", "str")}
 SHOWN_TAGS = "!!null, !!bool, !!int, !!float, !!str, !!seq, !!map"
 
 
-class _Loader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):  # libyaml where PyYAML has it: 30x faster
+if TYPE_CHECKING:  # a base class chosen at run time is invisible to mypy; both have SafeLoader's interface
+    _SafeLoader = yaml.SafeLoader
+else:
+    _SafeLoader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+class _Loader(_SafeLoader):  # libyaml where PyYAML has it: 30x faster
     """SafeLoader without the implicit timestamp (a date stays a string, as JSON has no dates)."""
 
 
@@ -123,8 +129,9 @@ class _Builder:
             if key in seen:
                 raise self.fail(knode, path, f"the key {key!r} appears twice (also on line {seen[key]})")
             seen[key] = knode.start_mark.line + 1
-            own[key] = self.build(vnode, (*path, key), depth + 1)
-            self.lines[(*path, key)] = knode.start_mark.line + 1
+            key_path = (*path, key)  # named: mypy 2's native parser takes x[(*a, b)] for 3.11 syntax
+            own[key] = self.build(vnode, key_path, depth + 1)
+            self.lines[key_path] = knode.start_mark.line + 1
         return {**merged, **own} if merged else own
 
 
