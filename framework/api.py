@@ -22,6 +22,7 @@ import socket
 import subprocess
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -63,7 +64,7 @@ class Setup:
         return "\n".join(lines)
 
 
-def load(source: str | Path | dict | None = None, overrides: list[str] = (), scheme: str | None = None) -> Setup:
+def load(source: str | Path | dict | None = None, overrides: Sequence[str] = (), scheme: str | None = None) -> Setup:
     """Validate a scenario (file path, dict, or None for the default scene) and check its graph."""
     overrides = list(overrides)
     if scheme is not None:
@@ -273,7 +274,7 @@ def _export_after_run(setup: Setup, run_dir: Path) -> None:
 
 
 def run(setup: Setup | str | Path | dict | None = None, *, out: str | Path | None = None,
-        overrides: list[str] = (), scheme: str | None = None, rerun: bool | None = None,
+        overrides: Sequence[str] = (), scheme: str | None = None, rerun: bool | None = None,
         spawn_viewer: bool = False, progress: bool = True, force: bool = False) -> Results:
     """Run a scenario into a new run directory (locked for the run) and return its results."""
     if not isinstance(setup, Setup):

@@ -13,6 +13,7 @@ import json
 import statistics
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 from . import api
@@ -21,7 +22,7 @@ from .scheduler import Simulation
 from .text import first_paragraph
 
 
-def bench_scene(scenario: str, steps: int, warmup: int = 3, overrides: list[str] = (),
+def bench_scene(scenario: str, steps: int, warmup: int = 3, overrides: Sequence[str] = (),
                 start_from: str | None = None, progress: bool = True) -> dict:
     overrides = [*overrides, "output.netcdf=false", "output.rerun=false", "output.checkpoint=false"]
     state = None
@@ -39,6 +40,7 @@ def bench_scene(scenario: str, steps: int, warmup: int = 3, overrides: list[str]
     sim.n_windows = sim.k + warmup + steps  # the bench decides how long it runs
     for _ in range(warmup):
         sim.step_window()
+    per: dict[str, list[float]]
     windows, per, overhead = [], {n: [] for n in sim.plan.step_order}, []
     for i in range(steps):
         t0 = time.perf_counter()

@@ -25,6 +25,7 @@ import json
 import re
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -176,7 +177,7 @@ def _verify_one(path: Path, entry: dict) -> str | None:
     return None
 
 
-def verify(run_dir: Path, manifest: dict, only: tuple[str, ...] | None = None) -> list[str]:
+def verify(run_dir: str | Path, manifest: dict, only: tuple[str, ...] | None = None) -> list[str]:
     """Every problem with the files the manifest lists ('fields.nc: missing'); empty when all match."""
     problems = []
     for name, entry in manifest["files"].items():
@@ -191,7 +192,7 @@ def verify(run_dir: Path, manifest: dict, only: tuple[str, ...] | None = None) -
     return problems
 
 
-def read_manifest(run_dir: Path, flag: str = "--resume") -> dict:
+def read_manifest(run_dir: str | Path, flag: str = "--resume") -> dict:
     """The checkpoint manifest, its structure checked; ScenarioError for a missing, old or foreign one."""
     run_dir = Path(run_dir)
     path = run_dir / MANIFEST
@@ -225,7 +226,7 @@ def read_manifest(run_dir: Path, flag: str = "--resume") -> dict:
     return m
 
 
-def load_state(run_dir: Path, manifest: dict, flag: str = "--resume") -> dict[str, Any]:
+def load_state(run_dir: str | Path, manifest: dict, flag: str = "--resume") -> dict[str, Any]:
     """The checkpoint as {'sim', 'k', 'frames', 'threads'}; the state file's checksum is checked first."""
     problems = verify(run_dir, manifest, only=(manifest["state"]["file"],))
     if problems:
@@ -240,7 +241,7 @@ def load_state(run_dir: Path, manifest: dict, flag: str = "--resume") -> dict[st
     return {"sim": sim, "k": manifest["k"], "frames": manifest["frames"], "threads": manifest["threads"]}
 
 
-def read_checkpoint(run_dir: Path, flag: str = "--resume") -> dict[str, Any]:
+def read_checkpoint(run_dir: str | Path, flag: str = "--resume") -> dict[str, Any]:
     """The last checkpoint of a run directory (its scenario and state file checked), for resume and bench."""
     manifest = read_manifest(run_dir, flag)
     problems = verify(run_dir, manifest, only=(SCENARIO,))
@@ -259,7 +260,7 @@ def _datasets(writer):
 class Checkpointer(Observer):
     """After each frame, and when a run is stopped: the state and the manifest of every file so far."""
 
-    def __init__(self, run_dir: Path, threads: int, writers: list = (), frames: int = 0, k: int | None = None):
+    def __init__(self, run_dir: Path, threads: int, writers: Sequence[Any] = (), frames: int = 0, k: int | None = None):
         self.run_dir = Path(run_dir)
         self.threads = threads
         self.writers = list(writers)  # NetCDFWriter observers, whose files are checksummed

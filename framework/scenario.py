@@ -8,6 +8,7 @@ the component's own ``Parameters`` model, found through the registry.
 from __future__ import annotations
 
 import copy
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, Literal
 
@@ -313,7 +314,7 @@ def _component_params(data: dict, lines, source, overridden) -> tuple[dict[str, 
 
 
 def validate(data: Any, *, lines: dict | None = None, source: str = "<scenario>",
-             overrides: list[str] = ()) -> tuple[Scenario, dict[str, Parameters]]:
+             overrides: Sequence[str] = ()) -> tuple[Scenario, dict[str, Parameters]]:
     """Validate raw scenario data; returns the scenario and each component's validated parameters.
 
     Raises one ScenarioError listing every problem.
@@ -434,7 +435,7 @@ def read(path: Path, seen: tuple = ()) -> tuple[Any, dict[tuple, int]]:
     return data, lines
 
 
-def load(source: str | Path | dict, overrides: list[str] = ()) -> tuple[Scenario, dict[str, Parameters]]:
+def load(source: str | Path | dict, overrides: Sequence[str] = ()) -> tuple[Scenario, dict[str, Parameters]]:
     """Load a scenario from a YAML file path or a dict."""
     if isinstance(source, dict):
         return validate(source, source="<dict>", overrides=list(overrides))

@@ -20,6 +20,7 @@ import copy
 import dataclasses
 import math
 import time
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -57,7 +58,7 @@ class Observer:
 
 
 class Simulation:
-    def __init__(self, scenario: Scenario, plan: Plan, observers: list[Observer] = (), scheme: str | None = None):
+    def __init__(self, scenario: Scenario, plan: Plan, observers: Sequence[Observer] = (), scheme: str | None = None):
         self.scenario = scenario
         self.plan = plan
         self.scheme = scheme or scenario.coupling.scheme

@@ -28,6 +28,7 @@ import re
 import sys
 import time
 import traceback
+from collections.abc import Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import Any
@@ -175,7 +176,7 @@ def _close(handle) -> None:
         h.close()
 
 
-def sweep(source: str | Path, *, out: str | Path | None = None, overrides: list[str] = (),
+def sweep(source: str | Path, *, out: str | Path | None = None, overrides: Sequence[str] = (),
           scheduler: str | None = None, workers: int | None = None, progress: bool = True) -> Path:
     """Run every variant; returns the sweep directory holding measures.csv and the plots."""
     setup = api.load(source, list(overrides))
