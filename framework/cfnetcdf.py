@@ -22,7 +22,9 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable, Sequence
 from importlib.metadata import PackageNotFoundError, version
+from typing import Any, cast
 
 import netCDF4
 import numpy as np
@@ -95,8 +97,8 @@ def times(grp) -> np.ndarray:
 def grid_of(grp) -> Grid:
     """The cell-centred Grid of a group from its ``x``, ``y``, ``z`` coordinate variables."""
     x, y, z = (np.asarray(grp[d][:], float) for d in ("x", "y", "z"))
-    spacing = tuple(float(c[1] - c[0]) if len(c) > 1 else 1.0 for c in (x, y, z))
-    lo = tuple(float(c[0] - h / 2) for c, h in zip((x, y, z), spacing))
+    spacing = cast(tuple[float, float, float], tuple(float(c[1] - c[0]) if len(c) > 1 else 1.0 for c in (x, y, z)))
+    lo = cast(tuple[float, float, float], tuple(float(c[0] - h / 2) for c, h in zip((x, y, z), spacing)))
     return Grid((len(x), len(y), len(z)), lo, spacing)
 
 
@@ -189,7 +191,7 @@ def define_dims(grp, port: Port, names: tuple[str, ...], shape: tuple[int, ...],
     return tuple(dims), coords
 
 
-def set_attrs(var, port: Port, coordinates: list[str] = ()) -> None:
+def set_attrs(var, port: Port, coordinates: Sequence[str] = ()) -> None:
     """CF attributes of a recorded port, and enough of the port to rebuild it (kegon.framework.replay)."""
     var.units = port.units
     var.long_name = port.long_name or port.description or port.name
@@ -218,9 +220,10 @@ def display_of(var) -> Display | None:
     found = {a[len("kegon_display_"):]: var.getncattr(a) for a in var.ncattrs() if a.startswith("kegon_display_")}
     if not found:
         return None
-    conv = {"label": str, "radius": float, "log": bool,
-            "color": lambda v: tuple(int(c) for c in np.ravel(v)),
-            "value_range": lambda v: tuple(float(c) for c in np.ravel(v))}
+    conv: dict[str, Callable[[Any], Any]] = {
+        "label": str, "radius": float, "log": bool,
+        "color": lambda v: tuple(int(c) for c in np.ravel(v)),
+        "value_range": lambda v: tuple(float(c) for c in np.ravel(v))}
     return Display(**{k: conv[k](v) for k, v in found.items() if k in conv})
 
 

@@ -13,6 +13,7 @@ import json
 import os
 import sys
 from importlib.metadata import entry_points
+from typing import Any
 
 from . import api, registry
 from . import scenario as scen
@@ -146,7 +147,8 @@ def _plain(x):
 
 def cmd_components(a) -> int:
     found = registry.available()
-    out = []
+    out: list[dict[str, Any]] = []
+    entry: dict[str, Any]
     for kind, impls in found.items():
         if a.kind and kind not in (a.kind, "*"):
             continue

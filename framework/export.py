@@ -28,6 +28,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 
 import netCDF4
@@ -55,7 +56,7 @@ class FieldSet:
 @dataclasses.dataclass
 class ParticleSet:
     name: str       # "stream-water"
-    group: object   # the netCDF group
+    group: netCDF4.Group  # the netCDF group
     position: str   # the variable holding the positions
 
     def frame(self, i: int) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -263,6 +264,7 @@ def export_netcdf_flat(run: RunOutput, frames: list[int], out: Path) -> list[Pat
 
 def export_vdb(run: RunOutput, frames: list[int], out: Path, vdb_python: str | None = None) -> list[Path]:
     """Each volume field (``view: volume``) of each frame as ``<component>-<port>_iiii.vdb``, grid ``density``."""
+    jobs: list[dict[str, str]]
     jobs, written = [], []
     with tempfile.TemporaryDirectory(prefix="kegon-vdb-") as tmp:
         for fs in run.field_sets():
@@ -319,7 +321,7 @@ def parse_formats(values: list[str]) -> list[str]:
     return list(dict.fromkeys(formats))
 
 
-def export(run_dir: str | Path, formats: list[str] | str, frames: str | None = None, out: str | Path | None = None,
+def export(run_dir: str | Path, formats: Sequence[str] | str, frames: str | None = None, out: str | Path | None = None,
            vdb_python: str | None = None) -> dict[str, list[Path]]:
     """Export a run directory; returns the files written per format."""
     formats = parse_formats([formats] if isinstance(formats, str) else list(formats))

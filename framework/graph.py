@@ -14,7 +14,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .core import DataKind, Port, ScenarioError
+from .core import Component, DataKind, Parameters, Port, ScenarioError
 from .units import conversion
 
 
@@ -23,8 +23,8 @@ class Node:
     name: str
     kind: str
     impl: str
-    cls: type
-    params: object
+    cls: type[Component]
+    params: Parameters
     inputs: tuple[Port, ...]
     outputs: tuple[Port, ...]
 
@@ -130,7 +130,7 @@ def connect(nodes: Mapping[str, Node], connections) -> tuple[list[Edge], list[st
             edge, problem = _edge(nodes[src], sport, node, port, lag, initial)
             if problem:
                 problems.append(problem)
-            else:
+            elif edge is not None:  # _edge returns an edge or a problem
                 edges.append(edge)
     return edges, problems
 
@@ -138,6 +138,8 @@ def connect(nodes: Mapping[str, Node], connections) -> tuple[list[Edge], list[st
 def _edge(src: Node, sport: str, dst: Node, port: Port, lag, initial) -> tuple[Edge | None, str | None]:
     out = src.output(sport)
     label = f"{src.name}.{sport} -> {dst.name}.{port.name}"
+    if out is None:  # the callers pass only outputs they found on src
+        return None, f"{label}: {src.name} has no output {sport!r}"
     if out.kind is not port.kind:
         return None, f"{label}: data kinds differ ({out.kind.value} -> {port.kind.value})"
     if out.dims != port.dims and out.kind not in (DataKind.GEOMETRY, DataKind.SCALAR):
@@ -266,8 +268,10 @@ def build_plan(nodes: Mapping[str, Node], connections, record: list[str], order:
                              for note in notes):
             notes.append(f"lagged edge: {e.label()} reads the previous window (initial: {_initial_text(e)})")
         if (e.scale, e.offset) != (1.0, 0.0):
-            notes.append(f"converted: {e.label()} ({nodes[e.src].output(e.src_port).units} -> "
-                         f"{nodes[e.dst].input(e.dst_port).units})")
+            out, inp = nodes[e.src].output(e.src_port), nodes[e.dst].input(e.dst_port)
+            if out is None or inp is None:  # an edge is made only between existing ports
+                raise ValueError(f"edge {e.label()}: a port it names is not on its component")
+            notes.append(f"converted: {e.label()} ({out.units} -> {inp.units})")
     if scheme == "jacobi":
         notes.append("jacobi: every component reads the values of the previous window")
     all_edges = tuple(dynamic) + tuple(e for e in edges if e.static)

@@ -11,14 +11,14 @@ that serve any kind (the FMU wrapper, the replay of a recorded run).
 
 from __future__ import annotations
 
-from importlib.metadata import entry_points
+from importlib.metadata import EntryPoint, entry_points
 
 from .core import Component, ScenarioError
 from .text import suggest
 
 GROUP = "kegon.components"
 _registered: dict[tuple[str, str], type[Component]] = {}
-_entry_points: dict[tuple[str, str], object] | None = None
+_entry_points: dict[tuple[str, str], EntryPoint] | None = None
 
 
 def register(cls: type[Component], kind: str | None = None, impl: str | None = None) -> type[Component]:
@@ -27,7 +27,7 @@ def register(cls: type[Component], kind: str | None = None, impl: str | None = N
     return cls
 
 
-def _discover() -> dict[tuple[str, str], object]:
+def _discover() -> dict[tuple[str, str], EntryPoint]:
     global _entry_points
     if _entry_points is None:
         _entry_points = {}

@@ -49,7 +49,7 @@ def check_ports(cls: type[Component], params) -> None:
 def check_outputs(cls: type[Component], params, outputs: Mapping[str, Any]) -> None:
     """Assert that ``outputs`` matches the declared output ports."""
     _, declared = cls.ports(params)
-    group_len: dict[str, int] = {}
+    group_len: dict[str | None, int] = {}
     for port in declared:
         assert port.name in outputs, f"{cls.__name__}: declared output {port.name!r} was not produced"
         value = outputs[port.name]
