@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 import netCDF4
 import numpy as np
@@ -24,8 +25,9 @@ from . import cfnetcdf as cfnc
 from .core import DataKind, Grid, KegonError, ScenarioError
 from .text import first_paragraph
 
-POINT_STYLE = {"water": dict(s=0.3, c="#4a90e2", alpha=0.6), "droplets": dict(s=0.2, c="#e8f4ff", alpha=0.5),
-               "impacts": dict(s=0.0, alpha=0.0)}
+POINT_STYLE: dict[str, dict[str, Any]] = {
+    "water": dict(s=0.3, c="#4a90e2", alpha=0.6), "droplets": dict(s=0.2, c="#e8f4ff", alpha=0.5),
+    "impacts": dict(s=0.0, alpha=0.0)}
 VISIBLE = 500.0            # D_c of one spray particle per voxel (β): the visibility threshold
 COLUMN_RANGE = (1.0, 1e4)  # the colour scale of ∫ D_c dl / VISIBLE [m]
 
@@ -106,7 +108,7 @@ def _point_style(key: str, var) -> dict:
 def column(var, grid: Grid, frame: int, along: int) -> tuple[np.ndarray, np.ndarray]:
     """(∫ D_c dl / VISIBLE [m] along axis ``along``, whether the line of sight meets visible cloud)."""
     field = np.asarray(var[frame], float)
-    return field.sum(axis=along) * grid.spacing[along] / VISIBLE, (field >= VISIBLE).any(axis=along)
+    return field.sum(axis=along) * grid.spacing[along] / VISIBLE, np.asarray((field >= VISIBLE).any(axis=along))
 
 
 def _terrain(ax, solid, along, extent, view):

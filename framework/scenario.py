@@ -214,8 +214,8 @@ def _overridden(path: str, overridden: set[str]) -> bool:
 
 def _errors(exc: ValidationError, model: type[BaseModel], prefix, lines, source, overridden) -> list[str]:
     out = []
-    for err in exc.errors(include_url=False):
-        err = dict(err)
+    for details in exc.errors(include_url=False):
+        err: dict[str, Any] = dict(details)
         if err["type"] == "extra_forbidden":
             err["allowed"] = _allowed_keys(model, err["loc"][:-1])
         out.append(_problem(prefix, err, lines, source, overridden))
@@ -283,7 +283,9 @@ def _component_params(data: dict, lines, source, overridden) -> tuple[dict[str, 
     """Each component's parameters, validated by its implementation's own model."""
     params: dict[str, Parameters] = {}
     problems: list[str] = []
-    components = data.get("components") if isinstance(data.get("components"), dict) else {}
+    components = data.get("components")
+    if not isinstance(components, dict):
+        components = {}
     for name, cfg in components.items():
         if not isinstance(cfg, dict) or not isinstance(name, str):
             continue  # reported by the scenario model
@@ -343,6 +345,8 @@ def validate(data: Any, *, lines: dict | None = None, source: str = "<scenario>"
         problems.extend(_check_substeps(scenario, params, lines, source))
     if problems:
         raise ScenarioError(problems)
+    if scenario is None:  # unreachable: a scenario that failed validation added a problem above
+        raise ScenarioError(f"{source}: the scenario did not validate, and no problem was reported")
     return scenario, params
 
 
@@ -381,8 +385,8 @@ def _check_names(s: Scenario, lines, source) -> list[str]:
                 out.append(f"{source}:{lines.get(('connections', i, key), '?')}: connections[{i}].{key}: "
                            f"{text!r} is not 'component.port' with a component in {sorted(names)}")
     if s.output.every is not None:
-        n = s.output.every / s.time.window
-        if n < 1 - 1e-9 or abs(n - round(n)) > 1e-6 * n:
+        windows = s.output.every / s.time.window
+        if windows < 1 - 1e-9 or abs(windows - round(windows)) > 1e-6 * windows:
             out.append(f"{source}:{lines.get(('output', 'every'), '?')}: output.every: {s.output.every} s is "
                        f"not a whole number of windows ({s.time.window} s)")
     if s.sweep is not None:

@@ -239,11 +239,11 @@ def study(path: str | Path, out: str | Path | None = None, progress: bool = True
             continue
         res = api.Results(out_dir / row["setting"])
         for key, value in _measures(res, spec.compare.measures).items():
-            r = ref_measures.get(key)
+            r = ref_measures[key]  # the same names as res's: _measures raises on a missing one
             row[key] = value
             relative = key not in spec.compare.absolute and r
             row[f"err_{key}"] = abs(value - r) / abs(r) if relative else abs(value - r)
-        if ref_field is not None:
+        if ref_field is not None and spec.compare.field:  # a field was given: _field_ds found it
             row["err_field_l2"] = field_error(_field_ds(res, spec.compare.field), ref_field,
                                               spec.compare.field.split(".", 1)[1])
     for row in rows:
