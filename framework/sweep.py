@@ -39,15 +39,21 @@ import yaml
 from . import api
 from .core import DataKind, KegonError, ScenarioError
 from .rundir import name_problem
-from .scenario import set_dotted
+from .scenario import SweepConfig, set_dotted
 from .text import first_paragraph
+
+
+def _sweep_of(setup: api.Setup) -> SweepConfig:
+    """The scenario's sweep: block; a ScenarioError when it has none."""
+    sweep = setup.scenario.sweep
+    if sweep is None:
+        raise ScenarioError(f"{setup.source}: has no sweep: block (sweep: {{parameters: {{path: [values]}}}})")
+    return sweep
 
 
 def variants(setup: api.Setup) -> list[dict[str, Any]]:
     """The swept values of each variant, as {dotted path: value}."""
-    sweep = setup.scenario.sweep
-    if sweep is None:
-        raise ScenarioError(f"{setup.source}: has no sweep: block (sweep: {{parameters: {{path: [values]}}}})")
+    sweep = _sweep_of(setup)
     paths = list(sweep.parameters)
     lists = [sweep.parameters[p] for p in paths]
     combos = zip(*lists) if sweep.mode == "zip" else itertools.product(*lists)
@@ -72,7 +78,7 @@ def _variant_dir(sweep_dir: Path, name: str) -> Path:
 
 def replayed_sources(setup: api.Setup, swept: list[str]) -> list[str]:
     """Sources whose own parameters are not swept and whose static inputs the sweep leaves alone."""
-    choice = setup.scenario.sweep.replay
+    choice = _sweep_of(setup).replay
     if choice == "none":
         return []
     plan = setup.plan
@@ -181,7 +187,7 @@ def sweep(source: str | Path, *, out: str | Path | None = None, overrides: Seque
     """Run every variant; returns the sweep directory holding measures.csv and the plots."""
     setup = api.load(source, list(overrides))
     values = variants(setup)
-    swept = list(setup.scenario.sweep.parameters)
+    swept = list(_sweep_of(setup).parameters)
     sweep_dir = Path(out) if out is not None else Path("runs") / f"{setup.scenario.name}-sweep"
     sweep_dir.mkdir(parents=True, exist_ok=True)
     (sweep_dir / "sweep.yaml").write_text(yaml.safe_dump(setup.resolved(), sort_keys=False))
@@ -197,11 +203,11 @@ def sweep(source: str | Path, *, out: str | Path | None = None, overrides: Seque
             api.run(_source_run(setup, sources), out=replay_dir, progress=progress, force=True)
         else:
             say(f"  reusing {replay_dir}")
-    if setup.scenario.sweep.seeds == "spawn":
+    if _sweep_of(setup).seeds == "spawn":
         seeds = [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(setup.scenario.seed).spawn(len(values))]
     else:
         seeds = [setup.scenario.seed] * len(values)
-    jobs = []
+    jobs: list[tuple[str, dict[str, Any], dict | None]] = []  # (name, swept values, scenario data or None: done)
     for i, vals in enumerate(values):
         name = variant_name(i, vals)
         run_dir = _variant_dir(sweep_dir, name)
@@ -354,7 +360,7 @@ def plot_measures(sweep_dir: Path, rows: list[dict], swept: list[str], setup: ap
     mode = "grid"
     if setup is not None:
         units.update({p: param_units(setup, p) for p in swept})
-        mode = setup.scenario.sweep.mode
+        mode = _sweep_of(setup).mode
     return [measure_plot(sweep_dir / f"{m.replace('.', '_')}.png", done, swept, mode, m, units) for m in measures]
 
 
