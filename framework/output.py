@@ -21,6 +21,7 @@ import json
 import os
 import sys
 from pathlib import Path
+from typing import Literal
 
 import netCDF4
 import numpy as np
@@ -87,7 +88,7 @@ class NetCDFWriter(Observer):
     def start(self, sim: Simulation) -> None:
         self.field_ports = self._ports(sim, (DataKind.GRID_FIELD, DataKind.SCALAR))
         self.particle_ports = self._ports(sim, (DataKind.PARTICLES,))
-        mode = "a" if self.resume_frames is not None else "w"
+        mode: Literal["a", "w"] = "a" if self.resume_frames is not None else "w"
         if self.field_ports:
             self.fields = netCDF4.Dataset(self.run_dir / f"{self.stem}fields.nc", mode, format="NETCDF4")
         if self.particle_ports:
@@ -100,7 +101,7 @@ class NetCDFWriter(Observer):
                                    f"{stamp} written by kegon {cfnc.kegon_version()} (scenario {sim.scenario.name})")
             if self.fields is not None and self.terrain:
                 self._write_terrain_mask(sim)
-        else:
+        elif self.resume_frames is not None:  # always so in mode "a"
             self.frames = self.resume_frames
             if self.parts is not None:
                 for path, grp in cfnc.walk(self.parts):
@@ -118,12 +119,12 @@ class NetCDFWriter(Observer):
         """``<port>_mask(x, y, z)`` in the group of each recorded solid geometry: which cells of the grid the
         fields live on are solid (so that export and render need not rebuild the terrain)."""
         grid = self._field_grid(sim)
-        if grid is None:
+        if grid is None or self.fields is None:  # start() calls this with fields.nc open
             return
         for name in sim.plan.setup_order:
             for port in sim.plan.nodes[name].outputs:
                 value = sim.published.get(name, {}).get(port.name)
-                if port.kind is not DataKind.GEOMETRY or not hasattr(value, "occupancy") \
+                if port.kind is not DataKind.GEOMETRY or value is None or not hasattr(value, "occupancy") \
                         or not selected(self.record, name, port.name):
                     continue
                 mask = np.asarray(value.occupancy(grid), bool)
@@ -147,6 +148,8 @@ class NetCDFWriter(Observer):
             self.write(sim, sim.k)
 
     def _field_var(self, sim: Simulation, name: str, port: Port, value: np.ndarray):
+        if self.fields is None:  # write() calls this only with fields.nc open
+            raise SimulationError(f"{name}.{port.name}: {self.stem}fields.nc is not open")
         grp = cfnc.group(self.fields, name)
         if port.name in grp.variables:
             return grp[port.name]
