@@ -28,12 +28,16 @@ from __future__ import annotations
 
 import uuid
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
 from .core import DataKind, Display, Grid, Port
 from .output import compile_line, component_grid, midrun_lines, selected
 from .scheduler import Observer, Simulation
+
+if TYPE_CHECKING:
+    from rerun import RecordingStream
 
 PALETTE = [(74, 144, 226), (232, 244, 255), (255, 160, 40), (120, 200, 120), (200, 90, 200), (230, 80, 80)]
 CLASS_COLORS = [(40, 90, 220), (120, 200, 255), (255, 255, 255), (255, 160, 40), (200, 60, 60), (120, 200, 120)]
@@ -133,14 +137,21 @@ class RerunLogger(Observer):
         self.record = record
         self.spawn_viewer = spawn_viewer
         self.ranges: dict[str, tuple[float, float]] = {}        # volume entity -> its fixed colour scale
-        self.rec = None
+        self._rec: RecordingStream | None = None  # from start() to finish()
+
+    @property
+    def rec(self) -> RecordingStream:
+        """The recording, for the methods the scheduler calls between start() and finish()."""
+        if self._rec is None:
+            raise RuntimeError(f"{self.path}: the rerun logger is used outside start() ... finish()")
+        return self._rec
 
     def start(self, sim: Simulation) -> None:
         import rerun as rr
 
         self.rr = rr
-        self.rec = rr.RecordingStream("kegon", recording_id=self.recording_id)
-        sinks = [rr.FileSink(str(self.path))]
+        self._rec = rr.RecordingStream("kegon", recording_id=self.recording_id)
+        sinks: list[Any] = [rr.FileSink(str(self.path))]  # rerun's LogSinkLike
         if self.spawn_viewer:
             self.rec.spawn(connect=False)
             sinks.append(rr.GrpcSink())
@@ -158,7 +169,7 @@ class RerunLogger(Observer):
             outs = sim.plan.nodes[name].outputs
             for port in outs:
                 value = sim.published[name].get(port.name)
-                if port.kind is DataKind.GEOMETRY and hasattr(value, "mesh"):
+                if port.kind is DataKind.GEOMETRY and value is not None and hasattr(value, "mesh"):
                     vertices, triangles = value.mesh()
                     self.rec.log(f"/{name}/mesh", rr.Mesh3D(vertex_positions=vertices, triangle_indices=triangles,
                                                            albedo_factor=(110, 100, 90, 255)), static=True)
@@ -187,7 +198,7 @@ class RerunLogger(Observer):
                           for p in sim.plan.nodes[n].outputs)]
         plots = [rrb.TimeSeriesView(origin="/", contents=paths, name=title)
                  for title, paths in plot_groups(sim, self.record)]
-        tabs = [rrb.TimeSeriesView(origin="/timing", name="wall time per window [s]")]
+        tabs: list[rrb.View] = [rrb.TimeSeriesView(origin="/timing", name="wall time per window [s]")]
         tabs += [rrb.TimeSeriesView(origin=f"/diagnostics/{n}", name=f"{n} diagnostics") for n in sim.plan.step_order]
         if sim.scheme == "implicit":
             tabs.append(rrb.TimeSeriesView(origin="/coupling", name="coupling iterations, residual"))
@@ -207,8 +218,8 @@ class RerunLogger(Observer):
         self.rec.set_time("sim_time", duration=sim.t)
 
     def note(self, text: str, level: str = "INFO") -> None:
-        if self.rec is not None:
-            self.rec.log("/notes", self.rr.TextLog(text, level=level))
+        if self._rec is not None:
+            self._rec.log("/notes", self.rr.TextLog(text, level=level))
 
     def on_compiled(self, sim: Simulation) -> None:
         self._time(sim)
@@ -222,7 +233,8 @@ class RerunLogger(Observer):
         for name, diags in sim.record.diagnostics.items():
             for key, val in diags.items():
                 if np.isscalar(val) and np.isfinite(val):
-                    self.rec.log(f"/diagnostics/{name}/{key}", rr.Scalars(float(val)))
+                    # a float (the type np.isscalar narrows it to leaves float out)
+                    self.rec.log(f"/diagnostics/{name}/{key}", rr.Scalars(float(cast(float, val))))
         if sim.scheme == "implicit":
             self.rec.log("/coupling/iterations", rr.Scalars(sim.record.iterations))
             self.rec.log("/coupling/residual", rr.Scalars(sim.record.residual))
@@ -251,7 +263,7 @@ class RerunLogger(Observer):
 
     def _log_points(self, entity: str, port: Port, value, outs, index: int) -> None:
         d = _display(port)
-        kwargs = {}
+        kwargs: dict[str, Any] = {}
         if port.color_by and port.color_by in outs:
             kwargs["class_ids"] = np.asarray(outs[port.color_by]).astype(np.uint16)
         else:
@@ -278,12 +290,12 @@ class RerunLogger(Observer):
         self.note(f"stopped by a signal at window {sim.k}; the run can be resumed", "WARN")
 
     def finish(self, sim: Simulation, completed: bool) -> None:
-        if self.rec is not None:
+        if self._rec is not None:
             self._time(sim)
             if sim.ended:
                 self.note(sim.ended, "INFO")
             self.note(f"{'completed' if completed else 'ended'} at window {sim.k} of {sim.n_windows}",
                       "INFO" if completed else "WARN")
-            self.rec.flush()
-            self.rec.disconnect()
-            self.rec = None
+            self._rec.flush()
+            self._rec.disconnect()
+            self._rec = None
