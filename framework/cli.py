@@ -14,6 +14,7 @@ import os
 import sys
 import warnings
 from importlib.metadata import entry_points
+from typing import Any
 
 from . import api, registry
 from . import scenario as scen
@@ -147,7 +148,8 @@ def _plain(x):
 
 def cmd_components(a) -> int:
     found = registry.available()
-    out = []
+    out: list[dict[str, Any]] = []
+    entry: dict[str, Any]
     for kind, impls in found.items():
         if a.kind and kind not in (a.kind, "*"):
             continue

@@ -28,6 +28,7 @@ import re
 import sys
 import time
 import traceback
+from collections.abc import Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import Any
@@ -38,15 +39,21 @@ import yaml
 from . import api
 from .core import DataKind, KegonError, ScenarioError
 from .rundir import name_problem
-from .scenario import set_dotted
+from .scenario import SweepConfig, set_dotted
 from .text import first_paragraph
+
+
+def _sweep_of(setup: api.Setup) -> SweepConfig:
+    """The scenario's sweep: block; a ScenarioError when it has none."""
+    sweep = setup.scenario.sweep
+    if sweep is None:
+        raise ScenarioError(f"{setup.source}: has no sweep: block (sweep: {{parameters: {{path: [values]}}}})")
+    return sweep
 
 
 def variants(setup: api.Setup) -> list[dict[str, Any]]:
     """The swept values of each variant, as {dotted path: value}."""
-    sweep = setup.scenario.sweep
-    if sweep is None:
-        raise ScenarioError(f"{setup.source}: has no sweep: block (sweep: {{parameters: {{path: [values]}}}})")
+    sweep = _sweep_of(setup)
     paths = list(sweep.parameters)
     lists = [sweep.parameters[p] for p in paths]
     combos = zip(*lists) if sweep.mode == "zip" else itertools.product(*lists)
@@ -71,7 +78,7 @@ def _variant_dir(sweep_dir: Path, name: str) -> Path:
 
 def replayed_sources(setup: api.Setup, swept: list[str]) -> list[str]:
     """Sources whose own parameters are not swept and whose static inputs the sweep leaves alone."""
-    choice = setup.scenario.sweep.replay
+    choice = _sweep_of(setup).replay
     if choice == "none":
         return []
     plan = setup.plan
@@ -124,7 +131,7 @@ def run_variant(data: dict, out: str, threads: int | None = None) -> dict:
     if threads:
         try:
             import numba
-            numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+            numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
         except Exception:  # a worker without numba threads still runs, only slower
             pass
     t0 = time.perf_counter()
@@ -175,12 +182,12 @@ def _close(handle) -> None:
         h.close()
 
 
-def sweep(source: str | Path, *, out: str | Path | None = None, overrides: list[str] = (),
+def sweep(source: str | Path, *, out: str | Path | None = None, overrides: Sequence[str] = (),
           scheduler: str | None = None, workers: int | None = None, progress: bool = True) -> Path:
     """Run every variant; returns the sweep directory holding measures.csv and the plots."""
     setup = api.load(source, list(overrides))
     values = variants(setup)
-    swept = list(setup.scenario.sweep.parameters)
+    swept = list(_sweep_of(setup).parameters)
     sweep_dir = Path(out) if out is not None else Path("runs") / f"{setup.scenario.name}-sweep"
     sweep_dir.mkdir(parents=True, exist_ok=True)
     (sweep_dir / "sweep.yaml").write_text(yaml.safe_dump(setup.resolved(), sort_keys=False))
@@ -196,11 +203,11 @@ def sweep(source: str | Path, *, out: str | Path | None = None, overrides: list[
             api.run(_source_run(setup, sources), out=replay_dir, progress=progress, force=True)
         else:
             say(f"  reusing {replay_dir}")
-    if setup.scenario.sweep.seeds == "spawn":
+    if _sweep_of(setup).seeds == "spawn":
         seeds = [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(setup.scenario.seed).spawn(len(values))]
     else:
         seeds = [setup.scenario.seed] * len(values)
-    jobs = []
+    jobs: list[tuple[str, dict[str, Any], dict | None]] = []  # (name, swept values, scenario data or None: done)
     for i, vals in enumerate(values):
         name = variant_name(i, vals)
         run_dir = _variant_dir(sweep_dir, name)
@@ -353,7 +360,7 @@ def plot_measures(sweep_dir: Path, rows: list[dict], swept: list[str], setup: ap
     mode = "grid"
     if setup is not None:
         units.update({p: param_units(setup, p) for p in swept})
-        mode = setup.scenario.sweep.mode
+        mode = _sweep_of(setup).mode
     return [measure_plot(sweep_dir / f"{m.replace('.', '_')}.png", done, swept, mode, m, units) for m in measures]
 
 
