@@ -221,7 +221,7 @@ def display_of(var) -> Display | None:
     if not found:
         return None
     conv: dict[str, Callable[[Any], Any]] = {
-        "label": str, "radius": float, "log": bool,
+        "label": str, "radius": float, "log": bool, "opacity": float,
         "color": lambda v: tuple(int(c) for c in np.ravel(v)),
         "value_range": lambda v: tuple(float(c) for c in np.ravel(v))}
     return Display(**{k: conv[k](v) for k, v in found.items() if k in conv})

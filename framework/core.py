@@ -128,7 +128,8 @@ class Display:
       per port from a fixed palette);
     - ``value_range``: (low, high) of a ``view: volume`` field's colour scale, in the port's units:
       values below ``low`` are not drawn (default: the 1e-3 to 1 fraction of the first nonzero frame's
-      maximum), ``log``: whether that scale is logarithmic (default True for volumes).
+      maximum), ``log``: whether that scale is logarithmic (default True for volumes);
+    - ``opacity``: 0-1 of such points (default 0.5 in ``kegon render``, opaque in rerun; 0 hides them).
     """
 
     label: str | None = None
@@ -136,6 +137,7 @@ class Display:
     color: tuple[int, int, int] | None = None
     value_range: tuple[float, float] | None = None
     log: bool | None = None
+    opacity: float | None = None
 
     def __post_init__(self):
         if self.radius is not None and not self.radius > 0:
@@ -144,6 +146,8 @@ class Display:
             object.__setattr__(self, "color", tuple(int(c) for c in self.color))
             if len(self.color) != 3 or not all(0 <= c <= 255 for c in self.color):
                 raise ValueError(f"Display.color is (r, g, b) in 0-255 (got {self.color!r})")
+        if self.opacity is not None and not 0.0 <= self.opacity <= 1.0:
+            raise ValueError(f"Display.opacity lies in 0-1 (got {self.opacity!r})")
         if self.value_range is not None:
             lo, hi = (float(v) for v in self.value_range)
             if not lo < hi or (self.log is not False and lo <= 0):

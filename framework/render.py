@@ -25,9 +25,6 @@ from . import cfnetcdf as cfnc
 from .core import DataKind, Grid, KegonError, ScenarioError
 from .text import first_paragraph
 
-POINT_STYLE: dict[str, dict[str, Any]] = {
-    "water": dict(s=0.3, c="#4a90e2", alpha=0.6), "droplets": dict(s=0.2, c="#e8f4ff", alpha=0.5),
-    "impacts": dict(s=0.0, alpha=0.0)}
 VISIBLE = 500.0            # D_c of one spray particle per voxel (β): the visibility threshold
 COLUMN_RANGE = (1.0, 1e4)  # the colour scale of ∫ D_c dl / VISIBLE [m]
 
@@ -97,11 +94,14 @@ def _particles_at(grp, name, frame):
 
 
 def _point_style(key: str, var) -> dict:
-    """A particle set's scatter style: its port's declared colour (Port.display), else the defaults."""
-    style = dict(POINT_STYLE.get(key.split("/")[-1], dict(s=0.3, c="w", alpha=0.5)))
+    """A particle set's scatter style: its port's declared colour and opacity (Port.display), else white
+    at 0.5."""
+    style: dict[str, Any] = dict(s=0.3, c="w", alpha=0.5)
     display = cfnc.display_of(var)
     if display is not None and display.color is not None:
         style["c"] = "#%02x%02x%02x" % display.color
+    if display is not None and display.opacity is not None:
+        style["alpha"] = display.opacity
     return style
 
 

@@ -268,6 +268,8 @@ class RerunLogger(Observer):
             kwargs["class_ids"] = np.asarray(outs[port.color_by]).astype(np.uint16)
         else:
             kwargs["colors"] = d.color or PALETTE[index % len(PALETTE)]
+            if d.opacity is not None:  # rerun takes (r, g, b, a)
+                kwargs["colors"] = (*kwargs["colors"][:3], round(255 * d.opacity))
         self.rec.log(entity, self.rr.Points3D(np.asarray(value, np.float32), radii=d.radius or POINT_RADIUS,
                                               **kwargs))
 

@@ -93,7 +93,10 @@ def test_display_metadata_is_checked_and_survives_the_netcdf_file(tmp_path):
         Display(value_range=(0.0, 1e6))
     with pytest.raises(ValueError, match="0-255"):
         Display(color=(300, 0, 0))
-    display = Display(label="cloud density D_c", radius=0.25, color=(10, 20, 30), value_range=(500.0, 1e6), log=True)
+    with pytest.raises(ValueError, match="opacity lies in 0-1"):
+        Display(opacity=1.5)
+    display = Display(label="cloud density D_c", radius=0.25, color=(10, 20, 30), value_range=(500.0, 1e6), log=True,
+                      opacity=0.25)
     port = particles("p", "m", group="g", display=display)
     with netCDF4.Dataset(tmp_path / "d.nc", "w") as nc:
         nc.createDimension("n", 1)

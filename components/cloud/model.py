@@ -59,6 +59,7 @@ measures it.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Literal
 
@@ -66,7 +67,7 @@ import numba
 import numpy as np
 from pydantic import field_validator, model_validator
 
-from kegon.framework.core import (Component, Grid, Parameters, PhaseTimer, SimulationError, geometry,
+from kegon.framework.core import (Component, Display, Grid, Parameters, PhaseTimer, SimulationError, geometry,
                                   grid_field, param, readonly)
 
 from . import advection_kernels as A
@@ -155,8 +156,17 @@ class StableFluidsCloud(Component):
     outputs = (
         geometry("cloud_grid", "the voxel grid over solid.lo..solid.hi"),
         grid_field("air_velocity", "m s-1", vector=True, description="air velocity at cell centres (u_a of eq 18)"),
-        grid_field("cloud_density", "1", view="volume", long_name="spray cloud density D_c (eq 20)"),
+        grid_field("cloud_density", "1", view="volume", long_name="spray cloud density D_c (eq 20)",
+                   display=Display(label="spray cloud", value_range=(500.0, 1e6), log=True)),
     )
+
+    @classmethod
+    def ports(cls, params):
+        """The cloud drawn from β (one droplet per voxel: visible) to 2000 β, on a log scale."""
+        outputs = tuple(dataclasses.replace(p, display=Display(label="spray cloud", log=True,
+                                                                value_range=(params.beta, 2000 * params.beta)))
+                        if p.name == "cloud_density" else p for p in cls.outputs)
+        return tuple(cls.inputs), outputs
 
     # -- lifecycle ---------------------------------------------------------------------------------
     def setup(self, context):

@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from kegon.framework.core import geometry, grid_field, particles
+from kegon.framework.core import Display, geometry, grid_field, particles
 
 from .params import ISOLATED, MAIN, SURFACE
 
@@ -11,18 +11,20 @@ INPUTS = (geometry("solid", "terrain: signed distance, lip, pool level"),)
 OUTPUTS = (
     particles("water_id", "1", group="water", dtype="int64", description="stable parcel id"),
     particles("water_position", "m", group="water", vector=True, dtype="float32", view="points",
-              color_by="water_class"),
+              color_by="water_class", display=Display(label="water parcels", color=(74, 144, 226), opacity=0.6)),
     particles("water_velocity", "m s-1", group="water", vector=True, dtype="float32"),
     particles("water_density", "kg m-3", group="water", dtype="float32", description="eq 11"),
     particles("water_class", "1", group="water", dtype="int8",
               description="eqs 1-3: 0 main, 1 free surface, 2 isolated",
               attrs={"flag_values": (MAIN, SURFACE, ISOLATED), "flag_meanings": "main free_surface isolated"}),
     particles("isolated_id", "1", group="isolated", dtype="int64"),
-    particles("isolated_position", "m", group="isolated", vector=True, dtype="float32", view="points"),
+    particles("isolated_position", "m", group="isolated", vector=True, dtype="float32", view="points",
+              display=Display(label="isolated parcels", color=(255, 160, 40))),
     particles("isolated_velocity", "m s-1", group="isolated", vector=True, dtype="float32"),
     particles("isolated_mass", "kg", group="isolated", dtype="float32", description="water mass of the parcel"),
     particles("impact_position", "m", group="impacts", vector=True, dtype="float32", view="points",
-              description="where a parcel reached the pool this window (on the removal level)"),
+              description="where a parcel reached the pool this window (on the removal level)",
+              display=Display(label="impacts on the pool", color=(230, 80, 80))),
     particles("impact_velocity", "m s-1", group="impacts", vector=True, dtype="float32",
               description="its velocity as it reached the pool"),
     particles("impact_mass", "kg", group="impacts", dtype="float32", description="its water mass"),
