@@ -33,6 +33,7 @@ class FloorPlane:
         self.lip = np.array([self.lo[0], 0.5 * (self.lo[1] + self.hi[1]), self.hi[2]])
         self.pool_level = pool_level
         self.floor = floor
+        self.floor_level, self.wall_face_x, self.rock = float(floor), float(self.lo[0]), None
 
     def signed_distance(self, points):
         points = np.asarray(points, float)

@@ -468,3 +468,13 @@ def test_compile_loads_every_kernel_a_step_calls():
     """)
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=900)
     assert out.returncode == 0, out.stderr[-3000:]
+
+
+def test_the_stand_in_terrains_declare_the_geometry_contract():
+    """The stream's stand-in terrains are whole SolidGeometry objects, landmarks (floor, wall face, rock)
+    included, as the terrain is: a scene may run them with any consumer of the terrain."""
+    from kegon.components.stream.standin import BoxCavity, WallAndFloor
+    from kegon.framework.core import SolidGeometry
+    for solid in (WallAndFloor(), BoxCavity()):
+        assert isinstance(solid, SolidGeometry), type(solid).__name__
+        assert solid.rock is None and math.isfinite(solid.floor_level) and math.isfinite(solid.wall_face_x)

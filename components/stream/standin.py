@@ -71,6 +71,7 @@ class WallAndFloor(_Analytic):
         self.hi = np.array([length, width / 2, top if top is not None else height + 10.0], float)
         self.lip = np.array([0.0, 0.0, self.height])
         self.pool_level = float(pool_level)
+        self.floor_level, self.wall_face_x, self.rock = 0.0, 0.0, None  # the landmarks of SolidGeometry
         self._wall_lo = np.array([-depth - 10.0, -width, -10.0 + floor])
         self._wall_hi = np.array([0.0, width, self.height])
 
@@ -89,6 +90,7 @@ class BoxCavity(_Analytic):
         self.hi = self.size + np.array([margin, margin, margin])
         self.lip = np.array([0.0, 0.5 * self.size[1], self.size[2]])
         self.pool_level = float(pool_level)
+        self.floor_level, self.wall_face_x, self.rock = 0.0, 0.0, None  # the tank's floor and its wall at x = 0
         self._cav_hi = self.size + np.array([0.0, 0.0, 100.0 * self.size[2]])
 
     def _sdf(self, p):
