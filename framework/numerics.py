@@ -102,12 +102,19 @@ def axis_weights(s, n, clamp):
 
 
 @njit(inline="always", **JIT)
+def point_weights(field, x, y, z, lo, inv_h, clamp):
+    """:func:`axis_weights` on each axis of a cell-centred field (corner ``lo``, inverse spacing ``inv_h``)
+    at the point (x, y, z): (i0, i1, tx, j0, j1, ty, k0, k1, tz)."""
+    i0, i1, tx = axis_weights((x - lo[0]) * inv_h[0] - 0.5, field.shape[0], clamp)
+    j0, j1, ty = axis_weights((y - lo[1]) * inv_h[1] - 0.5, field.shape[1], clamp)
+    k0, k1, tz = axis_weights((z - lo[2]) * inv_h[2] - 0.5, field.shape[2], clamp)
+    return i0, i1, tx, j0, j1, ty, k0, k1, tz
+
+
+@njit(inline="always", **JIT)
 def sample_vector(field, x, y, z, lo, inv_h, clamp):
     """Trilinear sample of a cell-centred (nx, ny, nz, 3) field at one point: a tuple of 3."""
-    nx, ny, nz = field.shape[0], field.shape[1], field.shape[2]
-    i0, i1, tx = axis_weights((x - lo[0]) * inv_h[0] - 0.5, nx, clamp)
-    j0, j1, ty = axis_weights((y - lo[1]) * inv_h[1] - 0.5, ny, clamp)
-    k0, k1, tz = axis_weights((z - lo[2]) * inv_h[2] - 0.5, nz, clamp)
+    i0, i1, tx, j0, j1, ty, k0, k1, tz = point_weights(field, x, y, z, lo, inv_h, clamp)
     w000 = (1.0 - tx) * (1.0 - ty) * (1.0 - tz)
     w100 = tx * (1.0 - ty) * (1.0 - tz)
     w010 = (1.0 - tx) * ty * (1.0 - tz)
@@ -135,10 +142,7 @@ def sample_vector(field, x, y, z, lo, inv_h, clamp):
 @njit(inline="always", **JIT)
 def sample_scalar(field, x, y, z, lo, inv_h, clamp):
     """Trilinear sample of a cell-centred (nx, ny, nz) field at one point."""
-    nx, ny, nz = field.shape[0], field.shape[1], field.shape[2]
-    i0, i1, tx = axis_weights((x - lo[0]) * inv_h[0] - 0.5, nx, clamp)
-    j0, j1, ty = axis_weights((y - lo[1]) * inv_h[1] - 0.5, ny, clamp)
-    k0, k1, tz = axis_weights((z - lo[2]) * inv_h[2] - 0.5, nz, clamp)
+    i0, i1, tx, j0, j1, ty, k0, k1, tz = point_weights(field, x, y, z, lo, inv_h, clamp)
     c00 = field[i0, j0, k0] * (1.0 - tx) + field[i1, j0, k0] * tx
     c10 = field[i0, j1, k0] * (1.0 - tx) + field[i1, j1, k0] * tx
     c01 = field[i0, j0, k1] * (1.0 - tx) + field[i1, j0, k1] * tx
@@ -187,6 +191,40 @@ def poisson7(x, d, i, j, k, cx, cy, cz):
 
 
 @njit(inline="always", **JIT)
+def corners(field, i0, i1, j0, j1, k0, k1):
+    """The 8 samples a trilinear blend of a (nx, ny, nz) field reads, x fastest:
+    (f000, f100, f010, f110, f001, f101, f011, f111)."""
+    return (field[i0, j0, k0], field[i1, j0, k0], field[i0, j1, k0], field[i1, j1, k0],
+            field[i0, j0, k1], field[i1, j0, k1], field[i0, j1, k1], field[i1, j1, k1])
+
+
+@njit(inline="always", **JIT)
+def lerp_xy(g, tx, ty):
+    """The blend of :func:`corners` by lerps a + (b - a) t along x, then y: (c00, c10, c01, c11, c0, c1),
+    c0 and c1 on the low and high z plane; the value is ``c0 + (c1 - c0) * tz``."""
+    c00 = g[0] + (g[1] - g[0]) * tx
+    c10 = g[2] + (g[3] - g[2]) * tx
+    c01 = g[4] + (g[5] - g[4]) * tx
+    c11 = g[6] + (g[7] - g[6]) * tx
+    return c00, c10, c01, c11, c00 + (c10 - c00) * ty, c01 + (c11 - c01) * ty
+
+
+@njit(inline="always", **JIT)
+def sample_index_bounds(field, fx, fy, fz):
+    """Trilinear value of a (nx, ny, nz) field at fractional indices (fx, fy, fz) (0 at the first sample,
+    held beyond the outer ones), with the min and max of the 8 samples it blends (a limiter's bounds):
+    (value, min, max)."""
+    i0, i1, tx = axis_weights(fx, field.shape[0], True)
+    j0, j1, ty = axis_weights(fy, field.shape[1], True)
+    k0, k1, tz = axis_weights(fz, field.shape[2], True)
+    g = corners(field, i0, i1, j0, j1, k0, k1)
+    _, _, _, _, c0, c1 = lerp_xy(g, tx, ty)
+    lo = min(min(min(g[0], g[1]), min(g[2], g[3])), min(min(g[4], g[5]), min(g[6], g[7])))
+    hi = max(max(max(g[0], g[1]), max(g[2], g[3])), max(max(g[4], g[5]), max(g[6], g[7])))
+    return c0 + (c1 - c0) * tz, lo, hi
+
+
+@njit(inline="always", **JIT)
 def sample_scalar_gradient(field, x, y, z, lo, inv_h):
     """Trilinear sample of a cell-centred (nx, ny, nz) field at one point with the gradient of the
     interpolant: a tuple (value, d/dx, d/dy, d/dz), the gradient in field units per metre.
@@ -195,26 +233,11 @@ def sample_scalar_gradient(field, x, y, z, lo, inv_h):
     is that of the outer cell's trilinear polynomial, so that a direction (a wall normal from a signed
     distance) is defined up to the grid's faces. An axis of one centre has no gradient (0).
     """
-    nx, ny, nz = field.shape[0], field.shape[1], field.shape[2]
-    i0, i1, tx = axis_weights((x - lo[0]) * inv_h[0] - 0.5, nx, True)
-    j0, j1, ty = axis_weights((y - lo[1]) * inv_h[1] - 0.5, ny, True)
-    k0, k1, tz = axis_weights((z - lo[2]) * inv_h[2] - 0.5, nz, True)
-    g000 = field[i0, j0, k0]
-    g100 = field[i1, j0, k0]
-    g010 = field[i0, j1, k0]
-    g110 = field[i1, j1, k0]
-    g001 = field[i0, j0, k1]
-    g101 = field[i1, j0, k1]
-    g011 = field[i0, j1, k1]
-    g111 = field[i1, j1, k1]
-    c00 = g000 + (g100 - g000) * tx
-    c10 = g010 + (g110 - g010) * tx
-    c01 = g001 + (g101 - g001) * tx
-    c11 = g011 + (g111 - g011) * tx
-    c0 = c00 + (c10 - c00) * ty
-    c1 = c01 + (c11 - c01) * ty
-    dx0 = (g100 - g000) * (1.0 - ty) + (g110 - g010) * ty
-    dx1 = (g101 - g001) * (1.0 - ty) + (g111 - g011) * ty
+    i0, i1, tx, j0, j1, ty, k0, k1, tz = point_weights(field, x, y, z, lo, inv_h, True)
+    g = corners(field, i0, i1, j0, j1, k0, k1)
+    c00, c10, c01, c11, c0, c1 = lerp_xy(g, tx, ty)
+    dx0 = (g[1] - g[0]) * (1.0 - ty) + (g[3] - g[2]) * ty
+    dx1 = (g[5] - g[4]) * (1.0 - ty) + (g[7] - g[6]) * ty
     d_dx = (dx0 * (1.0 - tz) + dx1 * tz) * inv_h[0]
     d_dy = ((c10 - c00) * (1.0 - tz) + (c11 - c01) * tz) * inv_h[1]
     d_dz = (c1 - c0) * inv_h[2]

@@ -11,62 +11,19 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from kegon.framework.numerics import FAST, JIT, sample_index_bounds, twin
 from numba import njit, prange
-
-from kegon.framework.numerics import FAST, JIT, twin
 
 # ------------------------------------------------------------------------------------------------
 # Interpolation helpers (serial, inlined into the kernels)
 
 
-@njit(inline="always", **JIT)
-def _axis(f, n):
-    """Clamped index ``i0`` and weight ``t`` of fractional index ``f`` on ``n`` samples."""
-    if n == 1:
-        return 0, 0.0
-    if f <= 0.0:
-        return 0, 0.0
-    if f >= n - 1:
-        return n - 2, 1.0
-    i0 = int(f)
-    return i0, f - i0
-
-
-@njit(inline="always", **JIT)
-def _trilinear(q, fx, fy, fz):
-    """Trilinear value of ``q`` at fractional indices, with min and max of the 8 corner samples."""
-    nx, ny, nz = q.shape
-    i, tx = _axis(fx, nx)
-    j, ty = _axis(fy, ny)
-    k, tz = _axis(fz, nz)
-    i1 = min(i + 1, nx - 1)
-    j1 = min(j + 1, ny - 1)
-    k1 = min(k + 1, nz - 1)
-    c000 = q[i, j, k]
-    c100 = q[i1, j, k]
-    c010 = q[i, j1, k]
-    c110 = q[i1, j1, k]
-    c001 = q[i, j, k1]
-    c101 = q[i1, j, k1]
-    c011 = q[i, j1, k1]
-    c111 = q[i1, j1, k1]
-    c00 = c000 + tx * (c100 - c000)
-    c10 = c010 + tx * (c110 - c010)
-    c01 = c001 + tx * (c101 - c001)
-    c11 = c011 + tx * (c111 - c011)
-    c0 = c00 + ty * (c10 - c00)
-    c1 = c01 + ty * (c11 - c01)
-    lo = min(min(min(c000, c100), min(c010, c110)), min(min(c001, c101), min(c011, c111)))
-    hi = max(max(max(c000, c100), max(c010, c110)), max(max(c001, c101), max(c011, c111)))
-    return c0 + tz * (c1 - c0), lo, hi
-
-
 @njit(**JIT)
 def _velocity(u, v, w, px, py, pz, ihx, ihy, ihz):
     """Velocity of the MAC field at local point p [m s-1] (constant extrapolation outside)."""
-    a, _, _ = _trilinear(u, px * ihx, py * ihy - 0.5, pz * ihz - 0.5)
-    b, _, _ = _trilinear(v, px * ihx - 0.5, py * ihy, pz * ihz - 0.5)
-    c, _, _ = _trilinear(w, px * ihx - 0.5, py * ihy - 0.5, pz * ihz)
+    a, _, _ = sample_index_bounds(u, px * ihx, py * ihy - 0.5, pz * ihz - 0.5)
+    b, _, _ = sample_index_bounds(v, px * ihx - 0.5, py * ihy, pz * ihz - 0.5)
+    c, _, _ = sample_index_bounds(w, px * ihx - 0.5, py * ihy - 0.5, pz * ihz)
     return a, b, c
 
 
@@ -167,7 +124,7 @@ def advect(q, ox, oy, oz, u, v, w, hx, hy, hz, dt, rk2, outside_zero, mask, out,
                         qmin[i, j, k] = 0.0
                         qmax[i, j, k] = 0.0
                     continue
-                val, lo, hi = _trilinear(q, dx * ihx - ox, dy * ihy - oy, dz * ihz - oz)
+                val, lo, hi = sample_index_bounds(q, dx * ihx - ox, dy * ihy - oy, dz * ihz - oz)
                 out[i, j, k] = val * mask[i, j, k]
                 if bounds:
                     qmin[i, j, k] = lo
@@ -214,7 +171,7 @@ def _face_outflow(density, u, v, w, px, py, pz, un, dt, hx, hy, hz, area, hn):
         qx = px - a * tau
         qy = py - b * tau
         qz = pz - c * tau
-        val, _, _ = _trilinear(density, qx * ihx - 0.5, qy * ihy - 0.5, qz * ihz - 0.5)
+        val, _, _ = sample_index_bounds(density, qx * ihx - 0.5, qy * ihy - 0.5, qz * ihz - 0.5)
         acc += val
     return acc / steps * un * dt * area
 

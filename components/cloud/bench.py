@@ -27,7 +27,6 @@ import time  # noqa: E402
 
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
-
 from kegon.framework.core import Context, Grid  # noqa: E402
 
 from . import StableFluidsCloud  # noqa: E402

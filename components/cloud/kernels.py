@@ -10,12 +10,25 @@ Layout (a MAC grid, see ``model``): cell arrays ``(nx, ny, nz)``; face arrays ``
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
-
 from kegon.framework.numerics import FAST, JIT, twin
+from numba import njit, prange
 
 # ------------------------------------------------------------------------------------------------
 # Masks, sources and forces (steps 1 and 2, B4)
+
+
+@njit(inline="always", **JIT)
+def _cell_before(i, j, k, axis):
+    """The cell on the low side of face (i, j, k) along ``axis`` (the high side is cell (i, j, k));
+    an index of -1 where the face is on the box's low boundary."""
+    il, jl, kl = np.int64(i), np.int64(j), np.int64(k)
+    if axis == 0:
+        il = il - 1
+    elif axis == 1:
+        jl = jl - 1
+    else:
+        kl = kl - 1
+    return il, jl, kl
 
 
 @twin
@@ -36,14 +49,7 @@ def blend_spray_velocity(q, axis, count, spray, weight, open_face, lo, hi):
             for k in range(lo[2], k_end):
                 if open_face[i, j, k] == 0.0:
                     continue
-                # the two cells sharing the face along `axis`
-                il, jl, kl = np.int64(i), np.int64(j), np.int64(k)
-                if axis == 0:
-                    il = il - 1
-                elif axis == 1:
-                    jl = jl - 1
-                else:
-                    kl = kl - 1
+                il, jl, kl = _cell_before(i, j, k, axis)  # the face's cells: (il, jl, kl) and (i, j, k)
                 total = 0.0
                 nfound = 0
                 if il >= 0 and jl >= 0 and kl >= 0 and count[il, jl, kl] > 0.0:
@@ -68,13 +74,7 @@ def add_cell_velocity_change(q, axis, dv, open_face):
             for k in range(fz):
                 if open_face[i, j, k] == 0.0:
                     continue
-                il, jl, kl = np.int64(i), np.int64(j), np.int64(k)
-                if axis == 0:
-                    il = il - 1
-                elif axis == 1:
-                    jl = jl - 1
-                else:
-                    kl = kl - 1
+                il, jl, kl = _cell_before(i, j, k, axis)
                 change = 0.0
                 if il >= 0 and jl >= 0 and kl >= 0:
                     change += dv[il, jl, kl, axis]

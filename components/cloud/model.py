@@ -65,10 +65,19 @@ from typing import Literal
 
 import numba
 import numpy as np
+from kegon.framework.core import (
+    Component,
+    Display,
+    Grid,
+    Parameters,
+    PhaseTimer,
+    SimulationError,
+    geometry,
+    grid_field,
+    param,
+    readonly,
+)
 from pydantic import field_validator, model_validator
-
-from kegon.framework.core import (Component, Display, Grid, Parameters, PhaseTimer, SimulationError, geometry,
-                                  grid_field, param, readonly)
 
 from . import advection_kernels as A
 from . import kernels as K
