@@ -12,8 +12,8 @@ One way to write a kernel:
   independent, or reduce in a fixed order;
 - shared operators (trilinear sampling, cells of a point) are ``inline`` helpers here.
 
-With ``NUMBA_DISABLE_JIT=1`` every kernel is the plain Python function (prange is range): the logic
-can be tested and debugged without compiling.
+With ``NUMBA_DISABLE_JIT=1`` every kernel is the plain Python function (prange is range; a twin's two
+builds are that one function): the logic can be tested and debugged without compiling (``pytest -m jit_off``).
 
 Cell-centred grids: a field of shape (nx, ny, nz[, 3]) has its samples at the cell centres of a
 :class:`kegon.framework.core.Grid` with corner ``lo`` [m] and inverse spacing ``inv_h`` [m-1]. A flat cell
@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 import types
 
-from numba import njit
+from numba import config, njit
 
 JIT = {"cache": True}
 FAST = frozenset({"nsz", "reassoc", "contract"})
@@ -46,8 +46,11 @@ class Twin:
     """A kernel built serial and parallel from one source; ``twin(n, *args)`` runs the build for n items."""
 
     def __init__(self, fn, parallel_from: int = PARALLEL_FROM, **flags):
-        self.serial = njit(**JIT, **flags)(_renamed(fn, "_serial"))
-        self.parallel = njit(**JIT, parallel=True, **flags)(fn)
+        if config.DISABLE_JIT:  # both builds are the Python function: one logic to test and debug
+            self.serial = self.parallel = fn
+        else:
+            self.serial = njit(**JIT, **flags)(_renamed(fn, "_serial"))
+            self.parallel = njit(**JIT, parallel=True, **flags)(fn)
         self.parallel_from = parallel_from
         self.__doc__, self.__name__ = fn.__doc__, fn.__name__
 
@@ -66,7 +69,10 @@ def twin(fn=None, *, parallel_from: int = PARALLEL_FROM, **flags):
 
 
 def serial_twin(kernel, **options):
-    """A serial build of an existing ``parallel=True`` kernel under its own cache key (see ``_renamed``)."""
+    """A serial build of an existing ``parallel=True`` kernel under its own cache key (see ``_renamed``);
+    with the JIT off, the Python function itself."""
+    if config.DISABLE_JIT:
+        return getattr(kernel, "py_func", kernel)
     return njit(**JIT, **options)(_renamed(getattr(kernel, "py_func", kernel), "_serial"))
 
 
