@@ -5,6 +5,7 @@ import time
 
 import numba
 import numpy as np
+import pytest
 
 from conftest import toy_pair
 from kegon.framework import api, registry
@@ -71,6 +72,7 @@ def test_compile_runs_before_the_first_window_and_is_timed_apart(tmp_path):
     assert first < 0.1        # the first window does not carry the compile phase
 
 
+@pytest.mark.skipif(numba.config.DISABLE_JIT, reason="JIT off: no kernel compiles mid-run")
 def test_a_kernel_compiled_mid_run_is_named_and_not_timed_as_the_window(tmp_path):
     res = api.run(scene(precompile=False), out=tmp_path / "run", progress=False)
     s = res.summary
@@ -81,6 +83,7 @@ def test_a_kernel_compiled_mid_run_is_named_and_not_timed_as_the_window(tmp_path
     assert any("k compiled 1 kernel mid-run, in window 0" in n and "scale_in_place" in n for n in s["notes"])
 
 
+@pytest.mark.skipif(numba.config.DISABLE_JIT, reason="JIT off: no kernel compiles mid-run")
 def test_progress_prints_the_compile_phase_then_the_windows(tmp_path):
     stream = io.StringIO()
     setup = api.load(scene(precompile=False))

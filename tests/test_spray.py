@@ -571,6 +571,7 @@ def test_outputs_right_after_set_state_match_the_original():
         assert np.array_equal(value, b.get_outputs()[key]), key
 
 
+@pytest.mark.skipif(numba.config.DISABLE_JIT, reason="JIT off: no parallel build, no threads")
 def test_motion_is_bit_identical_for_any_thread_count():
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("needs 2 numba threads")
@@ -590,6 +591,7 @@ def test_motion_is_bit_identical_for_any_thread_count():
         assert np.array_equal(results[0][key], results[1][key]), key
 
 
+@pytest.mark.skipif(numba.config.DISABLE_JIT, reason="JIT off: both builds are the one Python function")
 def test_serial_and_parallel_loops_agree_bit_for_bit():
     grid = Grid.over_box((0, 0, 0), (10, 10, 10), (6, 6, 6))
     rng = np.random.default_rng(4)
@@ -646,6 +648,7 @@ def test_air_velocity_on_another_grid_is_an_error():
         comp.set_inputs({"air_velocity": np.zeros((4, 4, 4, 3), np.float32)})
 
 
+@pytest.mark.skipif(numba.config.DISABLE_JIT, reason="JIT off: no kernel is compiled or loaded")
 def test_compile_loads_every_kernel_a_step_calls():
     """After compile(), steps with few droplets and with many (both builds of the twins), with splash
     and two-way exchange, load no further kernel: nothing compiles mid-run."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 import pytest
 from pydantic import ValidationError
@@ -265,11 +266,10 @@ def test_check_component(cls):
     assert len(outs["water_id"]) > 0
 
 
+@pytest.mark.skipif(numba.config.DISABLE_JIT, reason="JIT off: no parallel build, no threads")
 def test_results_do_not_depend_on_the_thread_count(monkeypatch):
     """Neighbour sums are gathers in a fixed order: the parallel kernels on 1 and 2 threads give the
     same bits."""
-    import numba
-
     from kegon.components.stream import kernels, neighbours
 
     if numba.config.NUMBA_NUM_THREADS < 2:
@@ -427,6 +427,7 @@ def test_validation_reports_the_lip_sheet_before_any_compute():
         api.load(None, ["components.stream.params.lip_width=1000"])
 
 
+@pytest.mark.skipif(numba.config.DISABLE_JIT, reason="JIT off: no kernel is compiled or loaded")
 def test_compile_loads_every_kernel_a_step_calls():
     """After compile(), steps with few parcels and with more than PARALLEL_FROM (both builds of every
     twin), near the wall and coupled to the air, load no further kernel: nothing compiles mid-run.

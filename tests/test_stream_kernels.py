@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 import pytest
 
@@ -158,7 +159,8 @@ def test_lattice_mass_calibration():
     assert kernels.lattice_kernel_sum(ratio) == pytest.approx(np.sum(np.clip(ratio ** 2 - r2, 0, None) ** 3))
 
 
-@pytest.mark.parametrize("parallel", [False, True])
+@pytest.mark.parametrize("parallel", [False, pytest.param(True, marks=pytest.mark.skipif(
+    numba.config.DISABLE_JIT, reason="JIT off: the parallel build is the serial one"))])
 def test_cell_list_sums_equal_brute_force_float64(parallel, monkeypatch):
     """Density (eq 11) and acceleration (eqs 12–16) of the component, with its cell list, sorting and
     wall terms, against a float64 brute-force evaluation over all pairs (rel. 1e-4 of the scale)."""
