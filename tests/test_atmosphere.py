@@ -17,6 +17,7 @@ from kegon.framework.testing import check_component
 Params = VaporDensityAtmosphere.Parameters
 R_EQ30 = 101325.0 / (1.293 * 273.15)   # J kg-1 K-1: the gas constant eq 30 implies for dry air
 G = 9.81
+pytestmark = pytest.mark.jit_off  # formulas and kernels on columns of a few cells: the JIT-off tier
 
 
 def make(grid, **params):

@@ -108,6 +108,7 @@ def _spray_inputs(shape=SHAPE, up=2.0):
 # ------------------------------------------------------------------------------------------------
 
 
+@pytest.mark.jit_off
 def test_check_component():
     def inputs(k, t):
         values = _spray_inputs()
@@ -148,6 +149,7 @@ def _fluid_next_to_solid(fluid):
     return near & fluid
 
 
+@pytest.mark.jit_off
 @pytest.mark.parametrize("method", ["mgpcg", "cg", "sor"])
 def test_projection_divergence_below_tolerance_also_next_to_solids(method):
     solid = SlabAndBox()
@@ -172,6 +174,7 @@ def test_projection_divergence_below_tolerance_also_next_to_solids(method):
         assert np.all(q[o == 0] == 0)
 
 
+@pytest.mark.jit_off
 def test_pressure_solvers_agree_on_the_same_rhs():
     n = 12
     fluid = np.ones((n, n, n), bool)
@@ -200,6 +203,7 @@ def test_pressure_solvers_agree_on_the_same_rhs():
     assert it_mg <= 12 and it_mg * 3 < it_cg
 
 
+@pytest.mark.jit_off
 def test_no_flow_into_solids_and_no_cloud_inside():
     comp = _make({"advection": "maccormack"})
     values = _spray_inputs()
@@ -224,6 +228,7 @@ def test_no_flow_into_solids_and_no_cloud_inside():
     assert d["pressure_converged"] == 1.0 and d["max_divergence"] < 1e-3 * d["max_divergence_before_projection"]
 
 
+@pytest.mark.jit_off
 @pytest.mark.parametrize("advection", ["semi-lagrangian", "maccormack"])
 def test_unconditionally_stable_at_100_cfl(advection):
     comp = _make({"advection": advection, "cloud_lifetime": None})
@@ -365,6 +370,7 @@ def test_outflow_matches_the_mass_carried_out(advection, tol):
 # viscosity
 
 
+@pytest.mark.jit_off
 def test_implicit_viscosity_spreads_like_the_heat_kernel_and_conserves_momentum():
     n = 64
     h = 1.0
@@ -388,6 +394,7 @@ def test_implicit_viscosity_spreads_like_the_heat_kernel_and_conserves_momentum(
     assert res.skipped and all(np.array_equal(a, b) for a, b in zip(before, faces))
 
 
+@pytest.mark.jit_off
 def test_component_diagnostics_and_zero_input():
     comp = _make()
     comp.set_inputs({})
@@ -402,6 +409,7 @@ def test_component_diagnostics_and_zero_input():
     assert np.all(outs["air_velocity"] == 0)
 
 
+@pytest.mark.jit_off
 def test_sealed_air_pocket_is_treated_as_solid():
     """A hollow rock encloses air with no pressure reference: it joins the solid, the rest still solves."""
     class HollowRock(SlabAndBox):
@@ -423,6 +431,7 @@ def test_sealed_air_pocket_is_treated_as_solid():
     assert np.all(comp.get_outputs()["cloud_density"][11:15, 3:7, 4:8] == 0)
 
 
+@pytest.mark.jit_off
 def test_unconverged_pressure_is_reported_or_raised():
     from kegon.framework.core import SimulationError
 
@@ -443,6 +452,7 @@ def test_unconverged_pressure_is_reported_or_raised():
 # the water's push on the air (step 1)
 
 
+@pytest.mark.jit_off
 def test_the_push_of_the_water_gives_the_air_exactly_its_momentum():
     """Step 1 alone: a force field f in cells away from solids and the box raises the air's momentum
     (ρ V Σ over faces) by Σ f V dt exactly, spray_drag explicitly and curtain_drag through
@@ -464,6 +474,7 @@ def test_the_push_of_the_water_gives_the_air_exactly_its_momentum():
     assert g.open[0].min() == 0.0                                    # there are closed faces elsewhere
 
 
+@pytest.mark.jit_off
 def test_spray_velocity_rate_is_the_same_relaxation_for_any_window():
     """The paper's rule as a rate r: a spray voxel's faces approach the spray velocity by
     1 − exp(−r t) after time t, whether in one step or ten."""

@@ -102,6 +102,7 @@ def _window_inputs(grid):
     return inputs
 
 
+@pytest.mark.jit_off
 @pytest.mark.parametrize("terrain_test", ["grid", "exact"])
 def test_check_component_with_terrain_air_and_impacts(terrain_test):
     grid = Grid.over_box((0, 0, 0), (10, 10, 10), (5, 6, 7))
@@ -115,6 +116,7 @@ def test_check_component_with_terrain_air_and_impacts(terrain_test):
     assert np.any(outs["spray_drag"] != 0)
 
 
+@pytest.mark.jit_off
 def test_check_component_without_optional_inputs_and_substeps():
     grid = Grid.over_box((0, 0, 0), (10, 10, 10), (4, 4, 4))
 
@@ -131,6 +133,7 @@ def test_check_component_without_optional_inputs_and_substeps():
 # -- motion: measured and analytic answers --------------------------------------------------------
 @pytest.mark.parametrize("diameter, measured", [(1e-4, 0.27), (2e-4, 0.72), (5e-4, 2.06), (1e-3, 4.03),
                                                 (2e-3, 6.49)])
+@pytest.mark.jit_off
 def test_terminal_speed_within_5_percent_of_gunn_and_kinzer(diameter, measured):
     """Gunn and Kinzer (1949), still air at 20 degC and 1013 hPa: the component's droplet settles at
     the measured speed within 5 % (the Morrison drag law; drops above 2 mm flatten, not modelled)."""
@@ -141,6 +144,7 @@ def test_terminal_speed_within_5_percent_of_gunn_and_kinzer(diameter, measured):
     assert speed == pytest.approx(terminal_speed(diameter, RHO_20C, MU_20C, RHO_P, G), rel=1e-6)
 
 
+@pytest.mark.jit_off
 def test_ten_micron_droplet_settles_at_stokes_speed():
     """Stokes' law v = (ρ_p − ρ_a) g D² / (18 μ): 3.0 mm/s at 10 µm; a step of 20 ms is 70 response times."""
     d = 1e-5
@@ -151,6 +155,7 @@ def test_ten_micron_droplet_settles_at_stokes_speed():
     assert stokes == pytest.approx(3.0e-3, rel=0.02)
 
 
+@pytest.mark.jit_off
 def test_constant_law_terminal_speed_is_exact():
     d = 1e-3
     comp = single_droplet(d, drag_law="constant")
@@ -158,6 +163,7 @@ def test_constant_law_terminal_speed_is_exact():
     assert -comp.vel[0, 2] == pytest.approx(quadratic_terminal(d), rel=1e-9)
 
 
+@pytest.mark.jit_off
 def test_fall_from_rest_converges_to_tanh():
     """Constant C_r, from rest: w(t) = v_t tanh(t / τ), τ = v_t / g'. At the paper's 2 ms step the error
     is below 1e-3, and it falls at least as fast as first order, nearly second (ratio per halving > 3)."""
@@ -175,6 +181,7 @@ def test_fall_from_rest_converges_to_tanh():
     assert errors[0] / errors[1] > 3.0 and errors[1] / errors[2] > 3.0, errors
 
 
+@pytest.mark.jit_off
 def test_turning_droplet_converges_with_the_step():
     """A droplet thrown sideways into a cross wind turns (gravity + drag): the update converges to the
     solution with a small step (1e-4 s) at least at first order (error ratio >= 1.8 per halving)."""
@@ -191,6 +198,7 @@ def test_turning_droplet_converges_with_the_step():
     assert errs[2] < 0.02 * np.linalg.norm(ref), errs
 
 
+@pytest.mark.jit_off
 @pytest.mark.parametrize("dt", [0.002, 0.05])
 def test_relaxation_to_uniform_wind_matches_quadratic_drag_solution(dt):
     """Constant C_r without gravity, a droplet at rest in wind U: u(t) = U − U / (1 + t/T), T = D / (k U),
@@ -207,6 +215,7 @@ def test_relaxation_to_uniform_wind_matches_quadratic_drag_solution(dt):
     assert np.all(comp.vel[0, 1:] == 0.0)
 
 
+@pytest.mark.jit_off
 @pytest.mark.parametrize("law", ["morrison", "constant"])
 @pytest.mark.parametrize("diameter", [1e-6, 1e-5, 1e-3, 5e-3])
 @pytest.mark.parametrize("dt", [1e-4, 0.02, 0.2, 2.0])
@@ -237,6 +246,7 @@ def test_stable_for_every_size_and_step(law, diameter, dt):
     assert np.all(np.diff(speeds) >= -1e-3 * v_t), (speeds[:5], v_t)
 
 
+@pytest.mark.jit_off
 def test_zero_step_changes_nothing():
     grid = Grid.over_box((0, 0, 0), (10, 10, 10), (5, 5, 5))
     comp = make(grid, jitter=2.0)
@@ -269,6 +279,7 @@ def _loaded_cells(water_over_air, law="morrison", seed=0, exchange="point-implic
     return comp, grid
 
 
+@pytest.mark.jit_off
 @pytest.mark.parametrize("exchange", ["point-implicit", "explicit"])
 @pytest.mark.parametrize("water_over_air", [1e-6, 1.0, 1e4])
 @pytest.mark.parametrize("dt", [1e-4, 0.02, 5.0])
@@ -295,6 +306,7 @@ def test_air_plus_droplets_conserve_momentum_to_round_off(water_over_air, dt, ex
     np.testing.assert_allclose(drag.sum(axis=0), air, rtol=1e-5, atol=1e-6 * np.abs(air).sum())
 
 
+@pytest.mark.jit_off
 def test_heavy_loading_moves_the_air_with_the_droplets_and_light_loading_not():
     """20 µm droplets (response time 1.2 ms) and the air of their cell after 0.1 s (10 steps): they share one
     velocity, the mass-weighted mean of both plus what gravity gave the water, and the droplets fall
@@ -319,6 +331,7 @@ def test_heavy_loading_moves_the_air_with_the_droplets_and_light_loading_not():
             np.testing.assert_allclose(air, [3.0, 0.0, 0.0], atol=1e-4)
 
 
+@pytest.mark.jit_off
 def test_droplets_at_terminal_speed_hand_their_weight_to_the_air():
     """The liquid-water loading: mist settling at its terminal speed pushes the air down with its
     weight (less the buoyancy of eq 19), spray_drag_z · V = −M g'; here in air so heavy that it does
@@ -336,6 +349,7 @@ def test_droplets_at_terminal_speed_hand_their_weight_to_the_air():
 
 
 # -- generation --------------------------------------------------------------------------------------
+@pytest.mark.jit_off
 def test_each_isolated_parcel_sheds_once_with_its_velocity_and_mass_share():
     grid = Grid.over_box((0, 0, 0), (10, 10, 10), (5, 5, 5))
     comp = make(grid, droplets_per_particle=3, jitter=0.0, gravity=0.0, shed_mass_fraction=0.03)
@@ -374,6 +388,7 @@ def test_jitter_and_log_normal_diameters_have_the_stated_statistics_and_are_seed
     assert np.array_equal(again.diam, comp.diam) and np.array_equal(again.vel, v)
 
 
+@pytest.mark.jit_off
 def test_splash_throws_up_the_stated_mass_sizes_and_launch():
     """10,000 impacts at 40 m/s of 100 kg: splash water 0.05 · M · (1 − (3/40)²) in expectation, split 95/5
     into splash drops (gamma, mean 1.5 mm) and mist (log-normal, median 20 µm); launch speeds within
@@ -417,6 +432,7 @@ def _budget_holds(d):
             and d["generated_mass"] - removed_mass == pytest.approx(d["present_mass"], rel=1e-9, abs=1e-9))
 
 
+@pytest.mark.jit_off
 def test_budget_in_droplets_and_kg_with_every_removal_cause():
     grid = Grid.over_box((0, 0, 0), (20, 20, 20), (8, 8, 8))
     floor = FloorPlane(grid.lo, grid.hi, floor=2.0, pool_level=2.5)
@@ -444,6 +460,7 @@ def test_budget_in_droplets_and_kg_with_every_removal_cause():
     assert np.all(comp.age < 0.5) and np.all(comp.pos[:, 2] >= 2.5)
 
 
+@pytest.mark.jit_off
 def test_terrain_hits_are_counted():
     grid = Grid.over_box((0, 0, 0), (10, 10, 10), (5, 5, 5))
     comp = make(grid, FloorPlane(grid.lo, grid.hi, floor=0.7), droplets_per_particle=1, jitter=0.0)
@@ -452,6 +469,7 @@ def test_terrain_hits_are_counted():
     assert comp.n == 0 and comp.diagnostics()["removed_terrain"] == 1
 
 
+@pytest.mark.jit_off
 @pytest.mark.parametrize("kind_lifetime", [("lifetime", 0.1, sources.SHED), ("mist_lifetime", 0.1, sources.MIST)])
 def test_lifetime_removal_happens_in_the_step_the_age_reaches_it(kind_lifetime):
     name, lifetime, kind = kind_lifetime
@@ -469,6 +487,7 @@ def test_lifetime_removal_happens_in_the_step_the_age_reaches_it(kind_lifetime):
     assert comp.n == 0 and comp.diagnostics()["removed_lifetime"] == 8
 
 
+@pytest.mark.jit_off
 @pytest.mark.parametrize("policy", ["drop-oldest", "skip-new"])
 def test_cap_policies(policy):
     grid = Grid.over_box((0, 0, 0), (10, 10, 10), (2, 2, 2))
@@ -484,6 +503,7 @@ def test_cap_policies(policy):
 
 
 # -- outputs for the cloud -------------------------------------------------------------------------
+@pytest.mark.jit_off
 def test_deposit_conserves_cross_section_water_and_momentum():
     rng = np.random.default_rng(1)
     grid = Grid.over_box((-3, 0, 1), (5, 4, 9), (8, 5, 7))
@@ -512,6 +532,7 @@ def test_deposit_conserves_cross_section_water_and_momentum():
     assert np.all(mean[count == 0] == 0.0)
 
 
+@pytest.mark.jit_off
 def test_spray_count_does_not_depend_on_how_many_super_droplets_carry_the_mist():
     """The same mist water in 8x more, 8x lighter super-droplets gives the same eq 20 count per voxel
     (in expectation: the Monte Carlo spread shrinks as 1/sqrt(count))."""
@@ -526,6 +547,7 @@ def test_spray_count_does_not_depend_on_how_many_super_droplets_carry_the_mist()
     assert totals[1] == pytest.approx(totals[0], rel=0.1)
 
 
+@pytest.mark.jit_off
 def test_sampling_is_exact_for_linear_fields():
     grid = Grid.over_box((0, 0, 0), (4, 6, 8), (4, 6, 8))
     x, y, z = np.meshgrid(grid.centers(0), grid.centers(1), grid.centers(2), indexing="ij")
@@ -536,6 +558,7 @@ def test_sampling_is_exact_for_linear_fields():
     np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-5)
 
 
+@pytest.mark.jit_off
 def test_terrain_cells_flag_every_cell_where_the_interpolated_distance_is_negative():
     from kegon.framework.numerics import sample_scalar
     from numba import njit
@@ -560,6 +583,7 @@ def test_terrain_cells_flag_every_cell_where_the_interpolated_distance_is_negati
     assert np.all(flags[cell[d < 0]] == 1)
 
 
+@pytest.mark.jit_off
 def test_outputs_right_after_set_state_match_the_original():
     grid = Grid.over_box((0, 0, 0), (10, 10, 10), (5, 5, 5))
     a = make(grid, seed=1)
@@ -620,6 +644,7 @@ def test_serial_and_parallel_loops_agree_bit_for_bit():
 
 
 # -- errors --------------------------------------------------------------------------------------------
+@pytest.mark.jit_off
 def test_invalid_parameters_are_named():
     with pytest.raises(ValidationError, match="air_density"):
         DragParticleSpray.Parameters(air_density=1200.0)
@@ -635,12 +660,14 @@ def test_invalid_parameters_are_named():
         DragParticleSpray.Parameters(unknown=1)
 
 
+@pytest.mark.jit_off
 def test_a_cloud_grid_that_is_not_a_grid_is_a_scenario_error():
     comp = DragParticleSpray(DragParticleSpray.Parameters(), "spray")
     with pytest.raises(ScenarioError, match="cloud_grid"):
         comp.setup(Context("spray", np.random.default_rng(0), 0.01, inputs={"cloud_grid": (80, 80, 80)}))
 
 
+@pytest.mark.jit_off
 def test_air_velocity_on_another_grid_is_an_error():
     grid = Grid.over_box((0, 0, 0), (10, 10, 10), (5, 5, 5))
     comp = make(grid)
@@ -669,6 +696,7 @@ def test_compile_loads_every_kernel_a_step_calls():
     assert loaded_kernels(kernels, drag, numerics) == before
 
 
+@pytest.mark.jit_off
 def test_the_tabulated_drag_law_is_the_morrison_formula():
     """The kernels interpolate φ = C_r Re / 24 in a table, uniform in ln Re: within 1e-5 of the formula
     from Re = 1e-3 to 1e4 (a 5 mm drop at 30 m/s), 2e-5 up to 1e6 (around the drag crisis, where no

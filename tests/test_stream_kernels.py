@@ -74,6 +74,7 @@ def test_density_kernel_integrates_to_one():
     assert rho[centre] == pytest.approx(1.0, abs=1e-3)
 
 
+@pytest.mark.jit_off
 def test_poly6_is_nonnegative_and_vanishes_at_the_support():
     """W_d ≥ 0, and a particle exactly r_e away adds nothing (compact support)."""
     pos = np.array([[0.0, RE, 0.5 * RE], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
@@ -83,6 +84,7 @@ def test_poly6_is_nonnegative_and_vanishes_at_the_support():
     assert rho[0] > C_DENSITY * RE ** 6 and nn[0] == 1
 
 
+@pytest.mark.jit_off
 @pytest.mark.parametrize("d", [0.0, 0.25, 0.6, 0.95])
 def test_wall_integrals_match_quadrature(d):
     """Ψ(d) (share of ∫W_d beyond a plane) and Φ(d) (∫ of the spiky W_p over the plane) against
@@ -101,6 +103,7 @@ def test_wall_integrals_match_quadrature(d):
     assert kernels.wall_density_fraction(0.0, RE) == pytest.approx(0.5, abs=1e-12)
 
 
+@pytest.mark.jit_off
 def test_pair_pressure_force_is_antisymmetric_and_matches_eq12():
     """Two particles: m a_i = −m a_j (gradient antisymmetry, eq 12's averaged pressure), and the push
     equals m (p_i + p_j) c q² / (2 ρ_i ρ_j) along r_ij."""
@@ -116,6 +119,7 @@ def test_pair_pressure_force_is_antisymmetric_and_matches_eq12():
     assert np.all(acc[1:] == 0.0)
 
 
+@pytest.mark.jit_off
 def test_pair_viscosity_matches_eq13():
     """Two particles with relative velocity: a_i = ν m (u_j − u_i)/ρ_j ∇²W_v (eq 13 with eq 10)."""
     r, nu = 0.3, 0.7
@@ -127,6 +131,7 @@ def test_pair_viscosity_matches_eq13():
     assert acc[1, 1] == pytest.approx(nu * (+2.0) / rho[0] * C_GRAD * (RE - r), rel=1e-5)
 
 
+@pytest.mark.jit_off
 def test_pressure_force_conserves_momentum():
     """A random cloud with random densities: Σ_i m a_i = 0 (pressure forces cancel in pairs), to
     float32 round-off relative to Σ |a_i|."""
@@ -139,6 +144,7 @@ def test_pressure_force_conserves_momentum():
     assert np.all(np.abs(acc.sum(axis=1)) <= 2e-5 * total)
 
 
+@pytest.mark.jit_off
 def test_uniform_lattice_interior_feels_no_net_force():
     """Σ_j ∇W_p = 0 in a uniform lattice: with equal pressure everywhere the interior is unforced."""
     h = RE / 2.1
@@ -151,6 +157,7 @@ def test_uniform_lattice_interior_feels_no_net_force():
     assert np.abs(acc).max() > 1e-2 * pair_scale  # the skin is pushed: the test can fail
 
 
+@pytest.mark.jit_off
 def test_lattice_mass_calibration():
     """The lattice sum used for the parcel mass equals a brute-force sum over the lattice."""
     ratio = 2.1
@@ -159,6 +166,7 @@ def test_lattice_mass_calibration():
     assert kernels.lattice_kernel_sum(ratio) == pytest.approx(np.sum(np.clip(ratio ** 2 - r2, 0, None) ** 3))
 
 
+@pytest.mark.jit_off
 @pytest.mark.parametrize("parallel", [False, pytest.param(True, marks=pytest.mark.skipif(
     numba.config.DISABLE_JIT, reason="JIT off: the parallel build is the serial one"))])
 def test_cell_list_sums_equal_brute_force_float64(parallel, monkeypatch):
@@ -205,6 +213,7 @@ def test_cell_list_sums_equal_brute_force_float64(parallel, monkeypatch):
 
 # -- the neighbour search -----------------------------------------------------------------------------
 
+@pytest.mark.jit_off
 def test_every_neighbour_is_a_candidate_of_its_cell():
     """A random cloud with a dense clump: for every particle, each other particle within r_e is among
     its cell's candidates (brute force in float64), and the candidates hold each particle at most once."""
@@ -223,6 +232,7 @@ def test_every_neighbour_is_a_candidate_of_its_cell():
             assert set(np.flatnonzero(near[i])) <= set(own.tolist()), i
 
 
+@pytest.mark.jit_off
 def test_the_sort_moves_nothing_while_no_particle_changes_cell():
     """The counting sort starts from the previous order: sorted particles that keep their cells are not
     moved; a particle that crosses a cell face is; removing the last particles moves nothing."""
@@ -245,6 +255,7 @@ def test_the_sort_moves_nothing_while_no_particle_changes_cell():
     assert search.sort(np.ascontiguousarray(pos[:, search.order[:200]]), 200, fate) == (195, False)
 
 
+@pytest.mark.jit_off
 def test_signed_distance_sample_and_its_gradient():
     """numerics.sample_scalar_gradient: the value is sample_scalar's (clamped), and the gradient is the
     derivative of the trilinear interpolant (central differences inside a cell, tolerance 1e-9), that of

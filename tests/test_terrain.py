@@ -74,6 +74,7 @@ def random_points(solid, n, seed=0):
     return rng.uniform(solid.lo + 0.5, solid.hi - 0.5, size=(n, 3))
 
 
+@pytest.mark.jit_off
 def test_conformance_and_protocol():
     comp, outs = check_component(BasinRockTerrain)
     solid = outs["solid"]
@@ -84,6 +85,7 @@ def test_conformance_and_protocol():
     assert solid.floor_level < solid.pool_level < solid.lip[2]
 
 
+@pytest.mark.jit_off
 def test_distances_at_known_points():
     solid = make_solid()  # floor 5, lip 105 at x = 20, rock toe 70, slope 60, height 40, width 110
     s60, c60 = math.sin(math.radians(60)), math.cos(math.radians(60))
@@ -117,6 +119,7 @@ def test_distances_at_known_points():
     assert d[0] == pytest.approx(3.0) and np.allclose(n[0], (0, -1, 0))
 
 
+@pytest.mark.jit_off
 @pytest.mark.parametrize("rock", [dict(), dict(height=80.0, slope_deg=30.0, width=40.0, toe_x=60.0),
                                   dict(slope_deg=90.0), dict(height=0.0)])
 def test_exact_against_the_surface_profile(rock):
@@ -137,6 +140,7 @@ def test_exact_against_the_surface_profile(rock):
     assert np.max(np.abs(-d[upper] - truth[upper])) < 1e-9               # exact in the wall and rock
 
 
+@pytest.mark.jit_off
 def test_gradient_has_unit_length_and_equals_the_normal():
     solid = make_solid()
     pts = random_points(solid, 4000, seed=2)
@@ -162,6 +166,7 @@ def test_gradient_has_unit_length_and_equals_the_normal():
     assert np.allclose(d32, d, atol=1e-4)
 
 
+@pytest.mark.jit_off
 def test_normals_point_out_of_the_solid():
     solid = make_solid()
     pts = random_points(solid, 5000, seed=3)
@@ -187,6 +192,7 @@ def test_normals_point_out_of_the_solid():
     assert facing_air.sum() >= 8  # wall top and face, rock front, top and back, floor pieces
 
 
+@pytest.mark.jit_off
 def test_mask_agrees_with_sign_and_with_the_scene():
     params = Params()
     solid = make_solid()
@@ -243,6 +249,7 @@ def test_parameter_validation_names_the_parameter():
         Params(rock=dict(colour="grey"))
 
 
+@pytest.mark.jit_off
 def test_no_rock_and_vertical_face_are_valid_scenes():
     bare = make_solid(rock=dict(height=0.0))
     assert bare.rock is None
@@ -254,6 +261,7 @@ def test_no_rock_and_vertical_face_are_valid_scenes():
     assert wall.rock.crest_x == wall.rock.toe_x
 
 
+@pytest.mark.jit_off
 def test_solid_survives_pickling():
     """Sweeps and replays ship the solid to other processes."""
     import pickle
