@@ -162,7 +162,8 @@ def check_component(cls: type[Component], params: Mapping[str, Any] | Any = None
 
 def loaded_kernels(*modules) -> dict[str, int]:
     """{kernel name: compiled or cache-loaded signatures in this process} for the numba dispatchers
-    (and twins) of ``modules``: a component's ``compile()`` covers its run when stepping adds none."""
+    (and twins) of ``modules``: a component's ``compile()`` covers its run when stepping adds none.
+    Empty with ``NUMBA_DISABLE_JIT``: the kernels are plain functions."""
     out: dict[str, int] = {}
     for module in modules:
         for name, obj in vars(module).items():

@@ -29,6 +29,9 @@ MAGNUS_A = 6.1094   # hPa
 MAGNUS_B = 17.625   # 1
 MAGNUS_C = 243.04   # degC
 
+# numba compiles a vectorize ufunc even with NUMBA_DISABLE_JIT (its target is npyufunc): the plain-Python kernels
+# of the JIT-off tests call the compiled ufunc on scalars, as the compiled kernels do.
+
 
 @vectorize(["float64(float64, float64, float64)"], cache=True)
 def moist_air_density(t_c, p_hpa, e_hpa):
