@@ -22,9 +22,9 @@ index is C order, ``(i * ny + j) * nz + k``; -1 means outside the grid.
 
 from __future__ import annotations
 
-import math
 import types
 
+import numpy as np
 from numba import config, njit
 
 JIT = {"cache": True}
@@ -85,11 +85,13 @@ def axis_weights(s, n, clamp):
     """
     if n == 1:
         return 0, 0, 0.0
-    i0 = int(math.floor(s))
-    if i0 < 0:
-        i0 = 0
-    elif i0 > n - 2:
+    fl = np.floor(s)  # a float: NaN and inf compare, never become an integer (compiled, that is undefined)
+    if fl >= n - 2:
         i0 = n - 2
+    elif fl >= 0.0:
+        i0 = int(fl)
+    else:  # below the first centre, or NaN
+        i0 = 0
     t = s - i0
     if clamp:
         if t < 0.0:
@@ -149,9 +151,11 @@ def sample_scalar(field, x, y, z, lo, inv_h, clamp):
 @njit(inline="always", **JIT)
 def flat_cell(x, y, z, lo, inv_h, nx, ny, nz):
     """Flat index of the cell holding (x, y, z), -1 outside the grid [lo, hi) (and for NaN)."""
-    fi = math.floor((x - lo[0]) * inv_h[0])
-    fj = math.floor((y - lo[1]) * inv_h[1])
-    fk = math.floor((z - lo[2]) * inv_h[2])
+    # np.floor, not math.floor: the latter is an integer, and NaN or inf made one is undefined compiled (an
+    # int64 minimum on x86, which happened to give -1) and an error in Python
+    fi = np.floor((x - lo[0]) * inv_h[0])
+    fj = np.floor((y - lo[1]) * inv_h[1])
+    fk = np.floor((z - lo[2]) * inv_h[2])
     if not (0.0 <= fi < nx and 0.0 <= fj < ny and 0.0 <= fk < nz):
         return -1
     return (int(fi) * ny + int(fj)) * nz + int(fk)
