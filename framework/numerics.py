@@ -12,8 +12,8 @@ One way to write a kernel:
   independent, or reduce in a fixed order;
 - shared operators (trilinear sampling, cells of a point) are ``inline`` helpers here.
 
-With ``NUMBA_DISABLE_JIT=1`` every kernel is the plain Python function (prange is range): the logic
-can be tested and debugged without compiling.
+With ``NUMBA_DISABLE_JIT=1`` every kernel is the plain Python function (prange is range; a twin's two
+builds are that one function): the logic can be tested and debugged without compiling (``pytest -m jit_off``).
 
 Cell-centred grids: a field of shape (nx, ny, nz[, 3]) has its samples at the cell centres of a
 :class:`kegon.framework.core.Grid` with corner ``lo`` [m] and inverse spacing ``inv_h`` [m-1]. A flat cell
@@ -22,11 +22,11 @@ index is C order, ``(i * ny + j) * nz + k``; -1 means outside the grid.
 
 from __future__ import annotations
 
-import math
 import types
 from typing import TypedDict
 
-from numba import njit
+import numpy as np
+from numba import config, njit
 
 
 class _JitFlags(TypedDict):
@@ -54,8 +54,11 @@ class Twin:
     """A kernel built serial and parallel from one source; ``twin(n, *args)`` runs the build for n items."""
 
     def __init__(self, fn, parallel_from: int = PARALLEL_FROM, **flags):
-        self.serial = njit(**JIT, **flags)(_renamed(fn, "_serial"))
-        self.parallel = njit(**JIT, parallel=True, **flags)(fn)
+        if config.DISABLE_JIT:  # both builds are the Python function: one logic to test and debug
+            self.serial = self.parallel = fn
+        else:
+            self.serial = njit(**JIT, **flags)(_renamed(fn, "_serial"))
+            self.parallel = njit(**JIT, parallel=True, **flags)(fn)
         self.parallel_from = parallel_from
         self.__doc__, self.__name__ = fn.__doc__, fn.__name__
 
@@ -74,7 +77,10 @@ def twin(fn=None, *, parallel_from: int = PARALLEL_FROM, **flags):
 
 
 def serial_twin(kernel, **options):
-    """A serial build of an existing ``parallel=True`` kernel under its own cache key (see ``_renamed``)."""
+    """A serial build of an existing ``parallel=True`` kernel under its own cache key (see ``_renamed``);
+    with the JIT off, the Python function itself."""
+    if config.DISABLE_JIT:
+        return getattr(kernel, "py_func", kernel)
     return njit(**JIT, **options)(_renamed(getattr(kernel, "py_func", kernel), "_serial"))
 
 
@@ -87,11 +93,13 @@ def axis_weights(s, n, clamp):
     """
     if n == 1:
         return 0, 0, 0.0
-    i0 = int(math.floor(s))
-    if i0 < 0:
-        i0 = 0
-    elif i0 > n - 2:
+    fl = np.floor(s)  # a float: NaN and inf compare, never become an integer (compiled, that is undefined)
+    if fl >= n - 2:
         i0 = n - 2
+    elif fl >= 0.0:
+        i0 = int(fl)
+    else:  # below the first centre, or NaN
+        i0 = 0
     t = s - i0
     if clamp:
         if t < 0.0:
@@ -155,9 +163,11 @@ def sample_scalar(field, x, y, z, lo, inv_h, clamp):
 @njit(inline="always", **JIT)
 def flat_cell(x, y, z, lo, inv_h, nx, ny, nz):
     """Flat index of the cell holding (x, y, z), -1 outside the grid [lo, hi) (and for NaN)."""
-    fi = math.floor((x - lo[0]) * inv_h[0])
-    fj = math.floor((y - lo[1]) * inv_h[1])
-    fk = math.floor((z - lo[2]) * inv_h[2])
+    # np.floor, not math.floor: the latter is an integer, and NaN or inf made one is undefined compiled (an
+    # int64 minimum on x86, which happened to give -1) and an error in Python
+    fi = np.floor((x - lo[0]) * inv_h[0])
+    fj = np.floor((y - lo[1]) * inv_h[1])
+    fk = np.floor((z - lo[2]) * inv_h[2])
     if not (0.0 <= fi < nx and 0.0 <= fj < ny and 0.0 <= fk < nz):
         return -1
     return (int(fi) * ny + int(fj)) * nz + int(fk)
