@@ -17,13 +17,15 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-ONE_VOXEL = 500.0 * 5.0 ** 3     # visible_density x the default voxel volume [m3]
-MEASURES = (("soaring_height", "soaring height along the face [m]", False, 1.0),
-            ("crest_transport", "visible cloud over the crest [visible voxels]", True, 1.0 / ONE_VOXEL),
-            ("beyond_crest_share", "visible share beyond the crest [1]", True, 1.0),
-            ("lee_circulation", "lee circulation [m2 s-1]", False, 1.0))
+ONE_VOXEL = 500.0 * 5.0**3  # visible_density x the default voxel volume [m3]
+MEASURES = (
+    ("soaring_height", "soaring height along the face [m]", False, 1.0),
+    ("crest_transport", "visible cloud over the crest [visible voxels]", True, 1.0 / ONE_VOXEL),
+    ("beyond_crest_share", "visible share beyond the crest [1]", True, 1.0),
+    ("lee_circulation", "lee circulation [m2 s-1]", False, 1.0),
+)
 
 
 def rows(path: Path) -> list[dict]:
@@ -43,8 +45,12 @@ def series(root: Path, sweep: str, model: str, suffix: str = ""):
 def main(root: str, out: str) -> None:
     root = Path(root)
     fig, axes = plt.subplots(1, len(MEASURES), figsize=(4.2 * len(MEASURES), 3.6), dpi=120)
-    styles = {("s60", "balanced"): ("C0", "o-"), ("s60", "paper"): ("C1", "o--"),
-              ("w110", "balanced"): ("C2", "s-"), ("w110", "paper"): ("C3", "s--")}
+    styles = {
+        ("s60", "balanced"): ("C0", "o-"),
+        ("s60", "paper"): ("C1", "o--"),
+        ("w110", "balanced"): ("C2", "s-"),
+        ("w110", "paper"): ("C3", "s--"),
+    }
     for (sweep, model), (color, style) in styles.items():
         heights, values = series(root, sweep, model)
         if not heights:
@@ -61,8 +67,7 @@ def main(root: str, out: str) -> None:
             if log:
                 ax.set_yscale("symlog", linthresh=1.0 if name == "crest_transport" else 1e-4)
     axes[0].legend(fontsize=7)
-    fig.suptitle("Fig. 4 sweeps at 15 s (lines: seed 0, 20 ms windows; crosses: seed 1 and 10 ms windows)",
-                 fontsize=9)
+    fig.suptitle("Fig. 4 sweeps at 15 s (lines: seed 0, 20 ms windows; crosses: seed 1 and 10 ms windows)", fontsize=9)
     fig.tight_layout()
     fig.savefig(out)
     print(f"wrote {out}")

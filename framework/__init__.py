@@ -12,12 +12,49 @@ _os.environ.setdefault("OMP_WAIT_POLICY", "passive")
 _os.environ.setdefault("NUMBA_THREADING_LAYER", "omp")
 if "numba" in __import__("sys").modules:  # imported before kegon: its configuration was read already
     import numba as _numba
+
     _numba.config.THREADING_LAYER = _os.environ["NUMBA_THREADING_LAYER"]  # type: ignore[attr-defined]
 
-from .core import (GRAVITY, Component, Context, DataKind, EndOfSimulation, Grid, Interrupted, KegonError,
-                   Parameters, Port, ScenarioError, SimulationError, SolidGeometry, geometry, grid_field, param,
-                   particles, readonly, scalar)
+from .core import (
+    GRAVITY,
+    Component,
+    Context,
+    DataKind,
+    EndOfSimulation,
+    Grid,
+    Interrupted,
+    KegonError,
+    Parameters,
+    Port,
+    ScenarioError,
+    SimulationError,
+    SolidGeometry,
+    geometry,
+    grid_field,
+    param,
+    particles,
+    readonly,
+    scalar,
+)
 
-__all__ = ["GRAVITY", "Component", "Context", "DataKind", "EndOfSimulation", "Grid", "Interrupted", "KegonError",
-           "Parameters", "Port", "ScenarioError", "SimulationError", "SolidGeometry", "geometry", "grid_field",
-           "param", "particles", "readonly", "scalar"]
+__all__ = [
+    "GRAVITY",
+    "Component",
+    "Context",
+    "DataKind",
+    "EndOfSimulation",
+    "Grid",
+    "Interrupted",
+    "KegonError",
+    "Parameters",
+    "Port",
+    "ScenarioError",
+    "SimulationError",
+    "SolidGeometry",
+    "geometry",
+    "grid_field",
+    "param",
+    "particles",
+    "readonly",
+    "scalar",
+]

@@ -56,9 +56,12 @@ class Setup:
 
     def describe(self) -> str:
         p = self.plan
-        lines = [f"scenario {self.scenario.name}: {self.scenario.time.n_windows} windows of "
-                 f"{self.scenario.time.window:g} s, scheme {self.scenario.coupling.scheme}",
-                 f"  setup order: {', '.join(p.setup_order)}", f"  step order:  {', '.join(p.step_order)}"]
+        lines = [
+            f"scenario {self.scenario.name}: {self.scenario.time.n_windows} windows of "
+            f"{self.scenario.time.window:g} s, scheme {self.scenario.coupling.scheme}",
+            f"  setup order: {', '.join(p.setup_order)}",
+            f"  step order:  {', '.join(p.step_order)}",
+        ]
         for e in p.edges:
             lines.append(f"  edge {e.label()}{' (lagged)' if e.lag else ''}")
         lines += [f"  note: {n}" for n in p.notes]
@@ -88,8 +91,9 @@ def load(source: str | Path | dict | None = None, overrides: Sequence[str] = (),
             raise ScenarioError(f"components.{name}: its ports cannot be read: {type(exc).__name__}: {exc}") from None
         nodes[name] = Node(name, kind, cfg.impl, cls, params[name], inputs, outputs)
     try:
-        plan = build_plan(nodes, scenario.connections, scenario.output.record, scenario.coupling.order,
-                          scenario.coupling.scheme)
+        plan = build_plan(
+            nodes, scenario.connections, scenario.output.record, scenario.coupling.order, scenario.coupling.scheme
+        )
     except ScenarioError:
         raise
     except Exception as exc:
@@ -106,15 +110,21 @@ def check_components(plan: Plan, scenario: scen.Scenario) -> None:
     problems: list[str] = []
     for name in plan.setup_order:
         node = plan.nodes[name]
-        static = {e.dst_port: built[e.src][e.src_port] for e in plan.inputs_of(name)
-                  if e.static and e.src in built and e.src_port in built[e.src]}
+        static = {
+            e.dst_port: built[e.src][e.src_port]
+            for e in plan.inputs_of(name)
+            if e.static and e.src in built and e.src_port in built[e.src]
+        }
         try:
             problems += [f"components.{name}: {p}" for p in node.cls.check(node.params, static)]
             if not node.inputs and any(p.is_static for p in node.outputs) and not problems:
                 comp = node.cls(node.params, name)
                 comp.setup(Context(name, np.random.default_rng(0), scenario.time.window))
-                built[name] = {k: v for k, v in comp.get_outputs().items()
-                               if any(p.name == k and p.is_static for p in node.outputs)}
+                built[name] = {
+                    k: v
+                    for k, v in comp.get_outputs().items()
+                    if any(p.name == k and p.is_static for p in node.outputs)
+                }
         except ScenarioError as exc:
             problems += [f"components.{name}: {p}" for p in exc.problems]
         except Exception as exc:
@@ -124,6 +134,7 @@ def check_components(plan: Plan, scenario: scen.Scenario) -> None:
 
 
 # ---------------------------------------------------------------------------------------------------
+
 
 def _git_revision() -> str | None:
     here = Path(__file__).resolve().parent
@@ -137,6 +148,7 @@ def _git_revision() -> str | None:
 def _threads() -> int:
     try:
         import numba
+
         return int(numba.get_num_threads())
     except Exception:  # numba is a dependency, but provenance must never fail a run
         return 1
@@ -157,8 +169,13 @@ def provenance(setup: Setup) -> dict[str, Any]:
         "seed": setup.scenario.seed,
         "source": setup.source,
         "started": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-        "machine": {"host": socket.gethostname(), "platform": platform.platform(),
-                    "python": sys.version.split()[0], "cpus": os.cpu_count(), "numba_threads": _threads()},
+        "machine": {
+            "host": socket.gethostname(),
+            "platform": platform.platform(),
+            "python": sys.version.split()[0],
+            "cpus": os.cpu_count(),
+            "numba_threads": _threads(),
+        },
         "packages": {p: ver(p) for p in ("numpy", "numba", "xarray", "netCDF4", "rerun-sdk", "fmpy", "pydantic")},
         "command": sys.argv,
     }
@@ -178,31 +195,43 @@ def _write_start(run_dir: Path, setup: Setup) -> None:
     rundir.atomic_write(run_dir / rundir.PROVENANCE, json.dumps(provenance(setup), indent=2).encode())
 
 
-def observers_for(setup: Setup, run_dir: Path, *, rerun: bool | None, spawn_viewer: bool, progress: bool,
-                  resume: dict | None = None, recording_id: str | None = None) -> list:
+def observers_for(
+    setup: Setup,
+    run_dir: Path,
+    *,
+    rerun: bool | None,
+    spawn_viewer: bool,
+    progress: bool,
+    resume: dict | None = None,
+    recording_id: str | None = None,
+) -> list:
     out = setup.scenario.output
     obs: list = []
     frames = resume["frames"] if resume else None
     if out.netcdf:
         from .meshes import MeshWriter
+
         obs.append(MeshWriter(run_dir, out.record))
         obs.append(NetCDFWriter(run_dir, out.record, resume_frames=frames))
     if out.exchange:
         from .replay import ExchangeRecorder
+
         ports = out.exchange if isinstance(out.exchange, list) else None
         obs.append(ExchangeRecorder(run_dir, ports, resume_k=resume["sim"]["k"] if resume else None))
     obs.append(DiagnosticsCSV(run_dir, resume_k=resume["sim"]["k"] if resume else None))
     if out.rerun if rerun is None else rerun:
         from .rerun_log import RerunLogger
+
         # an .rrd cannot be appended to: a resumed run's frames go to a second file of the same recording
         name = f"run-resumed-{resume['sim']['k']}.rrd" if resume else "run.rrd"
-        obs.append(RerunLogger(run_dir, out.record, spawn_viewer=spawn_viewer, filename=name,
-                               recording_id=recording_id))
+        obs.append(
+            RerunLogger(run_dir, out.record, spawn_viewer=spawn_viewer, filename=name, recording_id=recording_id)
+        )
     if out.checkpoint:
         writers = [o for o in obs if isinstance(o, NetCDFWriter)]
-        obs.append(Checkpointer(run_dir, _threads(), writers, frames=frames or 0,
-                                k=resume["k"] if resume else None))
+        obs.append(Checkpointer(run_dir, _threads(), writers, frames=frames or 0, k=resume["k"] if resume else None))
     from .liveprogress import ProgressFile
+
     obs.append(ProgressFile(run_dir))
     obs.append(Progress(enabled=progress))
     return obs
@@ -214,8 +243,10 @@ def _restore(sim: Simulation, state: dict) -> None:
     except SimulationError:
         raise
     except Exception as exc:
-        raise SimulationError(f"the checkpoint does not fit the components of this kegon "
-                              f"({type(exc).__name__}: {exc}); run the scenario again") from None
+        raise SimulationError(
+            f"the checkpoint does not fit the components of this kegon "
+            f"({type(exc).__name__}: {exc}); run the scenario again"
+        ) from None
 
 
 def _summary(run_dir: Path, sim: Simulation, status: str, wall: float, error: str | None) -> None:
@@ -228,8 +259,9 @@ def _summary(run_dir: Path, sim: Simulation, status: str, wall: float, error: st
         warnings.warn(rundir.os_error_text(exc), KegonWarning, stacklevel=2)
 
 
-def _execute(setup: Setup, run_dir: Path, shown: Path, observers: list, state: dict | None,
-             quiet: bool = False) -> Results:
+def _execute(
+    setup: Setup, run_dir: Path, shown: Path, observers: list, state: dict | None, quiet: bool = False
+) -> Results:
     """Run in ``run_dir`` (absolute); ``shown`` is the directory as the user named it, for messages."""
     sim = Simulation(setup.scenario, setup.plan, observers)
     t0 = time.perf_counter()
@@ -268,15 +300,24 @@ def _export_after_run(setup: Setup, run_dir: Path) -> None:
     if not formats:
         return
     from .export import export
+
     try:
         export(run_dir, formats)
     except KegonError as exc:
         warnings.warn(f"output.export failed (the run itself completed): {exc}", KegonWarning, stacklevel=2)
 
 
-def run(setup: Setup | str | Path | dict | None = None, *, out: str | Path | None = None,
-        overrides: Sequence[str] = (), scheme: str | None = None, rerun: bool | None = None,
-        spawn_viewer: bool = False, progress: bool = True, force: bool = False) -> Results:
+def run(
+    setup: Setup | str | Path | dict | None = None,
+    *,
+    out: str | Path | None = None,
+    overrides: Sequence[str] = (),
+    scheme: str | None = None,
+    rerun: bool | None = None,
+    spawn_viewer: bool = False,
+    progress: bool = True,
+    force: bool = False,
+) -> Results:
     """Run a scenario into a new run directory (locked for the run) and return its results."""
     if not isinstance(setup, Setup):
         setup = load(setup, overrides, scheme)
@@ -288,8 +329,14 @@ def run(setup: Setup | str | Path | dict | None = None, *, out: str | Path | Non
     try:
         run_dir = shown.absolute()  # a component that changes the working directory cannot move the run
         _write_start(run_dir, setup)
-        obs = observers_for(setup, run_dir, rerun=wants_rerun, spawn_viewer=spawn_viewer, progress=progress,
-                            recording_id=marker["recording_id"])
+        obs = observers_for(
+            setup,
+            run_dir,
+            rerun=wants_rerun,
+            spawn_viewer=spawn_viewer,
+            progress=progress,
+            recording_id=marker["recording_id"],
+        )
         return _execute(setup, run_dir, shown, obs, None, quiet=not progress)
     finally:
         lock.release()
@@ -321,9 +368,13 @@ def resume(run_dir: str | Path, *, progress: bool = True, rerun: bool | None = N
         manifest = checkpoint.read_manifest(shown)
         problems = checkpoint.verify(shown, manifest)
         if problems:
-            raise ScenarioError([f"--resume {shown}: {p}" for p in problems] +
-                                [f"--resume {shown}: nothing was changed; the run cannot continue from this "
-                                 f"directory (run the scenario again)"])
+            raise ScenarioError(
+                [f"--resume {shown}: {p}" for p in problems]
+                + [
+                    f"--resume {shown}: nothing was changed; the run cannot continue from this "
+                    f"directory (run the scenario again)"
+                ]
+            )
         setup = load(shown / SCENARIO_FILE)
         state = checkpoint.load_state(shown, manifest)
         if _complete(shown, setup, state):
@@ -331,14 +382,24 @@ def resume(run_dir: str | Path, *, progress: bool = True, rerun: bool | None = N
                 print(f"kegon: {shown} is already complete; nothing to resume", file=sys.stderr)
             return Results(shown)
         if state["threads"] != _threads():
-            warnings.warn(f"the checkpoint was written with {state['threads']} numba threads, this process "
-                          f"has {_threads()}; results may differ in the last digits "
-                          f"(set NUMBA_NUM_THREADS={state['threads']})", KegonWarning, stacklevel=2)
+            warnings.warn(
+                f"the checkpoint was written with {state['threads']} numba threads, this process "
+                f"has {_threads()}; results may differ in the last digits "
+                f"(set NUMBA_NUM_THREADS={state['threads']})",
+                KegonWarning,
+                stacklevel=2,
+            )
         _tidy(shown)
         run_dir = shown.absolute()
-        obs = observers_for(setup, run_dir, rerun=marker.get("rerun", True) if rerun is None else rerun,
-                            spawn_viewer=False, progress=progress, resume=state,
-                            recording_id=marker.get("recording_id"))
+        obs = observers_for(
+            setup,
+            run_dir,
+            rerun=marker.get("rerun", True) if rerun is None else rerun,
+            spawn_viewer=False,
+            progress=progress,
+            resume=state,
+            recording_id=marker.get("recording_id"),
+        )
         return _execute(setup, run_dir, shown, obs, state, quiet=not progress)
     finally:
         lock.release()
@@ -373,18 +434,23 @@ class Results:
         ds = self.particles(component, group)
         start = int(ds["particle_offset"].values[frame])
         n = int(ds["particle_count"].values[frame])
-        return {name: var.values[start:start + n] for name, var in ds.data_vars.items()
-                if var.dims and var.dims[0] == "particle"}
+        return {
+            name: var.values[start : start + n]
+            for name, var in ds.data_vars.items()
+            if var.dims and var.dims[0] == "particle"
+        }
 
     def diagnostics(self):
         """pandas.DataFrame of the per-window diagnostics."""
         import pandas as pd
+
         return pd.read_csv(self.run_dir / "diagnostics.csv")
 
 
 def _group_dataset(path: Path, group: str):
     """One group of a run's netCDF file with the root's shared ``time`` attached as its coordinate."""
     import xarray as xr
+
     ds = xr.load_dataset(path, group=group, decode_times=False)
     if "time" in ds.dims and "time" not in ds.variables:
         with xr.open_dataset(path, decode_times=False) as root:

@@ -22,8 +22,14 @@ from .scheduler import Simulation
 from .text import first_paragraph
 
 
-def bench_scene(scenario: str, steps: int, warmup: int = 3, overrides: Sequence[str] = (),
-                start_from: str | None = None, progress: bool = True) -> dict:
+def bench_scene(
+    scenario: str,
+    steps: int,
+    warmup: int = 3,
+    overrides: Sequence[str] = (),
+    start_from: str | None = None,
+    progress: bool = True,
+) -> dict:
     overrides = [*overrides, "output.netcdf=false", "output.rerun=false", "output.checkpoint=false"]
     state = None
     source: str | Path = scenario
@@ -59,14 +65,20 @@ def bench_scene(scenario: str, steps: int, warmup: int = 3, overrides: Sequence[
         print(file=sys.stderr)
     med = statistics.median(windows)
     return {
-        "scenario": setup.scenario.name, "window_s": setup.scenario.time.window, "steps": steps,
-        "warmup": warmup, "setup_s": setup_s, "median_s_per_window": med,
+        "scenario": setup.scenario.name,
+        "window_s": setup.scenario.time.window,
+        "steps": steps,
+        "warmup": warmup,
+        "setup_s": setup_s,
+        "median_s_per_window": med,
         "components_median_s": {n: statistics.median(v) for n, v in per.items()},
         "scheduler_overhead_median_s": statistics.median(overhead),
         "scheduler_overhead_share": statistics.median(overhead) / med if med else 0.0,
         "substeps_last": dict(sim.record.substeps),
-        "diagnostics_last": {n: {k: v for k, v in d.items() if k in ("present", "iterations", "residual")}
-                             for n, d in sim.record.diagnostics.items()},
+        "diagnostics_last": {
+            n: {k: v for k, v in d.items() if k in ("present", "iterations", "residual")}
+            for n, d in sim.record.diagnostics.items()
+        },
     }
 
 
@@ -75,8 +87,13 @@ def scene_main(argv: list[str]) -> int:
     ap.add_argument("scenario", nargs="?", default=None, help="scenario file (default: the built-in scene)")
     ap.add_argument("--steps", type=int, default=10, help="timed windows")
     ap.add_argument("--warmup", type=int, default=3, help="windows before timing")
-    ap.add_argument("--from", dest="start_from", default=None, metavar="RUN_DIR",
-                    help="start from the last checkpoint of this run (its scenario is used)")
+    ap.add_argument(
+        "--from",
+        dest="start_from",
+        default=None,
+        metavar="RUN_DIR",
+        help="start from the last checkpoint of this run (its scenario is used)",
+    )
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="PATH=VALUE")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
@@ -84,11 +101,13 @@ def scene_main(argv: list[str]) -> int:
     if a.json:
         print(json.dumps(r, indent=2))
         return 0
-    print(f"scene {r['scenario']}: {r['median_s_per_window']:.4f} s per {r['window_s'] * 1e3:g} ms window "
-          f"(median of {r['steps']}, after {r['warmup']} warm-up; setup {r['setup_s']:.1f} s)")
+    print(
+        f"scene {r['scenario']}: {r['median_s_per_window']:.4f} s per {r['window_s'] * 1e3:g} ms window "
+        f"(median of {r['steps']}, after {r['warmup']} warm-up; setup {r['setup_s']:.1f} s)"
+    )
     for n, v in sorted(r["components_median_s"].items(), key=lambda kv: -kv[1]):
-        print(f"  {n:<12} {v:.4f} s  {100 * v / r['median_s_per_window']:5.1f} %  substeps "
-              f"{r['substeps_last'].get(n, 1)}")
-    print(f"  {'scheduler':<12} {r['scheduler_overhead_median_s']:.4f} s  "
-          f"{100 * r['scheduler_overhead_share']:5.1f} %")
+        print(
+            f"  {n:<12} {v:.4f} s  {100 * v / r['median_s_per_window']:5.1f} %  substeps {r['substeps_last'].get(n, 1)}"
+        )
+    print(f"  {'scheduler':<12} {r['scheduler_overhead_median_s']:.4f} s  {100 * r['scheduler_overhead_share']:5.1f} %")
     return 0

@@ -34,8 +34,10 @@ from .core import Display, Grid, Port, SimulationError
 CONVENTIONS = "CF-1.8"
 EPOCH = "1970-01-01 00:00:00"
 TIME_UNITS = f"seconds since {EPOCH}"
-TIME_COMMENT = ("simulated seconds on the scenario clock (time.start is the scenario's start); the reference "
-                "date is nominal, not the wall-clock time of the run")
+TIME_COMMENT = (
+    "simulated seconds on the scenario clock (time.start is the scenario's start); the reference "
+    "date is nominal, not the wall-clock time of the run"
+)
 REFERENCES = "Mukai, Hizono and Chang, Waterfall Simulation with Spray Cloud in different Environments"
 INT32_MAX = int(np.iinfo(np.int32).max)
 
@@ -104,6 +106,7 @@ def grid_of(grp) -> Grid:
 
 # -- types ---------------------------------------------------------------------------------------------
 
+
 def file_dtype(dtype) -> np.dtype:
     """The CF-1.8 netCDF type a port's dtype is written as (no unsigned, no 64-bit integers)."""
     dt = np.dtype(dtype)
@@ -125,12 +128,15 @@ def to_file(value: np.ndarray, dtype: np.dtype, label: str) -> np.ndarray:
         info = np.iinfo(dtype)
         lo, hi = int(value.min()), int(value.max())
         if lo < info.min or hi > info.max:
-            raise SimulationError(f"{label}: value {hi if hi > info.max else lo} does not fit the file's {dtype} "
-                                  f"(CF-1.8 has no 64-bit integers; range {info.min}..{info.max})")
+            raise SimulationError(
+                f"{label}: value {hi if hi > info.max else lo} does not fit the file's {dtype} "
+                f"(CF-1.8 has no 64-bit integers; range {info.min}..{info.max})"
+            )
     return value.astype(dtype)
 
 
 # -- coordinates, labels, attributes -------------------------------------------------------------------
+
 
 def grid_axis(grp, dim: str, values: np.ndarray) -> None:
     c = grp.createVariable(dim, "f8", (dim,))
@@ -151,7 +157,7 @@ def label_variable(grp, dim: str, labels) -> str:
         grp.createDimension(strlen, max(len(s) for s in labels))
         var = grp.createVariable(name, "S1", (dim, strlen))
         var.long_name = f"name of each {dim} entry"
-        var._Encoding = "ascii"   # netCDF4 and xarray read the rows as strings
+        var._Encoding = "ascii"  # netCDF4 and xarray read the rows as strings
         var[:] = np.array(labels, dtype=f"S{len(grp.dimensions[strlen])}")
     return name
 
@@ -170,8 +176,9 @@ def _labels_of(port: Port, dim: str, last: bool):
     return ("x", "y", "z") if dim == "xyz" else None
 
 
-def define_dims(grp, port: Port, names: tuple[str, ...], shape: tuple[int, ...],
-                grid: Grid | None) -> tuple[tuple[str, ...], list[str]]:
+def define_dims(
+    grp, port: Port, names: tuple[str, ...], shape: tuple[int, ...], grid: Grid | None
+) -> tuple[tuple[str, ...], list[str]]:
     """The file dimensions ``names`` of a port value's (non-time, non-particle) axes of ``shape``, created
     where missing, and the names of their label variables. A name taken with another size becomes
     ``<dim>_<port>``; ``x``, ``y``, ``z`` get the grid's cell centres as coordinates."""
@@ -211,23 +218,30 @@ def set_attrs(var, port: Port, coordinates: Sequence[str] = ()) -> None:
     if port.display is not None:
         for key, value in dataclasses.asdict(port.display).items():
             if value is not None:
-                var.setncattr(f"kegon_display_{key}", np.asarray(value, float if key != "log" else np.int8)
-                              if key != "label" else value)
+                var.setncattr(
+                    f"kegon_display_{key}",
+                    np.asarray(value, float if key != "log" else np.int8) if key != "label" else value,
+                )
 
 
 def display_of(var) -> Display | None:
     """The viewer metadata a recorded port declared (``kegon_display_*`` attributes), or None."""
-    found = {a[len("kegon_display_"):]: var.getncattr(a) for a in var.ncattrs() if a.startswith("kegon_display_")}
+    found = {a[len("kegon_display_") :]: var.getncattr(a) for a in var.ncattrs() if a.startswith("kegon_display_")}
     if not found:
         return None
     conv: dict[str, Callable[[Any], Any]] = {
-        "label": str, "radius": float, "log": bool, "opacity": float,
+        "label": str,
+        "radius": float,
+        "log": bool,
+        "opacity": float,
         "color": lambda v: tuple(int(c) for c in np.ravel(v)),
-        "value_range": lambda v: tuple(float(c) for c in np.ravel(v))}
+        "value_range": lambda v: tuple(float(c) for c in np.ravel(v)),
+    }
     return Display(**{k: conv[k](v) for k, v in found.items() if k in conv})
 
 
 # -- particles -----------------------------------------------------------------------------------------
+
 
 def particle_group(grp) -> None:
     """The ragged-array bookkeeping of a particle set's group."""

@@ -108,7 +108,7 @@ def _hash_rows(var, start: int, stop: int, h) -> None:
     row = int(np.prod(var.shape[1:], dtype=np.int64)) * var.dtype.itemsize
     step = max(1, _CHUNK // max(1, row))
     for i in range(start, stop, step):
-        h.update(np.ascontiguousarray(np.ma.getdata(var[i:min(stop, i + step)])).tobytes())
+        h.update(np.ascontiguousarray(np.ma.getdata(var[i : min(stop, i + step)])).tobytes())
 
 
 class NetCDFHash:
@@ -137,6 +137,7 @@ class NetCDFHash:
 
 def _verify_netcdf(path: Path, entry: dict) -> str | None:
     import netCDF4
+
     try:
         ds = netCDF4.Dataset(path)
     except OSError as exc:
@@ -202,10 +203,14 @@ def read_manifest(run_dir: str | Path, flag: str = "--resume") -> dict:
 
     if not path.is_file():
         if (run_dir / LEGACY).exists():
-            raise ScenarioError(f"{flag} {run_dir}: the checkpoint is a Python pickle ({LEGACY}) from an older "
-                                f"kegon; loading one can run code, so this kegon refuses it. Run the scenario again")
-        raise ScenarioError(f"{flag} {run_dir}: no checkpoint to resume from (output.checkpoint was off, "
-                            f"or the run stopped before its first frame)")
+            raise ScenarioError(
+                f"{flag} {run_dir}: the checkpoint is a Python pickle ({LEGACY}) from an older "
+                f"kegon; loading one can run code, so this kegon refuses it. Run the scenario again"
+            )
+        raise ScenarioError(
+            f"{flag} {run_dir}: no checkpoint to resume from (output.checkpoint was off, "
+            f"or the run stopped before its first frame)"
+        )
     try:
         m = json.loads(path.read_text())
     except (OSError, ValueError) as exc:
@@ -216,12 +221,15 @@ def read_manifest(run_dir: str | Path, flag: str = "--resume") -> dict:
         raise _bad(run_dir, f"has version {m.get('version')!r}; this kegon reads version {VERSION}")
     ints = all(type(m.get(k)) is int and m[k] >= 0 for k in ("k", "frames", "threads"))
     state, files = m.get("state"), m.get("files")
-    if not (ints and isinstance(state, dict) and isinstance(files, dict) and all(
-            isinstance(e, dict) for e in files.values())):
+    if not (
+        ints
+        and isinstance(state, dict)
+        and isinstance(files, dict)
+        and all(isinstance(e, dict) for e in files.values())
+    ):
         raise _bad(run_dir, "is damaged (fields missing or of the wrong type)")
     bad = [n for n in files if not (isinstance(n, str) and _PLAIN_FILE.match(n))]
-    if bad or not (isinstance(state.get("file"), str) and _STATE_FILE.match(state["file"])
-                   and state["file"] in files):
+    if bad or not (isinstance(state.get("file"), str) and _STATE_FILE.match(state["file"]) and state["file"] in files):
         raise _bad(run_dir, f"names files outside the run directory or no state file ({bad or state.get('file')!r})")
     return m
 
@@ -264,9 +272,9 @@ class Checkpointer(Observer):
         self.run_dir = Path(run_dir)
         self.threads = threads
         self.writers = list(writers)  # NetCDFWriter observers, whose files are checksummed
-        self.frames = frames          # frames written (a resumed run starts from its checkpoint's)
+        self.frames = frames  # frames written (a resumed run starts from its checkpoint's)
         self.enabled = True
-        self.k_written = k            # window of the last good checkpoint (a resumed run's own)
+        self.k_written = k  # window of the last good checkpoint (a resumed run's own)
         self.fixed: dict[str, dict] = {}
         self.csv = PrefixHash(self.run_dir / DIAGNOSTICS)
         self.nc: dict[str, NetCDFHash] = {}
@@ -303,8 +311,10 @@ class Checkpointer(Observer):
         try:
             return statedata.encode(state, "state")
         except statedata.NotData as exc:
-            raise SimulationError(f"checkpoint: {exc}. A component's get_state() returns plain data only; fix "
-                                  f"the component, or set output.checkpoint: false") from None
+            raise SimulationError(
+                f"checkpoint: {exc}. A component's get_state() returns plain data only; fix "
+                f"the component, or set output.checkpoint: false"
+            ) from None
 
     def write(self, sim: Simulation) -> None:
         if not self.enabled:
@@ -318,16 +328,26 @@ class Checkpointer(Observer):
             atomic_write(self.run_dir / name, lambda f: statedata.save_arrays(f, arrays))
             files = self._files()
             files[name] = whole(self.run_dir / name)
-            manifest = {"format": FORMAT, "version": VERSION, "k": sim.k, "frames": self.frames,
-                        "threads": self.threads, "written": time.time(),
-                        "scenario_sha256": files.get(SCENARIO, {}).get("sha256"),
-                        "state": {"file": name, "tree": tree}, "files": files}
+            manifest = {
+                "format": FORMAT,
+                "version": VERSION,
+                "k": sim.k,
+                "frames": self.frames,
+                "threads": self.threads,
+                "written": time.time(),
+                "scenario_sha256": files.get(SCENARIO, {}).get("sha256"),
+                "state": {"file": name, "tree": tree},
+                "files": files,
+            }
             atomic_write(self.run_dir / MANIFEST, json.dumps(manifest).encode())
         except OSError as exc:
             if self.k_written != sim.k:
                 (self.run_dir / name).unlink(missing_ok=True)
-            kept = f"the checkpoint of window {self.k_written} is kept" if self.k_written is not None else \
-                "no checkpoint was written"
+            kept = (
+                f"the checkpoint of window {self.k_written} is kept"
+                if self.k_written is not None
+                else "no checkpoint was written"
+            )
             raise SimulationError(f"{os_error_text(exc)}; {kept}") from None
         self.k_written = sim.k
         for old in self.run_dir.glob("checkpoint-*.npz"):

@@ -24,10 +24,17 @@ from .text import first_paragraph, plain
 
 
 def _add_scenario_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", nargs="?", default=None,
-                   help="scenario YAML file (default: the built-in kegon-falls scene)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="PATH=VALUE",
-                   help="override a value, e.g. --set components.cloud.params.grid=[40,40,40] (repeatable)")
+    p.add_argument(
+        "scenario", nargs="?", default=None, help="scenario YAML file (default: the built-in kegon-falls scene)"
+    )
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="PATH=VALUE",
+        help="override a value, e.g. --set components.cloud.params.grid=[40,40,40] (repeatable)",
+    )
     p.add_argument("--scheme", choices=scen.SCHEMES, default=None, help="coupling scheme (overrides the file)")
 
 
@@ -41,29 +48,36 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="run directory (default: runs/<name>-<timestamp>)")
     p.add_argument("--force", action="store_true", help="overwrite an existing run directory")
     p.add_argument("--resume", default=None, metavar="DIR", help="continue a killed run from its last checkpoint")
-    p.add_argument("--no-rerun", action="store_true", help="do not write run.rrd (nor, on --resume, "
-                   "run-resumed-K.rrd)")
+    p.add_argument("--no-rerun", action="store_true", help="do not write run.rrd (nor, on --resume, run-resumed-K.rrd)")
     p.add_argument("--spawn-viewer", action="store_true", help="also stream to a live rerun viewer")
     p.add_argument("--quiet", action="store_true", help="no progress bar or report")
 
-    p = sub.add_parser("validate", help="check a scenario and its component graph, or a study file and "
-                       "every setting, without running anything")
+    p = sub.add_parser(
+        "validate",
+        help="check a scenario and its component graph, or a study file and every setting, without running anything",
+    )
     _add_scenario_args(p)
 
     p = sub.add_parser("components", help="list kinds, implementations, ports and parameters")
     p.add_argument("kind", nargs="?", default=None, help="only this kind")
     p.add_argument("--json", action="store_true", help="machine-readable output")
 
-    p = sub.add_parser("schema", help="print the JSON Schema of kegon's files: scenarios (also those that "
-                       "extend another) and study files")
-    p.add_argument("--only", choices=("scenario", "study"), default=None,
-                   help="the schema of one kind of file (default: both, told apart by study_version)")
+    p = sub.add_parser(
+        "schema",
+        help="print the JSON Schema of kegon's files: scenarios (also those that extend another) and study files",
+    )
+    p.add_argument(
+        "--only",
+        choices=("scenario", "study"),
+        default=None,
+        help="the schema of one kind of file (default: both, told apart by study_version)",
+    )
 
     p = sub.add_parser("bench", help="run a benchmark: kegon bench NAME --help")
     p.add_argument("name", help="benchmark name (" + ", ".join(sorted(_benchmarks())) + ")")
     p.add_argument("args", nargs=argparse.REMAINDER, help="arguments of the benchmark")
 
-    for name, ep in sorted(_commands().items()):
+    for name, _ep in sorted(_commands().items()):
         p = sub.add_parser(name, help=f"see kegon {name} --help", add_help=False)
         p.add_argument("args", nargs=argparse.REMAINDER)
     return ap
@@ -71,6 +85,7 @@ def parser() -> argparse.ArgumentParser:
 
 def _version() -> str:
     from importlib.metadata import PackageNotFoundError, version
+
     try:
         return version("kegon")
     except PackageNotFoundError:
@@ -89,31 +104,43 @@ def _commands() -> dict:
 def cmd_run(a) -> int:
     if a.resume:
         if a.scenario or a.overrides or a.out or a.scheme or a.force:
-            raise ScenarioError("--resume DIR continues the scenario stored in DIR, in DIR; give no scenario, "
-                                "--set, --scheme, --out or --force")
+            raise ScenarioError(
+                "--resume DIR continues the scenario stored in DIR, in DIR; give no scenario, "
+                "--set, --scheme, --out or --force"
+            )
         res = api.resume(a.resume, progress=not a.quiet, rerun=False if a.no_rerun else None)
     else:
         setup = api.load(a.scenario, a.overrides, a.scheme)
         if not a.quiet:
             print(setup.describe(), file=sys.stderr)
-        res = api.run(setup, out=a.out, rerun=False if a.no_rerun else None, spawn_viewer=a.spawn_viewer,
-                      progress=not a.quiet, force=a.force)
+        res = api.run(
+            setup,
+            out=a.out,
+            rerun=False if a.no_rerun else None,
+            spawn_viewer=a.spawn_viewer,
+            progress=not a.quiet,
+            force=a.force,
+        )
     try:
         summary = res.summary
     except (OSError, ValueError):  # a run killed while it completed has no summary; its frames are there
         summary = None
     if not a.quiet:
-        print(f"{summary['status']}: {summary['windows']} windows, t = {summary['sim_time_s']:g} s, "
-              f"wall {summary['wall_time_s']:.1f} s -> {res.run_dir}" if summary else f"done -> {res.run_dir}")
+        print(
+            f"{summary['status']}: {summary['windows']} windows, t = {summary['sim_time_s']:g} s, "
+            f"wall {summary['wall_time_s']:.1f} s -> {res.run_dir}"
+            if summary
+            else f"done -> {res.run_dir}"
+        )
     return 0
 
 
 def cmd_validate(a) -> int:
     from .study import is_study, validate_study
+
     if a.scenario and is_study(a.scenario):
         if a.overrides or a.scheme:
-            raise ScenarioError("validate STUDY: a study's settings are its own --set lists; give no --set or "
-                                "--scheme")
+            raise ScenarioError("validate STUDY: a study's settings are its own --set lists; give no --set or --scheme")
         print(validate_study(a.scenario))
         print("valid")
         return 0
@@ -132,9 +159,17 @@ def _param_rows(cls) -> list[dict]:
         enum = prop.get("enum") or [c.get("const") for c in prop.get("anyOf", []) if "const" in c] or None
         default = field.default_factory() if field.default_factory is not None else field.default
         units = (field.json_schema_extra or {}).get("units", "") if isinstance(field.json_schema_extra, dict) else ""
-        rows.append({"name": name, "default": None if field.is_required() else _plain(default),
-                     "required": field.is_required(), "units": units if numeric(prop, schema) else "",
-                     "bounds": bounds, "choices": enum, "description": field.description or ""})
+        rows.append(
+            {
+                "name": name,
+                "default": None if field.is_required() else _plain(default),
+                "required": field.is_required(),
+                "units": units if numeric(prop, schema) else "",
+                "bounds": bounds,
+                "choices": enum,
+                "description": field.description or "",
+            }
+        )
     return rows
 
 
@@ -155,8 +190,13 @@ def cmd_components(a) -> int:
             continue
         for impl in impls:
             cls = registry.lookup(kind, impl)
-            entry = {"kind": kind, "impl": impl, "class": f"{cls.__module__}.{cls.__qualname__}",
-                     "doc": plain(cls.__doc__).strip(), "parameters": _param_rows(cls)}
+            entry = {
+                "kind": kind,
+                "impl": impl,
+                "class": f"{cls.__module__}.{cls.__qualname__}",
+                "doc": plain(cls.__doc__).strip(),
+                "parameters": _param_rows(cls),
+            }
             try:
                 ins, outs = cls.ports(cls.Parameters())
                 entry["inputs"] = [_port_row(p) for p in ins]
@@ -178,11 +218,16 @@ def cmd_components(a) -> int:
                 print(f"  {direction}: {ports}")
                 continue
             for p in ports:
-                flags = [f for f, on in (("optional", not p["required"] and direction == "inputs"),
-                                         ("lagged", p["lag"])) if on]
+                flags = [
+                    f
+                    for f, on in (("optional", not p["required"] and direction == "inputs"), ("lagged", p["lag"]))
+                    if on
+                ]
                 units = "" if p["static"] else f"[{p['units']}] "  # geometry carries no unit
-                print(f"  {direction[:-1]:<6} {p['name']:<24} {p['kind']:<10} {units}"
-                      f"{'(' + ','.join(p['dims']) + ')' if p['dims'] else ''} {' '.join(flags)}")
+                print(
+                    f"  {direction[:-1]:<6} {p['name']:<24} {p['kind']:<10} {units}"
+                    f"{'(' + ','.join(p['dims']) + ')' if p['dims'] else ''} {' '.join(flags)}"
+                )
         for r in e["parameters"]:
             extra = []
             if r["choices"]:
@@ -190,16 +235,26 @@ def cmd_components(a) -> int:
             extra += [f"{k}={v}" for k, v in r["bounds"].items()]
             default = "required" if r["required"] else f"= {r['default']!r}"
             units = f" [{r['units']}]" if r["units"] else ""
-            print(f"  param  {r['name']:<24} {default}{units} {'; '.join(extra)}"
-                  f"{'  ' + plain(r['description']) if r['description'] else ''}")
+            print(
+                f"  param  {r['name']:<24} {default}{units} {'; '.join(extra)}"
+                f"{'  ' + plain(r['description']) if r['description'] else ''}"
+            )
         print()
     return 0
 
 
 def _port_row(p) -> dict:
-    return {"name": p.name, "kind": p.kind.value, "units": p.units, "dtype": p.dtype, "dims": list(p.dims),
-            "required": p.required, "lag": p.lag, "description": p.description,
-            "static": p.kind is DataKind.GEOMETRY}
+    return {
+        "name": p.name,
+        "kind": p.kind.value,
+        "units": p.units,
+        "dtype": p.dtype,
+        "dims": list(p.dims),
+        "required": p.required,
+        "lag": p.lag,
+        "description": p.description,
+        "static": p.kind is DataKind.GEOMETRY,
+    }
 
 
 def cmd_schema(a) -> int:
@@ -237,18 +292,22 @@ def main(argv: list[str] | None = None) -> int:
         except KeyboardInterrupt as exc:
             return _interrupted(exc)
     a = parser().parse_args(argv)
-    handler = {"run": cmd_run, "validate": cmd_validate, "components": cmd_components,
-               "schema": cmd_schema, "bench": cmd_bench}[a.command]
+    handler = {
+        "run": cmd_run,
+        "validate": cmd_validate,
+        "components": cmd_components,
+        "schema": cmd_schema,
+        "bench": cmd_bench,
+    }[a.command]
     try:
         return handler(a)
     except KegonError as exc:
         return _report(exc)
     except BrokenPipeError:  # the reader went away (kegon schema | head): nothing more to say
-        sys.stdout = open(os.devnull, "w")
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115 (stdout for the rest of the process)
         return 0
     except OSError as exc:  # a file kegon had to read or write, named, on one line
-        print(f"kegon: error: {exc.filename or ''}{': ' if exc.filename else ''}{exc.strerror or exc}",
-              file=sys.stderr)
+        print(f"kegon: error: {exc.filename or ''}{': ' if exc.filename else ''}{exc.strerror or exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt as exc:
         return _interrupted(exc)
@@ -260,8 +319,11 @@ def _interrupted(exc: KeyboardInterrupt) -> int:
     if run_dir is None:
         print(f"kegon: interrupted by {name}", file=sys.stderr)
     else:
-        print(f"kegon: interrupted by {name}; every completed frame and the last checkpoint are kept. "
-              f"Continue with: {api.resume_command(run_dir)}", file=sys.stderr)
+        print(
+            f"kegon: interrupted by {name}; every completed frame and the last checkpoint are kept. "
+            f"Continue with: {api.resume_command(run_dir)}",
+            file=sys.stderr,
+        )
     return getattr(exc, "exit_code", 130)
 
 

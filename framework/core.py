@@ -98,6 +98,7 @@ class Interrupted(KeyboardInterrupt):
     @property
     def signal_name(self) -> str:
         import signal
+
         try:
             return signal.Signals(self.signum).name
         except ValueError:
@@ -111,10 +112,10 @@ class Interrupted(KeyboardInterrupt):
 class DataKind(str, enum.Enum):
     """What a port carries."""
 
-    SCALAR = "scalar"          # a 0-d array (or a small fixed-size 1-d array)
+    SCALAR = "scalar"  # a 0-d array (or a small fixed-size 1-d array)
     GRID_FIELD = "grid-field"  # an array on a Grid: dims ("x", "y", "z"[, "xyz"])
-    PARTICLES = "particles"    # a per-particle array: dims ("particle"[, "xyz"])
-    GEOMETRY = "geometry"      # a static Python object (SolidGeometry, Grid): available at setup
+    PARTICLES = "particles"  # a per-particle array: dims ("particle"[, "xyz"])
+    GEOMETRY = "geometry"  # a static Python object (SolidGeometry, Grid): available at setup
 
 
 @dataclasses.dataclass(frozen=True)
@@ -151,8 +152,9 @@ class Display:
         if self.value_range is not None:
             lo, hi = (float(v) for v in self.value_range)
             if not lo < hi or (self.log is not False and lo <= 0):
-                raise ValueError(f"Display.value_range needs low < high (and low > 0 on a log scale): "
-                                 f"got {self.value_range!r}")
+                raise ValueError(
+                    f"Display.value_range needs low < high (and low > 0 on a log scale): got {self.value_range!r}"
+                )
             object.__setattr__(self, "value_range", (lo, hi))
 
 
@@ -203,8 +205,10 @@ class Port:
         object.__setattr__(self, "attrs", dict(self.attrs))
         flags = self.attrs.get("flag_values")
         if flags is not None and len(tuple(flags)) != len(str(self.attrs.get("flag_meanings", "")).split()):
-            raise ValueError(f"port {self.name}: flag_values {tuple(flags)} and flag_meanings "
-                             f"{self.attrs.get('flag_meanings')!r} differ in number")
+            raise ValueError(
+                f"port {self.name}: flag_values {tuple(flags)} and flag_meanings "
+                f"{self.attrs.get('flag_meanings')!r} differ in number"
+            )
 
     @property
     def is_static(self) -> bool:
@@ -220,8 +224,7 @@ def grid_field(name: str, units: str = "1", *, vector: bool = False, dtype: str 
     return Port(name, DataKind.GRID_FIELD, units, dtype=dtype, dims=dims, **kw)
 
 
-def particles(name: str, units: str = "1", *, group: str, vector: bool = False, dtype: str = "float64",
-              **kw) -> Port:
+def particles(name: str, units: str = "1", *, group: str, vector: bool = False, dtype: str = "float64", **kw) -> Port:
     dims = ("particle", "xyz") if vector else ("particle",)
     return Port(name, DataKind.PARTICLES, units, dtype=dtype, dims=dims, group=group, **kw)
 
@@ -284,11 +287,11 @@ class Grid:
 class Rock:
     """The landmarks of a rock block in front of the basin [m] (the paper's Fig. 3)."""
 
-    toe_x: float          # x of the foot of its front face, on the basin floor
-    crest_x: float        # x of its front top edge
-    back_x: float         # x of its back face
-    top_z: float          # z of its top
-    slope_deg: float      # inclination of the front face from the horizontal [degree]
+    toe_x: float  # x of the foot of its front face, on the basin floor
+    crest_x: float  # x of its front top edge
+    back_x: float  # x of its back face
+    top_z: float  # z of its top
+    slope_deg: float  # inclination of the front face from the horizontal [degree]
 
 
 @runtime_checkable
@@ -300,13 +303,13 @@ class SolidGeometry(Protocol):
     (the stream's lip, the measures' crest) need not guess them.
     """
 
-    lo: np.ndarray        # (3,) domain corner [m]
-    hi: np.ndarray        # (3,) opposite corner [m]
-    lip: np.ndarray       # (3,) centre of the lip edge, where the water leaves the wall [m]
-    pool_level: float     # z of the pool surface in the basin [m]
-    floor_level: float    # z of the basin floor [m]
-    wall_face_x: float    # x of the wall face the water falls along [m]
-    rock: Rock | None     # the block in front of the basin; None when there is none
+    lo: np.ndarray  # (3,) domain corner [m]
+    hi: np.ndarray  # (3,) opposite corner [m]
+    lip: np.ndarray  # (3,) centre of the lip edge, where the water leaves the wall [m]
+    pool_level: float  # z of the pool surface in the basin [m]
+    floor_level: float  # z of the basin floor [m]
+    wall_face_x: float  # x of the wall face the water falls along [m]
+    rock: Rock | None  # the block in front of the basin; None when there is none
 
     def signed_distance(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(n,3) points [m] -> distances (n,) [m] and outward unit normals (n,3)."""
@@ -325,11 +328,11 @@ class SolidGeometry(Protocol):
 class Context:
     """What the scheduler hands a component at setup."""
 
-    name: str                                  # the component's name in the scenario
-    rng: np.random.Generator                   # seeded from the scenario seed and the name
-    window: float                              # coupling window [s]
-    t_start: float = 0.0                       # [s]
-    t_end: float = 0.0                         # [s]
+    name: str  # the component's name in the scenario
+    rng: np.random.Generator  # seeded from the scenario seed and the name
+    window: float  # coupling window [s]
+    t_start: float = 0.0  # [s]
+    t_end: float = 0.0  # [s]
     inputs: Mapping[str, Any] = dataclasses.field(default_factory=dict)  # static (geometry) inputs
 
 

@@ -55,16 +55,19 @@ class FieldSet:
 
 @dataclasses.dataclass
 class ParticleSet:
-    name: str       # "stream-water"
+    name: str  # "stream-water"
     group: netCDF4.Group  # the netCDF group
-    position: str   # the variable holding the positions
+    position: str  # the variable holding the positions
 
     def frame(self, i: int) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """(positions (n, 3), {array name: values}) of frame ``i``."""
         offsets, counts = cfnc.frame_ranges(self.group)
         lo, hi = int(offsets[i]), int(offsets[i] + counts[i])
-        arrays = {name: np.asarray(var[lo:hi]) for name, var in self.group.variables.items()
-                  if var.dimensions[:1] == ("particle",) and name != self.position}
+        arrays = {
+            name: np.asarray(var[lo:hi])
+            for name, var in self.group.variables.items()
+            if var.dimensions[:1] == ("particle",) and name != self.position
+        }
         return np.asarray(self.group[self.position][lo:hi], float), arrays
 
 
@@ -88,8 +91,10 @@ def select_frames(spec: str | None, n: int) -> list[int]:
                     raise IndexError
                 picked.append(i % n)
         except (ValueError, IndexError, TypeError):
-            raise ScenarioError(f"--frames: {item!r} is not a frame of this run (0..{n - 1}); use all, last, "
-                                f"indices or start:stop[:step] ranges, e.g. 0,10:20,-1") from None
+            raise ScenarioError(
+                f"--frames: {item!r} is not a frame of this run (0..{n - 1}); use all, last, "
+                f"indices or start:stop[:step] ranges, e.g. 0,10:20,-1"
+            ) from None
     return sorted(set(picked))
 
 
@@ -100,8 +105,10 @@ class RunOutput:
         self.run_dir = Path(run_dir)
         paths = [self.run_dir / f for f in ("fields.nc", "particles.nc")]
         if not any(p.exists() for p in paths):
-            raise ScenarioError(f"RUN_DIR: {self.run_dir} holds no fields.nc or particles.nc (a kegon run "
-                                f"directory written with output.netcdf: true)")
+            raise ScenarioError(
+                f"RUN_DIR: {self.run_dir} holds no fields.nc or particles.nc (a kegon run "
+                f"directory written with output.netcdf: true)"
+            )
         self.fields, self.parts = (self._open(p) for p in paths)
 
     @staticmethod
@@ -128,7 +135,7 @@ class RunOutput:
 
     def field_sets(self) -> list[FieldSet]:
         sets: list[FieldSet] = []
-        for comp, grp in (self.fields.groups.items() if self.fields is not None else ()):
+        for comp, grp in self.fields.groups.items() if self.fields is not None else ():
             if not all(d in grp.variables for d in ("x", "y", "z")):
                 continue
             grid = cfnc.grid_of(grp)
@@ -148,11 +155,14 @@ class RunOutput:
 
     def particle_sets(self) -> list[ParticleSet]:
         out = []
-        for path, grp in (cfnc.walk(self.parts) if self.parts is not None else ()):
+        for path, grp in cfnc.walk(self.parts) if self.parts is not None else ():
             if "particle_count" not in grp.variables:
                 continue
-            vectors = [n for n, v in grp.variables.items() if v.dimensions[:1] == ("particle",) and v.ndim == 2
-                       and v.shape[1] == 3]
+            vectors = [
+                n
+                for n, v in grp.variables.items()
+                if v.dimensions[:1] == ("particle",) and v.ndim == 2 and v.shape[1] == 3
+            ]
             points = [n for n in vectors if getattr(grp[n], "kegon_view", "") == "points"]
             metres = [n for n in vectors if getattr(grp[n], "units", "") == "m"]
             position = (points or metres or [None])[0]
@@ -170,14 +180,16 @@ def _same_grid(a: Grid, b: Grid) -> bool:
 
 # -- formats -------------------------------------------------------------------------------------------
 
+
 def _short(name: str, set_name: str) -> str:
     """``water_velocity`` in set ``stream-water`` -> ``velocity`` (PLY property and array names)."""
     prefix = set_name.split("-")[-1] + "_"
-    return name[len(prefix):] if name.startswith(prefix) else name
+    return name[len(prefix) :] if name.startswith(prefix) else name
 
 
 def export_vtk(run: RunOutput, frames: list[int], out: Path) -> list[Path]:
     from . import export_vtk as xv
+
     times, written, parts = run.times, [], []
 
     def series(name: str, files: list[tuple[float, str]]):
@@ -203,7 +215,7 @@ def export_vtk(run: RunOutput, frames: list[int], out: Path) -> list[Path]:
         series(ps.name, files)
     for name, (vertices, triangles) in run.meshes().items():
         written.append(xv.write(xv.triangle_mesh(vertices, triangles), out / f"{name}.vtp"))
-        parts.append([(times[i], f"{name}.vtp") for i in frames])   # static: the same file at every time
+        parts.append([(times[i], f"{name}.vtp") for i in frames])  # static: the same file at every time
     entries = [(t, part, f) for part, files in enumerate(parts) for t, f in files]
     written.append(xv.write_pvd(out / "run.pvd", sorted(entries)))
     return written
@@ -211,6 +223,7 @@ def export_vtk(run: RunOutput, frames: list[int], out: Path) -> list[Path]:
 
 def export_ply(run: RunOutput, frames: list[int], out: Path) -> list[Path]:
     from plyfile import PlyData, PlyElement
+
     written = []
     for ps in run.particle_sets():
         for i in frames:
@@ -219,15 +232,19 @@ def export_ply(run: RunOutput, frames: list[int], out: Path) -> list[Path]:
             for name, values in arrays.items():
                 short = _short(name, ps.name)
                 if values.ndim == 2:
-                    columns |= {f"{short}_{a}": values[:, j] for j, a in enumerate("xyz"[:values.shape[1]])}
+                    columns |= {f"{short}_{a}": values[:, j] for j, a in enumerate("xyz"[: values.shape[1]])}
                 else:
                     columns[short] = values
             vertex = np.empty(len(positions), dtype=[(k, _ply_type(v.dtype)) for k, v in columns.items()])
             for key, values in columns.items():
                 vertex[key] = values
             path = out / f"{ps.name}_{i:04d}.ply"
-            PlyData([PlyElement.describe(vertex, "vertex")], text=False, byte_order="<",
-                    comments=[f"kegon {ps.name}, frame {i}, t = {run.times[i]:g} s, metres, z up"]).write(str(path))
+            PlyData(
+                [PlyElement.describe(vertex, "vertex")],
+                text=False,
+                byte_order="<",
+                comments=[f"kegon {ps.name}, frame {i}, t = {run.times[i]:g} s, metres, z up"],
+            ).write(str(path))
             written.append(path)
     for mesh in solid_meshes(run.run_dir):
         written.append(Path(shutil.copy(mesh, out / mesh.name)))
@@ -243,6 +260,7 @@ def _ply_type(dtype: np.dtype) -> str:
 
 def export_obj(run: RunOutput, frames: list[int], out: Path) -> list[Path]:
     import trimesh
+
     written = []
     for name, (vertices, triangles) in run.meshes().items():
         path = out / f"{name}.obj"
@@ -255,6 +273,7 @@ def export_obj(run: RunOutput, frames: list[int], out: Path) -> list[Path]:
 
 def export_netcdf_flat(run: RunOutput, frames: list[int], out: Path) -> list[Path]:
     from .export_netcdf import flatten_file
+
     written = []
     for ds in (run.fields, run.parts):
         if ds is not None:
@@ -271,20 +290,27 @@ def export_vdb(run: RunOutput, frames: list[int], out: Path, vdb_python: str | N
             for key, var in fs.volumes.items():
                 for i in frames:
                     npz = Path(tmp) / f"{len(jobs)}.npz"
-                    np.savez(npz, density=np.asarray(var[i], np.float32), __lo__=np.asarray(fs.grid.lo),
-                             __spacing__=np.asarray(fs.grid.spacing))
+                    np.savez(
+                        npz,
+                        density=np.asarray(var[i], np.float32),
+                        __lo__=np.asarray(fs.grid.lo),
+                        __spacing__=np.asarray(fs.grid.spacing),
+                    )
                     path = out / f"{key.replace('.', '-')}_{i:04d}.vdb"
                     jobs.append({"npz": str(npz), "out": str(path)})
                     written.append(path)
         if not jobs:
-            raise ScenarioError(f"--format vdb: {run.run_dir} records no volume field (a grid-field port with "
-                                f"view: volume, e.g. cloud.cloud_density)")
+            raise ScenarioError(
+                f"--format vdb: {run.run_dir} records no volume field (a grid-field port with "
+                f"view: volume, e.g. cloud.cloud_density)"
+            )
         _write_vdb_jobs(jobs, Path(tmp), vdb_python)
     return written
 
 
 def _write_vdb_jobs(jobs: list[dict], tmp: Path, vdb_python: str | None) -> None:
     from . import vdb_writer
+
     python = vdb_python or os.environ.get(VDB_PYTHON_ENV)
     if not python:
         try:
@@ -295,7 +321,8 @@ def _write_vdb_jobs(jobs: list[dict], tmp: Path, vdb_python: str | None) -> None
                 "maintained wheel of them. Name a Python that has them with --vdb-python PATH (or "
                 f"{VDB_PYTHON_ENV}): on Debian or Ubuntu `apt-get install python3-openvdb` and use "
                 "/usr/bin/python3; with conda, `conda install -c conda-forge openvdb`; Blender's bundled Python "
-                "has them too. Or export --format vtk and load the .vti in ParaView") from None
+                "has them too. Or export --format vtk and load the .vti in ParaView"
+            ) from None
         vdb_writer.run_jobs(jobs)
         return
     manifest = tmp / "jobs.json"
@@ -316,13 +343,19 @@ def parse_formats(values: list[str]) -> list[str]:
     formats = [f.strip() for v in values for f in v.split(",") if f.strip()]
     bad = [f for f in formats if f not in FORMATS]
     if bad or not formats:
-        raise ScenarioError(f"--format: {', '.join(bad) or 'none given'} is not an export format; "
-                            f"allowed: {', '.join(FORMATS)}")
+        raise ScenarioError(
+            f"--format: {', '.join(bad) or 'none given'} is not an export format; allowed: {', '.join(FORMATS)}"
+        )
     return list(dict.fromkeys(formats))
 
 
-def export(run_dir: str | Path, formats: Sequence[str] | str, frames: str | None = None, out: str | Path | None = None,
-           vdb_python: str | None = None) -> dict[str, list[Path]]:
+def export(
+    run_dir: str | Path,
+    formats: Sequence[str] | str,
+    frames: str | None = None,
+    out: str | Path | None = None,
+    vdb_python: str | None = None,
+) -> dict[str, list[Path]]:
     """Export a run directory; returns the files written per format."""
     formats = parse_formats([formats] if isinstance(formats, str) else list(formats))
     out_root = Path(out) if out is not None else Path(run_dir) / "export"
@@ -342,12 +375,22 @@ def export(run_dir: str | Path, formats: Sequence[str] | str, frames: str | None
 def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(prog="kegon export", description=first_paragraph(__doc__))
     ap.add_argument("run_dir", help="a run directory")
-    ap.add_argument("--format", dest="formats", action="append", required=True, metavar="FORMAT",
-                    help=f"{'|'.join(FORMATS)} (repeatable, or comma-separated)")
+    ap.add_argument(
+        "--format",
+        dest="formats",
+        action="append",
+        required=True,
+        metavar="FORMAT",
+        help=f"{'|'.join(FORMATS)} (repeatable, or comma-separated)",
+    )
     ap.add_argument("--frames", default=None, help="all (default), last, or indices and ranges: 0,10:20,-1")
     ap.add_argument("--out", default=None, help="output folder (default: RUN_DIR/export); one subfolder per format")
-    ap.add_argument("--vdb-python", default=None, metavar="PATH",
-                    help=f"a Python with OpenVDB's bindings for --format vdb (default: ${VDB_PYTHON_ENV}, else this one)")
+    ap.add_argument(
+        "--vdb-python",
+        default=None,
+        metavar="PATH",
+        help=f"a Python with OpenVDB's bindings for --format vdb (default: ${VDB_PYTHON_ENV}, else this one)",
+    )
     a = ap.parse_args(argv)
     for fmt, paths in export(a.run_dir, a.formats, a.frames, a.out, a.vdb_python).items():
         folder = paths[0].parent if paths else "-"

@@ -22,8 +22,9 @@ from . import cfnetcdf as cfnc
 GRID = ("x", "y", "z")
 
 
-def flatten_group(src: netCDF4.Dataset, path: str, dst_path: Path, frames: list[int] | None = None,
-                  for_vtk: bool = False) -> Path:
+def flatten_group(
+    src: netCDF4.Dataset, path: str, dst_path: Path, frames: list[int] | None = None, for_vtk: bool = False
+) -> Path:
     """Write group ``path`` of ``src`` (with the root's time) into the flat file ``dst_path``.
 
     ``frames``: the frame indices to keep (default all written frames)."""
@@ -77,20 +78,20 @@ def _flat_variable(var, dst, frames: list[int], selection: np.ndarray, for_vtk: 
     else:
         data = np.asarray(var[:])
     if for_vtk and var.dtype.kind == "S":
-        return   # label variables: VTK's reader takes them for data on other dimensions
+        return  # label variables: VTK's reader takes them for data on other dimensions
     if for_vtk and var.name in ("x", "y"):
         # VTK's CF reader takes axis X and Y for longitude and latitude and would wrap the box onto a sphere
         _copy_var(var, dst, var.name, dims, data, skip=("axis",))
         return
     lead = 1 if dims[:1] == ("time",) else 0
-    if not for_vtk or dims[lead:lead + 3] != GRID:
+    if not for_vtk or dims[lead : lead + 3] != GRID:
         _copy_var(var, dst, var.name, dims, data, skip=("coordinates",) if for_vtk else ())
         return
     # (time,) x, y, z (, rest) -> (time,) z, y, x (, rest): VTK's X is the last dimension
     order = list(range(lead)) + [lead + 2, lead + 1, lead] + list(range(lead + 3, data.ndim))
     data = data.transpose(order)
-    new_dims = dims[:lead] + ("z", "y", "x") + dims[lead + 3:]
-    if dims[lead + 3:] and len(dims) == lead + 4 and data.shape[-1] == 3:
+    new_dims = dims[:lead] + ("z", "y", "x") + dims[lead + 3 :]
+    if dims[lead + 3 :] and len(dims) == lead + 4 and data.shape[-1] == 3:
         for i, axis in enumerate("xyz"):
             out = _copy_var(var, dst, f"{var.name}_{axis}", new_dims[:-1], data[..., i], skip=("coordinates",))
             out.long_name = f"{getattr(var, 'long_name', var.name)} ({axis} component)"

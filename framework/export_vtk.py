@@ -52,10 +52,13 @@ def image_data(grid: Grid, arrays: dict[str, np.ndarray]):
 
 def _cells(connectivity: np.ndarray, per_cell: int):
     cells = vtkCellArray()
-    offsets = np.arange(0, len(connectivity) + 1, per_cell, dtype=np.int64) if len(connectivity) else \
-        np.zeros(1, np.int64)
-    cells.SetData(numpy_to_vtkIdTypeArray(offsets, deep=True),
-                  numpy_to_vtkIdTypeArray(np.ascontiguousarray(connectivity, np.int64), deep=True))
+    offsets = (
+        np.arange(0, len(connectivity) + 1, per_cell, dtype=np.int64) if len(connectivity) else np.zeros(1, np.int64)
+    )
+    cells.SetData(
+        numpy_to_vtkIdTypeArray(offsets, deep=True),
+        numpy_to_vtkIdTypeArray(np.ascontiguousarray(connectivity, np.int64), deep=True),
+    )
     return cells
 
 

@@ -28,8 +28,17 @@ from typing import Any
 import numpy as np
 from pydantic import Field
 
-from .core import (Component, EndOfSimulation, Port, ScenarioError, SimulationError,
-                   StateUnavailable, param, readonly, scalar)
+from .core import (
+    Component,
+    EndOfSimulation,
+    Port,
+    ScenarioError,
+    SimulationError,
+    StateUnavailable,
+    param,
+    readonly,
+    scalar,
+)
 from .core import Parameters as BaseParameters  # the nested class Parameters below shadows the name
 from .units import is_known
 
@@ -38,11 +47,19 @@ _DISCARD, _ERROR, _FATAL = 2, 3, 4
 _FMI2_TERMINATED = 3  # fmi2StatusKind fmi2Terminated
 
 # FMI type -> (port dtype, fmpy getter/setter suffix, Python type of a value)
-_FMI2 = {"Real": ("float64", "Real", float), "Integer": ("int32", "Integer", int),
-         "Enumeration": ("int32", "Integer", int), "Boolean": ("int8", "Boolean", bool)}
-_FMI3 = {"Float64": ("float64", "Float64", float), "Float32": ("float64", "Float32", float),
-         "Enumeration": ("int64", "Int64", int), "Boolean": ("int8", "Boolean", bool),
-         **{f"{u}Int{n}": (f"{u.lower()}int{n}", f"{u}Int{n}", int) for u in ("", "U") for n in (8, 16, 32, 64)}}
+_FMI2 = {
+    "Real": ("float64", "Real", float),
+    "Integer": ("int32", "Integer", int),
+    "Enumeration": ("int32", "Integer", int),
+    "Boolean": ("int8", "Boolean", bool),
+}
+_FMI3 = {
+    "Float64": ("float64", "Float64", float),
+    "Float32": ("float64", "Float32", float),
+    "Enumeration": ("int64", "Int64", int),
+    "Boolean": ("int8", "Boolean", bool),
+    **{f"{u}Int{n}": (f"{u.lower()}int{n}", f"{u}Int{n}", int) for u in ("", "U") for n in (8, 16, 32, 64)},
+}
 
 
 def fmi_units(unit: str | None) -> str:
@@ -55,7 +72,7 @@ def fmi_units(unit: str | None) -> str:
         for d in dens:
             for token in d.replace(".", " ").split():
                 sym = token.rstrip("0123456789")
-                power = int(token[len(sym):] or 1)
+                power = int(token[len(sym) :] or 1)
                 parts.append(f"{sym}-{power}")
         unit = " ".join(parts) or "1"
     return unit if is_known(unit) else "1"
@@ -63,6 +80,7 @@ def fmi_units(unit: str | None) -> str:
 
 def _description(path: str):
     from fmpy import read_model_description
+
     p = Path(path)
     if not p.is_file():
         raise ScenarioError(f"path: {path}: no such FMU file")
@@ -74,8 +92,10 @@ def _description(path: str):
         raise ScenarioError(f"path: {path}: the FMU has no co-simulation interface")
     ident = md.coSimulation.modelIdentifier
     if not isinstance(ident, str) or not _PLAIN.match(ident) or ".." in ident:
-        raise ScenarioError(f"path: {path}: the FMU's modelIdentifier {ident!r} is not a plain file name; "
-                            f"kegon loads only a library inside the FMU's binaries/ folder")
+        raise ScenarioError(
+            f"path: {path}: the FMU's modelIdentifier {ident!r} is not a plain file name; "
+            f"kegon loads only a library inside the FMU's binaries/ folder"
+        )
     return md
 
 
@@ -95,15 +115,23 @@ def _variables(md, causality: str) -> list:
 
 def _left_out(md) -> list[str]:
     types = _types(md)
-    return [f"{v.name} ({v.type}{' array' if v.dimensions else ''} {v.causality})" for v in md.modelVariables
-            if v.causality in ("input", "output") and (v.type not in types or v.dimensions)]
+    return [
+        f"{v.name} ({v.type}{' array' if v.dimensions else ''} {v.causality})"
+        for v in md.modelVariables
+        if v.causality in ("input", "output") and (v.type not in types or v.dimensions)
+    ]
 
 
 def _port(md, var, **kw) -> Port:
     dtype = _types(md)[var.type][0]
     what = " (FMI Boolean: 0 or 1)" if var.type == "Boolean" else ""
-    return scalar(var.name, _unit(var) if dtype.startswith("float") else "1", dtype=dtype,
-                  description=(var.description or "") + what, **kw)
+    return scalar(
+        var.name,
+        _unit(var) if dtype.startswith("float") else "1",
+        dtype=dtype,
+        description=(var.description or "") + what,
+        **kw,
+    )
 
 
 class FMUComponent(Component):
@@ -114,8 +142,9 @@ class FMUComponent(Component):
 
     class Parameters(BaseParameters):
         path: str = param(..., description="the .fmu file")
-        parameters: dict[str, float] = Field(default_factory=dict,
-                                             description="start values of the FMU's parameters, by name")
+        parameters: dict[str, float] = Field(
+            default_factory=dict, description="start values of the FMU's parameters, by name"
+        )
         max_step: float | None = param(None, units="s", gt=0, description="largest communication step")
 
     params: Parameters  # an instance of the nested class above (Component types it as the base)
@@ -124,12 +153,17 @@ class FMUComponent(Component):
     def ports(cls, params) -> tuple[tuple[Port, ...], tuple[Port, ...]]:
         md = _description(params.path)
         types = _types(md)
-        known = {v.name for v in md.modelVariables
-                 if v.causality in ("parameter", "input") and v.type in types and not v.dimensions}
+        known = {
+            v.name
+            for v in md.modelVariables
+            if v.causality in ("parameter", "input") and v.type in types and not v.dimensions
+        }
         unknown = sorted(set(params.parameters) - known)
         if unknown:
-            raise ScenarioError(f"params.parameters: {', '.join(unknown)} not in the FMU; its parameters: "
-                                f"{', '.join(sorted(known)) or 'none'}")
+            raise ScenarioError(
+                f"params.parameters: {', '.join(unknown)} not in the FMU; its parameters: "
+                f"{', '.join(sorted(known)) or 'none'}"
+            )
         inputs = tuple(_port(md, v, required=False) for v in _variables(md, "input"))
         outputs = tuple(_port(md, v, view="scalar") for v in _variables(md, "output"))
         return inputs, outputs
@@ -146,8 +180,9 @@ class FMUComponent(Component):
         self.fmi3 = md.fmiVersion.startswith("3")
         self.can_state = bool(md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate)
         types = _types(md)
-        self.vars = {v.name: (v.valueReference, types[v.type]) for v in md.modelVariables
-                     if v.type in types and not v.dimensions}
+        self.vars = {
+            v.name: (v.valueReference, types[v.type]) for v in md.modelVariables if v.type in types and not v.dimensions
+        }
         self.out_names = [v.name for v in _variables(md, "output")]
         self.status = 0  # the worst status an FMI call returned
         self.file = Path(self.params.path).name
@@ -155,6 +190,7 @@ class FMUComponent(Component):
         cwd = os.getcwd()
         try:
             from fmpy import extract
+
             extract(self.params.path, self._dir)
             self._instantiate(context)
         except Exception as exc:
@@ -165,16 +201,22 @@ class FMUComponent(Component):
 
     def _instantiate(self, context) -> None:
         md = self.md
-        kwargs = dict(guid=md.guid, unzipDirectory=self._dir, modelIdentifier=md.coSimulation.modelIdentifier,
-                      instanceName=context.name)
+        kwargs = dict(
+            guid=md.guid,
+            unzipDirectory=self._dir,
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=context.name,
+        )
         if self.fmi3:
             from fmpy.fmi3 import FMU3Slave
+
             self.fmu = FMU3Slave(**kwargs)  # fmpy passes md.guid as the FMI 3 instantiation token
             self.fmu.instantiate()
             self._set(self.params.parameters)
             self.fmu.enterInitializationMode(startTime=context.t_start)
         else:
             from fmpy.fmi2 import FMU2Slave
+
             self.fmu = FMU2Slave(**kwargs)
             self.fmu.instantiate()
             self.fmu.setupExperiment(startTime=context.t_start)
@@ -198,19 +240,24 @@ class FMUComponent(Component):
 
     def do_step(self, t, dt):
         from fmpy.fmi1 import FMICallException
+
         try:
             result = self.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=dt)
         except FMICallException as exc:
             status = getattr(exc, "status", None)
             if status == _DISCARD:
-                raise EndOfSimulation(f"the FMU {self.file} returned discard from doStep"
-                                      f"{self._terminated()}; the run ends here, as in fmpy") from None
+                raise EndOfSimulation(
+                    f"the FMU {self.file} returned discard from doStep"
+                    f"{self._terminated()}; the run ends here, as in fmpy"
+                ) from None
             self.status = max(self.status, status or _FATAL)
-            raise SimulationError(f"{self.name}: the FMU {self.file} failed in doStep at t = {t:g} s "
-                                  f"(dt = {dt:g} s): {exc}") from exc
+            raise SimulationError(
+                f"{self.name}: the FMU {self.file} failed in doStep at t = {t:g} s (dt = {dt:g} s): {exc}"
+            ) from exc
         except Exception as exc:
-            raise SimulationError(f"{self.name}: the FMU {self.file} failed in doStep at t = {t:g} s "
-                                  f"(dt = {dt:g} s): {exc}") from exc
+            raise SimulationError(
+                f"{self.name}: the FMU {self.file} failed in doStep at t = {t:g} s (dt = {dt:g} s): {exc}"
+            ) from exc
         if self.fmi3 and result[1]:  # terminateSimulation
             raise EndOfSimulation(f"the FMU {self.file} asked to terminate the simulation")
 
@@ -218,8 +265,11 @@ class FMUComponent(Component):
         if self.fmi3:
             return ""
         try:
-            return " (it reports fmi2Terminated)" if self.fmu.getBooleanStatus(_FMI2_TERMINATED) else \
-                " (it did not say it terminated: a shorter time.window may let it go on)"
+            return (
+                " (it reports fmi2Terminated)"
+                if self.fmu.getBooleanStatus(_FMI2_TERMINATED)
+                else " (it did not say it terminated: a shorter time.window may let it go on)"
+            )
         except Exception:  # fmi2GetBooleanStatus is optional
             return ""
 
@@ -239,9 +289,11 @@ class FMUComponent(Component):
 
     def get_state(self):
         if not self.can_state:
-            raise StateUnavailable(f"{self.name}: the FMU {self.file} cannot save its state "
-                                   f"(canGetAndSetFMUstate/canSerializeFMUstate are false): implicit coupling and "
-                                   f"checkpoints need it; use gauss-seidel or jacobi and output.checkpoint: false")
+            raise StateUnavailable(
+                f"{self.name}: the FMU {self.file} cannot save its state "
+                f"(canGetAndSetFMUstate/canSerializeFMUstate are false): implicit coupling and "
+                f"checkpoints need it; use gauss-seidel or jacobi and output.checkpoint: false"
+            )
         if self.fmi3:
             s = self.fmu.getFMUState()
             data = self.fmu.serializeFMUState(s)

@@ -72,12 +72,12 @@ class Edge:
 
 @dataclasses.dataclass(frozen=True)
 class Plan:
-    nodes: dict[str, Node]            # the components that are built
+    nodes: dict[str, Node]  # the components that are built
     edges: tuple[Edge, ...]
     setup_order: tuple[str, ...]
     step_order: tuple[str, ...]
-    skipped: tuple[str, ...]          # components nobody needs
-    notes: tuple[str, ...]            # what the check decided (lagged edges, skips, conversions)
+    skipped: tuple[str, ...]  # components nobody needs
+    notes: tuple[str, ...]  # what the check decided (lagged edges, skips, conversions)
 
     def inputs_of(self, name: str) -> list[Edge]:
         return [e for e in self.edges if e.dst == name]
@@ -99,12 +99,16 @@ def connect(nodes: Mapping[str, Node], connections) -> tuple[list[Edge], list[st
         if src not in nodes or dst not in nodes:
             continue  # reported by scenario validation, or the end is a skipped component
         if nodes[src].output(sport) is None:
-            problems.append(f"{where}.from: {src} has no output {sport!r}; outputs: "
-                            f"{', '.join(p.name for p in nodes[src].outputs) or 'none'}")
+            problems.append(
+                f"{where}.from: {src} has no output {sport!r}; outputs: "
+                f"{', '.join(p.name for p in nodes[src].outputs) or 'none'}"
+            )
             continue
         if nodes[dst].input(dport) is None:
-            problems.append(f"{where}.to: {dst} has no input {dport!r}; inputs: "
-                            f"{', '.join(p.name for p in nodes[dst].inputs) or 'none'}")
+            problems.append(
+                f"{where}.to: {dst} has no input {dport!r}; inputs: "
+                f"{', '.join(p.name for p in nodes[dst].inputs) or 'none'}"
+            )
             continue
         explicit[(dst, dport)] = (src, sport, c.lag, c.initial)
     producers: dict[str, list[str]] = {}
@@ -118,13 +122,17 @@ def connect(nodes: Mapping[str, Node], connections) -> tuple[list[Edge], list[st
             else:
                 found = [n for n in producers.get(port.name, []) if n != name]
                 if len(found) > 1:
-                    problems.append(f"{name}.{port.name}: provided by {', '.join(found)}; "
-                                    f"say which in connections: (from: {found[0]}.{port.name}, to: {name}.{port.name})")
+                    problems.append(
+                        f"{name}.{port.name}: provided by {', '.join(found)}; "
+                        f"say which in connections: (from: {found[0]}.{port.name}, to: {name}.{port.name})"
+                    )
                     continue
                 if not found:
                     if port.required:
-                        problems.append(f"{name}.{port.name}: required input ({port.kind.value}, {port.units}) "
-                                        f"is not connected: no component provides {port.name!r}")
+                        problems.append(
+                            f"{name}.{port.name}: required input ({port.kind.value}, {port.units}) "
+                            f"is not connected: no component provides {port.name!r}"
+                        )
                     continue
                 src, sport, lag, initial = found[0], port.name, None, None
             edge, problem = _edge(nodes[src], sport, node, port, lag, initial)
@@ -155,8 +163,7 @@ def _edge(src: Node, sport: str, dst: Node, port: Port, lag, initial) -> tuple[E
             return None, f"{label}: a unit conversion needs a float input, {port.name} is {b}"
     lag = port.lag if lag is None else lag
     initial = port.initial if initial is None else initial
-    return Edge(src.name, sport, dst.name, port.name, out.kind, bool(lag), initial, conv[0], conv[1],
-                port.dtype), None
+    return Edge(src.name, sport, dst.name, port.name, out.kind, bool(lag), initial, conv[0], conv[1], port.dtype), None
 
 
 def required_components(nodes: Mapping[str, Node], edges: list[Edge], record: list[str]) -> set[str]:
@@ -178,7 +185,7 @@ def required_components(nodes: Mapping[str, Node], edges: list[Edge], record: li
 def topological(names: list[str], edges: list[tuple[str, str]]) -> tuple[list[str], list[str] | None]:
     """Kahn's order keeping the given order among ready nodes; returns (order, a cycle or None)."""
     indeg = {n: 0 for n in names}
-    for a, b in edges:
+    for _, b in edges:
         indeg[b] += 1
     order, ready = [], [n for n in names if indeg[n] == 0]
     while ready:
@@ -203,7 +210,7 @@ def _find_cycle(names, edges) -> list[str]:
 
     def dfs(n):
         if n in path:
-            return path[path.index(n):] + [n]
+            return path[path.index(n) :] + [n]
         if n in seen:
             return None
         seen.add(n)
@@ -222,8 +229,7 @@ def _find_cycle(names, edges) -> list[str]:
     return names
 
 
-def build_plan(nodes: Mapping[str, Node], connections, record: list[str], order: list[str] | None,
-               scheme: str) -> Plan:
+def build_plan(nodes: Mapping[str, Node], connections, record: list[str], order: list[str] | None, scheme: str) -> Plan:
     """Check the graph and decide what is built, in which order, and which edges are lagged."""
     edges, problems = connect(nodes, connections)
     if problems:
@@ -244,8 +250,10 @@ def build_plan(nodes: Mapping[str, Node], connections, record: list[str], order:
     if order:
         missing = [n for n in names if n not in order]
         if missing:
-            raise ScenarioError(f"coupling.order: {', '.join(missing)} missing; order must list every built "
-                                f"component: {', '.join(names)}")
+            raise ScenarioError(
+                f"coupling.order: {', '.join(missing)} missing; order must list every built "
+                f"component: {', '.join(names)}"
+            )
         step = [n for n in order if n in needed]
         lagged = []
         for i, e in enumerate(dynamic):
@@ -253,19 +261,21 @@ def build_plan(nodes: Mapping[str, Node], connections, record: list[str], order:
                 dynamic[i] = e = dataclasses.replace(e, lag=True)
                 lagged.append(e)
         for e in lagged:
-            notes.append(f"lagged by the order: {e.label()} reads the previous window "
-                         f"(initial: {_initial_text(e)})")
+            notes.append(f"lagged by the order: {e.label()} reads the previous window (initial: {_initial_text(e)})")
     else:
         pairs = sorted({(e.src, e.dst) for e in dynamic if not e.lag})
         step, cycle = topological(names, pairs)
         if cycle:
             loop = " -> ".join(cycle)
-            raise ScenarioError(f"feedback loop without a lagged edge: {loop}. Break it: add to connections: "
-                                f"(from: {cycle[-2]}.<port>, to: {cycle[-1]}.<port>, lag: true, initial: 0.0), "
-                                f"or give coupling.order")
+            raise ScenarioError(
+                f"feedback loop without a lagged edge: {loop}. Break it: add to connections: "
+                f"(from: {cycle[-2]}.<port>, to: {cycle[-1]}.<port>, lag: true, initial: 0.0), "
+                f"or give coupling.order"
+            )
     for e in dynamic:
-        if e.lag and not any(note.endswith(f"{e.label()} reads the previous window (initial: {_initial_text(e)})")
-                             for note in notes):
+        if e.lag and not any(
+            note.endswith(f"{e.label()} reads the previous window (initial: {_initial_text(e)})") for note in notes
+        ):
             notes.append(f"lagged edge: {e.label()} reads the previous window (initial: {_initial_text(e)})")
         if (e.scale, e.offset) != (1.0, 0.0):
             out, inp = nodes[e.src].output(e.src_port), nodes[e.dst].input(e.dst_port)

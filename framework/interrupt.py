@@ -31,8 +31,11 @@ def stop_on_signals(sim, quiet: bool = False):
         if sim.stop_signal is None:
             sim.stop_signal = signum
             if not quiet:
-                print(f"\nkegon: {signal.Signals(signum).name} received: stopping after this window "
-                      f"(send it again to stop at once)", file=sys.stderr)
+                print(
+                    f"\nkegon: {signal.Signals(signum).name} received: stopping after this window "
+                    f"(send it again to stop at once)",
+                    file=sys.stderr,
+                )
         else:
             raise Interrupted(signum)
 

@@ -19,8 +19,8 @@ from typing import TYPE_CHECKING
 
 @dataclasses.dataclass(frozen=True)
 class Compilation:
-    kernel: str      # the compiled function's qualified name
-    seconds: float   # wall time of the compilation [s]
+    kernel: str  # the compiled function's qualified name
+    seconds: float  # wall time of the compilation [s]
 
 
 def _listener_base():

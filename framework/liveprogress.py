@@ -26,8 +26,13 @@ class ProgressFile(Observer):
         self.last = 0.0
 
     def _write(self, sim: Simulation, phase: str) -> None:
-        info = {"phase": phase, "windows": sim.k, "windows_planned": sim.n_windows, "t": sim.t,
-                "compile_s": sim.compile_total}
+        info = {
+            "phase": phase,
+            "windows": sim.k,
+            "windows_planned": sim.n_windows,
+            "t": sim.t,
+            "compile_s": sim.compile_total,
+        }
         try:
             atomic_write(self.path, json.dumps(info).encode())
         except OSError:

@@ -26,8 +26,12 @@ def write_ply_mesh(path: Path, vertices: np.ndarray, triangles: np.ndarray, comm
         vert[axis] = vertices[:, i]
     face = np.empty(len(triangles), dtype=[("vertex_indices", "i4", (3,))])
     face["vertex_indices"] = triangles
-    ply = PlyData([PlyElement.describe(vert, "vertex"), PlyElement.describe(face, "face")],
-                  text=False, byte_order="<", comments=[comment] if comment else [])
+    ply = PlyData(
+        [PlyElement.describe(vert, "vertex"), PlyElement.describe(face, "face")],
+        text=False,
+        byte_order="<",
+        comments=[comment] if comment else [],
+    )
     tmp = Path(path).with_suffix(".ply.tmp")
     ply.write(str(tmp))
     tmp.replace(path)
@@ -39,8 +43,11 @@ def read_ply_mesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
     ply = PlyData.read(str(path))
     vert = ply["vertex"]
     vertices = np.column_stack([np.asarray(vert[a], float) for a in "xyz"])
-    faces = np.asarray(np.vstack(ply["face"]["vertex_indices"]), np.int64) if ply["face"].count \
+    faces = (
+        np.asarray(np.vstack(ply["face"]["vertex_indices"]), np.int64)
+        if ply["face"].count
         else np.zeros((0, 3), np.int64)
+    )
     return vertices, faces
 
 
@@ -58,12 +65,17 @@ class MeshWriter(Observer):
 
     def start(self, sim: Simulation) -> None:
         from .output import selected
+
         for name in sim.plan.setup_order:
-            meshes = [p for p in sim.plan.nodes[name].outputs
-                      if p.kind is DataKind.GEOMETRY and hasattr(sim.published.get(name, {}).get(p.name), "mesh")
-                      and selected(self.record, name, p.name)]
+            meshes = [
+                p
+                for p in sim.plan.nodes[name].outputs
+                if p.kind is DataKind.GEOMETRY
+                and hasattr(sim.published.get(name, {}).get(p.name), "mesh")
+                and selected(self.record, name, p.name)
+            ]
             for port in meshes:
                 path = self.run_dir / (f"{name}.ply" if len(meshes) == 1 else f"{name}-{port.name}.ply")
-                if not path.exists():   # a resumed run keeps the mesh it started with
+                if not path.exists():  # a resumed run keeps the mesh it started with
                     vertices, triangles = sim.published[name][port.name].mesh()
                     write_ply_mesh(path, vertices, triangles, comment=f"kegon {name}.{port.name}, metres, z up")

@@ -54,7 +54,8 @@ class Twin:
     """A kernel built serial and parallel from one source; ``twin(n, *args)`` runs the build for n items."""
 
     def __init__(self, fn, parallel_from: int = PARALLEL_FROM, **flags):
-        if config.DISABLE_JIT:  # both builds are the Python function: one logic to test and debug
+        # with the JIT off both builds are the Python function: one logic to test and debug
+        if config.DISABLE_JIT:  # type: ignore[attr-defined]  # numba sets its config at run time
             self.serial = self.parallel = fn
         else:
             self.serial = njit(**JIT, **flags)(_renamed(fn, "_serial"))
@@ -135,9 +136,16 @@ def sample_vector(field, x, y, z, lo, inv_h, clamp):
     out1 = 0.0
     out2 = 0.0
     for a in range(3):
-        v = (w000 * field[i0, j0, k0, a] + w100 * field[i1, j0, k0, a] + w010 * field[i0, j1, k0, a]
-             + w110 * field[i1, j1, k0, a] + w001 * field[i0, j0, k1, a] + w101 * field[i1, j0, k1, a]
-             + w011 * field[i0, j1, k1, a] + w111 * field[i1, j1, k1, a])
+        v = (
+            w000 * field[i0, j0, k0, a]
+            + w100 * field[i1, j0, k0, a]
+            + w010 * field[i0, j1, k0, a]
+            + w110 * field[i1, j1, k0, a]
+            + w001 * field[i0, j0, k1, a]
+            + w101 * field[i1, j0, k1, a]
+            + w011 * field[i0, j1, k1, a]
+            + w111 * field[i1, j1, k1, a]
+        )
         if a == 0:
             out0 = v
         elif a == 1:
@@ -185,8 +193,12 @@ def stencil7(s, x, i, j, k, cx, cy, cz):
     added in this order: the 7-point stencil's neighbour terms added to ``s`` (a Jacobi or Gauss-Seidel
     update reads ``b + N x``). ``x`` needs the neighbours of (i, j, k): a padded array, or an interior
     cell."""
-    return (s + cx * (x[i - 1, j, k] + x[i + 1, j, k]) + cy * (x[i, j - 1, k] + x[i, j + 1, k])
-            + cz * (x[i, j, k - 1] + x[i, j, k + 1]))
+    return (
+        s
+        + cx * (x[i - 1, j, k] + x[i + 1, j, k])
+        + cy * (x[i, j - 1, k] + x[i, j + 1, k])
+        + cz * (x[i, j, k - 1] + x[i, j, k + 1])
+    )
 
 
 @njit(inline="always", **JIT)
@@ -204,8 +216,16 @@ def poisson7(x, d, i, j, k, cx, cy, cz):
 def corners(field, i0, i1, j0, j1, k0, k1):
     """The 8 samples a trilinear blend of a (nx, ny, nz) field reads, x fastest:
     (f000, f100, f010, f110, f001, f101, f011, f111)."""
-    return (field[i0, j0, k0], field[i1, j0, k0], field[i0, j1, k0], field[i1, j1, k0],
-            field[i0, j0, k1], field[i1, j0, k1], field[i0, j1, k1], field[i1, j1, k1])
+    return (
+        field[i0, j0, k0],
+        field[i1, j0, k0],
+        field[i0, j1, k0],
+        field[i1, j1, k0],
+        field[i0, j0, k1],
+        field[i1, j0, k1],
+        field[i0, j1, k1],
+        field[i1, j1, k1],
+    )
 
 
 @njit(inline="always", **JIT)

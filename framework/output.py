@@ -31,7 +31,6 @@ from .core import DataKind, Grid, Port, SimulationError
 from .rundir import atomic_write
 from .scheduler import Observer, Simulation
 
-
 PARTICLE_CHUNK = 1 << 18  # particles per chunk of a ragged particle variable (1 MiB of float32)
 
 
@@ -62,15 +61,23 @@ def component_grid(sim: Simulation, name: str) -> Grid | None:
 class NetCDFWriter(Observer):
     """Writes recorded grid fields and scalars to fields.nc, particles to particles.nc (layout: cfnetcdf)."""
 
-    def __init__(self, run_dir: Path, record: list[str], resume_frames: int | None = None, compress: bool = True,
-                 stem: str = "", every_window: bool = False, terrain: bool = True):
+    def __init__(
+        self,
+        run_dir: Path,
+        record: list[str],
+        resume_frames: int | None = None,
+        compress: bool = True,
+        stem: str = "",
+        every_window: bool = False,
+        terrain: bool = True,
+    ):
         self.run_dir = Path(run_dir)
         self.record = record
         self.resume_frames = resume_frames
         self.compress = compress
-        self.stem = stem                  # file names: {stem}fields.nc, {stem}particles.nc
+        self.stem = stem  # file names: {stem}fields.nc, {stem}particles.nc
         self.every_window = every_window  # write after every window (index k), not every frame
-        self.terrain = terrain            # write the terrain's occupancy of the fields' grid into fields.nc
+        self.terrain = terrain  # write the terrain's occupancy of the fields' grid into fields.nc
         self.fields: netCDF4.Dataset | None = None
         self.parts: netCDF4.Dataset | None = None
         self.frames = 0
@@ -97,8 +104,11 @@ class NetCDFWriter(Observer):
             stamp = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
             for ds in (self.fields, self.parts):
                 if ds is not None:
-                    cfnc.init_root(ds, f"kegon run: {sim.scenario.name}",
-                                   f"{stamp} written by kegon {cfnc.kegon_version()} (scenario {sim.scenario.name})")
+                    cfnc.init_root(
+                        ds,
+                        f"kegon run: {sim.scenario.name}",
+                        f"{stamp} written by kegon {cfnc.kegon_version()} (scenario {sim.scenario.name})",
+                    )
             if self.fields is not None and self.terrain:
                 self._write_terrain_mask(sim)
         elif self.resume_frames is not None:  # always so in mode "a"
@@ -124,8 +134,12 @@ class NetCDFWriter(Observer):
         for name in sim.plan.setup_order:
             for port in sim.plan.nodes[name].outputs:
                 value = sim.published.get(name, {}).get(port.name)
-                if port.kind is not DataKind.GEOMETRY or value is None or not hasattr(value, "occupancy") \
-                        or not selected(self.record, name, port.name):
+                if (
+                    port.kind is not DataKind.GEOMETRY
+                    or value is None
+                    or not hasattr(value, "occupancy")
+                    or not selected(self.record, name, port.name)
+                ):
                     continue
                 mask = np.asarray(value.occupancy(grid), bool)
                 grp = cfnc.group(self.fields, name)
@@ -161,8 +175,12 @@ class NetCDFWriter(Observer):
         dims, coords = cfnc.define_dims(grp, port, names, value.shape, grid)
         # one frame per chunk: a frame is written with one chunk write, and a reader of one frame
         # touches only its own chunk
-        var = grp.createVariable(port.name, cfnc.file_dtype(value.dtype), ("time", *dims),
-                                 chunksizes=(1, *value.shape) if value.ndim else None)
+        var = grp.createVariable(
+            port.name,
+            cfnc.file_dtype(value.dtype),
+            ("time", *dims),
+            chunksizes=(1, *value.shape) if value.ndim else None,
+        )
         cfnc.set_attrs(var, port, coords)
         return var
 
@@ -170,8 +188,9 @@ class NetCDFWriter(Observer):
         if port.name in grp.variables:
             return grp[port.name]
         dims, coords = cfnc.define_dims(grp, port, port.dims[1:], value.shape[1:], None)
-        var = grp.createVariable(port.name, cfnc.file_dtype(value.dtype), ("particle", *dims),
-                                 chunksizes=(PARTICLE_CHUNK, *value.shape[1:]))
+        var = grp.createVariable(
+            port.name, cfnc.file_dtype(value.dtype), ("particle", *dims), chunksizes=(PARTICLE_CHUNK, *value.shape[1:])
+        )
         cfnc.set_attrs(var, port, coords)
         return var
 
@@ -198,12 +217,13 @@ class NetCDFWriter(Observer):
                     if start + n > cfnc.INT32_MAX:
                         raise SimulationError(
                             f"{self.parts.filepath()} {path}: more than 2^31 - 1 particles in one file (CF-1.8 "
-                            f"offsets are int32); record them less often (output.every) or fewer (output.record)")
+                            f"offsets are int32); record them less often (output.every) or fewer (output.record)"
+                        )
                     grp["particle_count"][frame] = n
                     grp["particle_offset"][frame] = start
                     counts[path] = n
                 if n:
-                    var[start:start + n] = cfnc.to_file(value, var.dtype, f"{name}.{port.name}")
+                    var[start : start + n] = cfnc.to_file(value, var.dtype, f"{name}.{port.name}")
             for path, n in counts.items():
                 self._particle_offset[path] = self._particle_offset.get(path, 0) + n
             self.parts.frames_written = np.int32(frame + 1)
@@ -241,10 +261,17 @@ def _copy_group(src, dst, frames: int) -> None:
         dst.createDimension(name, None if dim.isunlimited() else len(dim))
     for name, var in src.variables.items():
         chunks = var.chunking()
-        out = dst.createVariable(name, var.dtype, var.dimensions, zlib=True, complevel=1, shuffle=True,
-                                 chunksizes=None if chunks in (None, "contiguous") else chunks)
+        out = dst.createVariable(
+            name,
+            var.dtype,
+            var.dimensions,
+            zlib=True,
+            complevel=1,
+            shuffle=True,
+            chunksizes=None if chunks in (None, "contiguous") else chunks,
+        )
         out.setncatts({k: var.getncattr(k) for k in var.ncattrs()})
-        var.set_auto_chartostring(False)   # label variables are copied as the characters they are
+        var.set_auto_chartostring(False)  # label variables are copied as the characters they are
         out.set_auto_chartostring(False)
         if not var.dimensions:
             continue
@@ -252,7 +279,7 @@ def _copy_group(src, dst, frames: int) -> None:
         n = frames if first == "time" else limits.get(first, var.shape[0])
         step = 1 if first == "time" else PARTICLE_CHUNK
         for start in range(0, n, step):
-            out[start:min(start + step, n)] = var[start:min(start + step, n)]
+            out[start : min(start + step, n)] = var[start : min(start + step, n)]
     for name, grp in src.groups.items():
         _copy_group(grp, dst.createGroup(name), frames)
 
@@ -284,8 +311,13 @@ class DiagnosticsCSV(Observer):
 
     def on_window(self, sim):
         rec = sim.record
-        row = {"window": rec.k, "t_end_s": sim.t, "iterations": rec.iterations,
-               "residual": rec.residual, "overhead_s": rec.overhead}
+        row = {
+            "window": rec.k,
+            "t_end_s": sim.t,
+            "iterations": rec.iterations,
+            "residual": rec.residual,
+            "overhead_s": rec.overhead,
+        }
         for name in sim.plan.step_order:
             row[f"{name}.wall_s"] = rec.wall.get(name, 0.0)
             row[f"{name}.substeps"] = rec.substeps.get(name, 0)
@@ -323,8 +355,10 @@ class Progress(Observer):
 
     def start(self, sim):
         if self.enabled and sim.k > 0:
-            self._say(f"{sim.scenario.name}: resuming at window {sim.k} of {sim.n_windows} "
-                      f"(t = {sim.t:g} s of {sim.scenario.time.end:g} s)")
+            self._say(
+                f"{sim.scenario.name}: resuming at window {sim.k} of {sim.n_windows} "
+                f"(t = {sim.t:g} s of {sim.scenario.time.end:g} s)"
+            )
 
     def on_compile_start(self, sim):
         if self.enabled:
@@ -337,8 +371,16 @@ class Progress(Observer):
 
     def _open(self, sim):
         from tqdm import tqdm
-        self.bar = tqdm(total=sim.n_windows, initial=sim.k, unit="window", file=self.stream,
-                        dynamic_ncols=True, desc=sim.scenario.name, mininterval=0.5)
+
+        self.bar = tqdm(
+            total=sim.n_windows,
+            initial=sim.k,
+            unit="window",
+            file=self.stream,
+            dynamic_ncols=True,
+            desc=sim.scenario.name,
+            mininterval=0.5,
+        )
 
     def on_window(self, sim):
         if not self.enabled:
@@ -375,9 +417,11 @@ def midrun_lines(entries) -> list[str]:
         kernels = ", ".join(dict.fromkeys(c.kernel for c in cs))
         if len(kernels) > 120:
             kernels = kernels[:117].rsplit(", ", 1)[0] + ", ..."
-        lines.append(f"{name} compiled {len(cs)} kernel{'s' if len(cs) > 1 else ''} mid-run, in window {k} "
-                     f"({sum(c.seconds for c in cs):.1f} s, not in the window's time: {kernels}); "
-                     f"its compile() should compile {'them' if len(cs) > 1 else 'it'}")
+        lines.append(
+            f"{name} compiled {len(cs)} kernel{'s' if len(cs) > 1 else ''} mid-run, in window {k} "
+            f"({sum(c.seconds for c in cs):.1f} s, not in the window's time: {kernels}); "
+            f"its compile() should compile {'them' if len(cs) > 1 else 'it'}"
+        )
     return lines
 
 
@@ -407,18 +451,21 @@ def write_summary(run_dir: Path, sim: Simulation, status: str, wall: float, erro
         "scheme": sim.scheme,
         "built": list(sim.plan.step_order),
         "skipped": list(sim.plan.skipped),
-        "notes": list(sim.plan.notes) + ([sim.ended] if sim.ended else [])
-        + midrun_lines(sim.compiled_midrun),
+        "notes": list(sim.plan.notes) + ([sim.ended] if sim.ended else []) + midrun_lines(sim.compiled_midrun),
         "ended_by_component": sim.ended,
         "wall_share": {n: (w / total if total else 0.0) for n, w in sim.wall_total.items()},
         "compile_s": sim.compile_total,
         "compile_wall_s": dict(sim.compile_wall),
-        "compiled_midrun": [{"window": k, "component": n, "kernel": c.kernel, "seconds": c.seconds}
-                            for k, n, c in sim.compiled_midrun],
+        "compiled_midrun": [
+            {"window": k, "component": n, "kernel": c.kernel, "seconds": c.seconds} for k, n, c in sim.compiled_midrun
+        ],
         "scheduler_overhead_share": sim.overhead_total / total if total else 0.0,
-        "last_window": {"iterations": sim.record.iterations, "residual": sim.record.residual,
-                        "substeps": sim.record.substeps,
-                        "diagnostics": sim.record.diagnostics},
+        "last_window": {
+            "iterations": sim.record.iterations,
+            "residual": sim.record.residual,
+            "substeps": sim.record.substeps,
+            "diagnostics": sim.record.diagnostics,
+        },
     }
     atomic_write(Path(run_dir) / "summary.json", json.dumps(summary, indent=2, default=_jsonable).encode())
     return summary

@@ -25,7 +25,7 @@ from . import cfnetcdf as cfnc
 from .core import DataKind, Grid, KegonError, ScenarioError
 from .text import first_paragraph
 
-VISIBLE = 500.0            # D_c of one spray particle per voxel (β): the visibility threshold
+VISIBLE = 500.0  # D_c of one spray particle per voxel (β): the visibility threshold
 COLUMN_RANGE = (1.0, 1e4)  # the colour scale of ∫ D_c dl / VISIBLE [m]
 
 
@@ -65,10 +65,14 @@ def terrain_silhouette(run_dir: Path, grid: Grid | None, masks: dict | None = No
     if grid is None:
         return None
     for mask, mask_grid in (masks or {}).values():
-        if mask_grid.shape == grid.shape and np.allclose(mask_grid.lo, grid.lo) \
-                and np.allclose(mask_grid.spacing, grid.spacing):
+        if (
+            mask_grid.shape == grid.shape
+            and np.allclose(mask_grid.lo, grid.lo)
+            and np.allclose(mask_grid.spacing, grid.spacing)
+        ):
             return mask
     from . import api
+
     try:
         setup = api.load(run_dir / "scenario.yaml")  # the checked loader: a damaged file is no traceback
     except KegonError:
@@ -79,6 +83,7 @@ def terrain_silhouette(run_dir: Path, grid: Grid | None, masks: dict | None = No
             continue
         comp = node.cls(node.params, name)
         from .core import Context
+
         comp.setup(Context(name, np.random.default_rng(0), setup.scenario.time.window))
         for value in comp.get_outputs().values():
             if hasattr(value, "occupancy"):
@@ -90,7 +95,7 @@ def _particles_at(grp, name, frame):
     offsets, counts = cfnc.frame_ranges(grp)
     if frame >= len(counts):
         return np.zeros((0, 3))
-    return grp[name][int(offsets[frame]):int(offsets[frame] + counts[frame])]
+    return grp[name][int(offsets[frame]) : int(offsets[frame] + counts[frame])]
 
 
 def _point_style(key: str, var) -> dict:
@@ -99,7 +104,7 @@ def _point_style(key: str, var) -> dict:
     style: dict[str, Any] = dict(s=0.3, c="w", alpha=0.5)
     display = cfnc.display_of(var)
     if display is not None and display.color is not None:
-        style["c"] = "#%02x%02x%02x" % display.color
+        style["c"] = "#{:02x}{:02x}{:02x}".format(*display.color)
     if display is not None and display.opacity is not None:
         style["alpha"] = display.opacity
     return style
@@ -121,7 +126,8 @@ def _terrain(ax, solid, along, extent, view):
 def draw(ax, view: str, frame: int, volumes, points, solid, grid: Grid | None, title: str = ""):
     """One view; returns the image of the cloud column (for a colour bar) or None."""
     from matplotlib.colors import LogNorm
-    a, b = (0, 2) if view == "side" else (1, 2)   # horizontal and vertical axes
+
+    a, b = (0, 2) if view == "side" else (1, 2)  # horizontal and vertical axes
     along = 1 if view == "side" else 0
     ax.set_facecolor("#20303f")
     image = None
@@ -131,8 +137,15 @@ def draw(ax, view: str, frame: int, volumes, points, solid, grid: Grid | None, t
             if frame < len(var):
                 amount, visible = column(var, g, frame, along)
                 shown = np.ma.masked_less(amount, COLUMN_RANGE[0] * 1e-3)
-                image = ax.imshow(shown.T, origin="lower", extent=extent, cmap="bone",
-                                  norm=LogNorm(*COLUMN_RANGE, clip=True), interpolation="nearest", aspect="equal")
+                image = ax.imshow(
+                    shown.T,
+                    origin="lower",
+                    extent=extent,
+                    cmap="bone",
+                    norm=LogNorm(*COLUMN_RANGE, clip=True),
+                    interpolation="nearest",
+                    aspect="equal",
+                )
                 if visible.any():
                     ax.contour(visible.T.astype(float), levels=[0.5], colors="w", linewidths=0.6, extent=extent)
         if solid is not None:
@@ -158,6 +171,7 @@ def _colorbar(fig, image, axes, label="cloud column ∫ D_c dl / 500 [m] (white:
 def render(run_dir: str | Path, times: list[float] | None = None, out: str | Path | None = None) -> list[Path]:
     """Side and front views at the given times (default: the last frame); returns the PNG paths."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -173,8 +187,10 @@ def render(run_dir: str | Path, times: list[float] | None = None, out: str | Pat
     paths = []
     for f in frames:
         fig, axes = plt.subplots(1, 2, figsize=(11, 4.6), dpi=130, gridspec_kw={"width_ratios": [1.5, 1]})
-        images = [draw(ax, view, f, volumes, points, solid, grid, f"{view} view, t = {t_all[f]:.2f} s")
-                  for ax, view in zip(axes, ("side", "front"))]
+        images = [
+            draw(ax, view, f, volumes, points, solid, grid, f"{view} view, t = {t_all[f]:.2f} s")
+            for ax, view in zip(axes, ("side", "front"))
+        ]
         _colorbar(fig, images[0], list(axes))
         path = out_dir / f"views_t{t_all[f]:07.2f}.png"
         fig.savefig(path)
@@ -185,8 +201,15 @@ def render(run_dir: str | Path, times: list[float] | None = None, out: str | Pat
 
 def _completed(sweep_dir: Path) -> list[Path]:
     import json
-    return sorted(p for p in sweep_dir.iterdir() if p.is_dir() and (p / "summary.json").exists()
-                  and p.name != "sources" and json.loads((p / "summary.json").read_text())["status"] == "completed")
+
+    return sorted(
+        p
+        for p in sweep_dir.iterdir()
+        if p.is_dir()
+        and (p / "summary.json").exists()
+        and p.name != "sources"
+        and json.loads((p / "summary.json").read_text())["status"] == "completed"
+    )
 
 
 def _variant_titles(sweep_dir: Path, runs: list[Path]) -> dict[Path, str]:
@@ -195,11 +218,13 @@ def _variant_titles(sweep_dir: Path, runs: list[Path]) -> dict[Path, str]:
 
     from . import api
     from .plots import variant_title
+
     try:
         setup = api.load(sweep_dir / "sweep.yaml")
         swept = list(setup.scenario.sweep.parameters) if setup.scenario.sweep else []
-        return {r: variant_title(setup, yaml.safe_load((r / "scenario.yaml").read_text()), swept) or r.name
-                for r in runs}
+        return {
+            r: variant_title(setup, yaml.safe_load((r / "scenario.yaml").read_text()), swept) or r.name for r in runs
+        }
     except (KegonError, OSError, ValueError, yaml.YAMLError):
         return {r: r.name for r in runs}
 
@@ -208,6 +233,7 @@ def contact_sheet(sweep_dir: Path, out: str | Path | None = None) -> Path:
     """Side views of every completed variant of a sweep at its last frame, on one colour scale, and
     (``difference.png`` beside it) each variant's cloud column minus the first variant's."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.colors import SymLogNorm
@@ -218,8 +244,10 @@ def contact_sheet(sweep_dir: Path, out: str | Path | None = None) -> Path:
     names = _variant_titles(sweep_dir, runs)
     cols = min(3, len(runs))
     rows = -(-len(runs) // cols)
-    sheets = {name: plt.subplots(rows, cols, figsize=(4.8 * cols, 3.0 * rows + 0.6), dpi=120, squeeze=False)
-              for name in ("contact", "difference")}
+    sheets = {
+        name: plt.subplots(rows, cols, figsize=(4.8 * cols, 3.0 * rows + 0.6), dpi=120, squeeze=False)
+        for name in ("contact", "difference")
+    }
     first, image, delta_image = None, None, None
     for k, run in enumerate(runs):
         t_all, volumes, points, masks = _frames(run)
@@ -235,24 +263,29 @@ def contact_sheet(sweep_dir: Path, out: str | Path | None = None) -> Path:
         first = amount if first is None else first
         ax = sheets["difference"][1].flat[k]
         extent = (g.lo[0], g.hi[0], g.lo[2], g.hi[2])
-        delta_image = ax.imshow((amount - first).T, origin="lower", extent=extent, cmap="RdBu_r",
-                                norm=SymLogNorm(linthresh=1.0, vmin=-COLUMN_RANGE[1], vmax=COLUMN_RANGE[1]),
-                                interpolation="nearest", aspect="equal")
+        delta_image = ax.imshow(
+            (amount - first).T,
+            origin="lower",
+            extent=extent,
+            cmap="RdBu_r",
+            norm=SymLogNorm(linthresh=1.0, vmin=-COLUMN_RANGE[1], vmax=COLUMN_RANGE[1]),
+            interpolation="nearest",
+            aspect="equal",
+        )
         if solid is not None:
             _terrain(ax, solid, 1, extent, "side")
-        ax.set_title(f"{names[run]}\nminus {names[runs[0]]}" if k else f"{names[run]} (the reference)",
-                     fontsize=8)
+        ax.set_title(f"{names[run]}\nminus {names[runs[0]]}" if k else f"{names[run]} (the reference)", fontsize=8)
         ax.set_xlabel("x [m]")
         ax.set_ylabel("z [m]")
     paths = []
     for name, (fig, axes) in sheets.items():
-        for ax in list(axes.flat)[len(runs):]:
+        for ax in list(axes.flat)[len(runs) :]:
             ax.axis("off")
         if name == "contact":
             _colorbar(fig, image, list(axes.flat))
         else:
             _colorbar(fig, delta_image, list(axes.flat), label="difference of ∫ D_c dl / 500 [m]")
-        path = (Path(out) if out else sweep_dir / "contact.png")
+        path = Path(out) if out else sweep_dir / "contact.png"
         path = path if name == "contact" else path.with_name("difference.png")
         fig.savefig(path)
         plt.close(fig)

@@ -25,8 +25,14 @@ class ExchangeRecorder(NetCDFWriter):
     """Writes every consumed (exchanged) port after every window."""
 
     def __init__(self, run_dir: Path, ports: list[str] | None = None, resume_k: int | None = None):
-        super().__init__(run_dir, record=list(ports or []), resume_frames=None if resume_k is None else resume_k + 1,
-                         stem="exchange-", every_window=True, terrain=False)
+        super().__init__(
+            run_dir,
+            record=list(ports or []),
+            resume_frames=None if resume_k is None else resume_k + 1,
+            stem="exchange-",
+            every_window=True,
+            terrain=False,
+        )
         self.consumed = ports is None
 
     def start(self, sim):
@@ -42,13 +48,25 @@ def _files(path: Path, source: str) -> tuple[Path, Path]:
 
 def _port_of(name: str, var) -> Port:
     attrs = {a: var.getncattr(a) for a in var.ncattrs()}
-    cf = {k: attrs[k].tolist() if hasattr(attrs[k], "tolist") else attrs[k]
-          for k in ("flag_values", "flag_meanings") if k in attrs}
-    return Port(name, DataKind(attrs.get("kegon_kind", "scalar")), attrs.get("units", "1"),
-                dtype=cfnc.port_dtype(var).name, dims=tuple(attrs.get("kegon_dims", "").split()),
-                description=attrs.get("long_name", ""), group=attrs.get("kegon_group"),
-                view=attrs.get("kegon_view"), color_by=attrs.get("kegon_color_by"),
-                labels=_labels(var), attrs=cf, display=cfnc.display_of(var))
+    cf = {
+        k: attrs[k].tolist() if hasattr(attrs[k], "tolist") else attrs[k]
+        for k in ("flag_values", "flag_meanings")
+        if k in attrs
+    }
+    return Port(
+        name,
+        DataKind(attrs.get("kegon_kind", "scalar")),
+        attrs.get("units", "1"),
+        dtype=cfnc.port_dtype(var).name,
+        dims=tuple(attrs.get("kegon_dims", "").split()),
+        description=attrs.get("long_name", ""),
+        group=attrs.get("kegon_group"),
+        view=attrs.get("kegon_view"),
+        color_by=attrs.get("kegon_color_by"),
+        labels=_labels(var),
+        attrs=cf,
+        display=cfnc.display_of(var),
+    )
 
 
 def _labels(var) -> tuple[str, ...]:
@@ -71,14 +89,17 @@ class Replay(Component):
         path: str = param(..., description="run directory holding the recording")
         component: str = param(..., description="name of the recorded component in that run")
         source: Literal["exchange", "frames"] = param(
-            "exchange", description="exchange: the per-window exchange recording; frames: the output frames")
+            "exchange", description="exchange: the per-window exchange recording; frames: the output frames"
+        )
 
     @classmethod
     def ports(cls, params):
         fields, parts = _files(Path(params.path), params.source)
         if not fields.exists() and not parts.exists():
-            raise ScenarioError(f"path: {params.path} holds no {params.source} recording "
-                                f"({fields.name} / {parts.name}); record one with output.exchange: true")
+            raise ScenarioError(
+                f"path: {params.path} holds no {params.source} recording "
+                f"({fields.name} / {parts.name}); record one with output.exchange: true"
+            )
         outputs = []
         for f in (fields, parts):
             if not f.exists():
@@ -100,7 +121,7 @@ class Replay(Component):
         self._files = [netCDF4.Dataset(f) for f in (fields, parts) if f.exists()]
         for ds in self._files:
             ds.set_auto_mask(False)
-        self._vars = {}   # port -> (group, variable)
+        self._vars = {}  # port -> (group, variable)
         for ds in self._files:
             if self.params.component in ds.groups:
                 for _, grp in _walk(ds.groups[self.params.component]):
@@ -133,7 +154,7 @@ class Replay(Component):
             i = self._index(grp)
             if var.dimensions and var.dimensions[0] == "particle":
                 offsets, counts = self._ranges[grp.path]
-                data = var[int(offsets[i]):int(offsets[i] + counts[i])]
+                data = var[int(offsets[i]) : int(offsets[i] + counts[i])]
             else:
                 data = var[i]
             out[name] = readonly(np.asarray(data, dtype=cfnc.port_dtype(var)), copy=False)

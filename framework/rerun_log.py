@@ -42,7 +42,7 @@ if TYPE_CHECKING:
 PALETTE = [(74, 144, 226), (232, 244, 255), (255, 160, 40), (120, 200, 120), (200, 90, 200), (230, 80, 80)]
 CLASS_COLORS = [(40, 90, 220), (120, 200, 255), (255, 255, 255), (255, 160, 40), (200, 60, 60), (120, 200, 120)]
 POINT_RADIUS = -1.5  # where a port's Display gives no radius [m]: 1.5 screen points (rerun: negative = ui points)
-MAX_LABELLED = 16    # a scalar port with at most this many entries along its last dimension: one series each
+MAX_LABELLED = 16  # a scalar port with at most this many entries along its last dimension: one series each
 
 
 def _display(port: Port) -> Display:
@@ -69,8 +69,11 @@ def scalar_ports(sim: Simulation, record: list[str]) -> list[tuple[str, Port]]:
     out = []
     for name in sim.plan.step_order:
         for port in sim.plan.nodes[name].outputs:
-            if port.kind is DataKind.SCALAR and selected(record, name, port.name) \
-                    and (not port.dims or (len(port.dims) == 1 and _scalar_labels(port))):
+            if (
+                port.kind is DataKind.SCALAR
+                and selected(record, name, port.name)
+                and (not port.dims or (len(port.dims) == 1 and _scalar_labels(port)))
+            ):
                 out.append((name, port))
     return out
 
@@ -129,14 +132,21 @@ def _volume_values(value: np.ndarray, vrange: tuple[float, float], log: bool) ->
 
 
 class RerunLogger(Observer):
-    def __init__(self, run_dir: Path, record: list[str], spawn_viewer: bool = False,
-                 filename: str = "run.rrd", recording_id: str | None = None, name: str | None = None):
+    def __init__(
+        self,
+        run_dir: Path,
+        record: list[str],
+        spawn_viewer: bool = False,
+        filename: str = "run.rrd",
+        recording_id: str | None = None,
+        name: str | None = None,
+    ):
         self.path = Path(run_dir) / filename
         self.recording_id = recording_id or str(uuid.uuid4())  # a resumed run passes its run's id
-        self.name = name or Path(run_dir).name                  # shown in the viewer
+        self.name = name or Path(run_dir).name  # shown in the viewer
         self.record = record
         self.spawn_viewer = spawn_viewer
-        self.ranges: dict[str, tuple[float, float]] = {}        # volume entity -> its fixed colour scale
+        self.ranges: dict[str, tuple[float, float]] = {}  # volume entity -> its fixed colour scale
         self._rec: RecordingStream | None = None  # from start() to finish()
 
     @property
@@ -171,8 +181,13 @@ class RerunLogger(Observer):
                 value = sim.published[name].get(port.name)
                 if port.kind is DataKind.GEOMETRY and value is not None and hasattr(value, "mesh"):
                     vertices, triangles = value.mesh()
-                    self.rec.log(f"/{name}/mesh", rr.Mesh3D(vertex_positions=vertices, triangle_indices=triangles,
-                                                           albedo_factor=(110, 100, 90, 255)), static=True)
+                    self.rec.log(
+                        f"/{name}/mesh",
+                        rr.Mesh3D(
+                            vertex_positions=vertices, triangle_indices=triangles, albedo_factor=(110, 100, 90, 255)
+                        ),
+                        static=True,
+                    )
                 elif port.view == "points" and port.color_by:
                     classes = next((p for p in outs if p.name == port.color_by), None)
                     self._log_classes(f"/{name}/{port.name}", classes)
@@ -186,31 +201,51 @@ class RerunLogger(Observer):
             return
         ids = [int(v) for v in classes.attrs["flag_values"]]
         labels = str(classes.attrs.get("flag_meanings", "")).split()
-        self.rec.log(entity, self.rr.AnnotationContext([
-            self.rr.AnnotationInfo(id=i, label=lab.replace("_", " "), color=CLASS_COLORS[j % len(CLASS_COLORS)])
-            for j, (i, lab) in enumerate(zip(ids, labels))]), static=True)
+        self.rec.log(
+            entity,
+            self.rr.AnnotationContext(
+                [
+                    self.rr.AnnotationInfo(id=i, label=lab.replace("_", " "), color=CLASS_COLORS[j % len(CLASS_COLORS)])
+                    for j, (i, lab) in enumerate(zip(ids, labels))
+                ]
+            ),
+            static=True,
+        )
 
     def _blueprint(self, sim: Simulation):
         """The scene seen from the side, one plot per unit, tabs of timings, diagnostics and notes."""
         import rerun.blueprint as rrb
-        spatial = [n for n in sim.plan.step_order
-                   if any(p.view in ("points", "volume") or p.kind is DataKind.GEOMETRY
-                          for p in sim.plan.nodes[n].outputs)]
-        plots = [rrb.TimeSeriesView(origin="/", contents=paths, name=title)
-                 for title, paths in plot_groups(sim, self.record)]
+
+        spatial = [
+            n
+            for n in sim.plan.step_order
+            if any(p.view in ("points", "volume") or p.kind is DataKind.GEOMETRY for p in sim.plan.nodes[n].outputs)
+        ]
+        plots = [
+            rrb.TimeSeriesView(origin="/", contents=paths, name=title) for title, paths in plot_groups(sim, self.record)
+        ]
         tabs: list[rrb.View] = [rrb.TimeSeriesView(origin="/timing", name="wall time per window [s]")]
         tabs += [rrb.TimeSeriesView(origin=f"/diagnostics/{n}", name=f"{n} diagnostics") for n in sim.plan.step_order]
         if sim.scheme == "implicit":
             tabs.append(rrb.TimeSeriesView(origin="/coupling", name="coupling iterations, residual"))
         tabs.append(rrb.TextLogView(origin="/notes", name="notes"))
-        side = rrb.Vertical(rrb.Grid(*plots, grid_columns=2), rrb.Tabs(*tabs), row_shares=[3, 2]) if plots else rrb.Tabs(*tabs)
+        side = (
+            rrb.Vertical(rrb.Grid(*plots, grid_columns=2), rrb.Tabs(*tabs), row_shares=[3, 2])
+            if plots
+            else rrb.Tabs(*tabs)
+        )
         time = rrb.TimePanel(timeline="sim_time", play_state="following", state="collapsed")  # at the last frame
         if not spatial:
             return rrb.Blueprint(side, time, collapse_panels=True)
         camera = side_camera(scene_bounds(sim))
         eye = rrb.EyeControls3D(position=camera[0], look_target=camera[1], eye_up=[0, 0, 1]) if camera else None
-        scene = rrb.Spatial3DView(origin="/", contents=[f"/{n}/**" for n in spatial], name="scene (side view)",
-                                  eye_controls=eye, background=[18, 26, 36])
+        scene = rrb.Spatial3DView(
+            origin="/",
+            contents=[f"/{n}/**" for n in spatial],
+            name="scene (side view)",
+            eye_controls=eye,
+            background=[18, 26, 36],
+        )
         return rrb.Blueprint(rrb.Horizontal(scene, side, column_shares=[3, 2]), time, collapse_panels=True)
 
     def _time(self, sim: Simulation) -> None:
@@ -270,8 +305,7 @@ class RerunLogger(Observer):
             kwargs["colors"] = d.color or PALETTE[index % len(PALETTE)]
             if d.opacity is not None:  # rerun takes (r, g, b, a)
                 kwargs["colors"] = (*kwargs["colors"][:3], round(255 * d.opacity))
-        self.rec.log(entity, self.rr.Points3D(np.asarray(value, np.float32), radii=d.radius or POINT_RADIUS,
-                                              **kwargs))
+        self.rec.log(entity, self.rr.Points3D(np.asarray(value, np.float32), radii=d.radius or POINT_RADIUS, **kwargs))
 
     def _log_volume(self, entity: str, port: Port, value: np.ndarray, grid: Grid) -> None:
         d = _display(port)
@@ -283,9 +317,18 @@ class RerunLogger(Observer):
             vrange = (1e-3 * vmax, vmax)
         self.ranges[entity] = vrange
         values, rng = _volume_values(value, vrange, d.log is not False)
-        self.rec.log(entity, self.rr.Volume3D(values, voxel_size=list(grid.spacing), translation=list(grid.lo),
-                                              value_range=rng, colormap="grayscale", gamma=1.0,
-                                              optical_density=4.0))
+        self.rec.log(
+            entity,
+            self.rr.Volume3D(
+                values,
+                voxel_size=list(grid.spacing),
+                translation=list(grid.lo),
+                value_range=rng,
+                colormap="grayscale",
+                gamma=1.0,
+                optical_density=4.0,
+            ),
+        )
 
     def on_interrupt(self, sim: Simulation) -> None:
         self._time(sim)
@@ -296,8 +339,10 @@ class RerunLogger(Observer):
             self._time(sim)
             if sim.ended:
                 self.note(sim.ended, "INFO")
-            self.note(f"{'completed' if completed else 'ended'} at window {sim.k} of {sim.n_windows}",
-                      "INFO" if completed else "WARN")
+            self.note(
+                f"{'completed' if completed else 'ended'} at window {sim.k} of {sim.n_windows}",
+                "INFO" if completed else "WARN",
+            )
             self._rec.flush()
             self._rec.disconnect()
             self._rec = None

@@ -95,8 +95,7 @@ def read_marker(run_dir: Path) -> dict | None:
 def _holder(run_dir: Path) -> str:
     try:
         info = json.loads((Path(run_dir) / HOLDER).read_text())
-        return (f"process {info['pid']} on {info['host']} (running since {info['started']}: "
-                f"{info.get('command', '')})")
+        return f"process {info['pid']} on {info['host']} (running since {info['started']}: {info.get('command', '')})"
     except (OSError, ValueError, KeyError, TypeError):
         return "another process (it has not said which yet)"
 
@@ -107,21 +106,29 @@ class RunLock:
     def __init__(self, run_dir: Path, flag: str):
         self.run_dir = Path(run_dir)
         self.flag = flag  # '--out' or '--resume', for messages
-        self._lock = filelock.FileLock(str(self.run_dir / LOCK), blocking=False, preserve_lock_file=True,
-                                       fallback_to_soft=False)
+        self._lock = filelock.FileLock(
+            str(self.run_dir / LOCK), blocking=False, preserve_lock_file=True, fallback_to_soft=False
+        )
 
     def acquire(self) -> RunLock:
         try:
             self._lock.acquire()
         except filelock.Timeout:
-            raise ScenarioError(f"{self.flag} {self.run_dir}: the run directory is in use by "
-                                f"{_holder(self.run_dir)}; wait for that run to end or stop it, or choose "
-                                f"another directory") from None
+            raise ScenarioError(
+                f"{self.flag} {self.run_dir}: the run directory is in use by "
+                f"{_holder(self.run_dir)}; wait for that run to end or stop it, or choose "
+                f"another directory"
+            ) from None
         except OSError as exc:
-            raise ScenarioError(f"{self.flag} {self.run_dir}: cannot lock the run directory "
-                                f"({LOCK}): {exc.strerror or exc}") from None
-        info = {"pid": os.getpid(), "host": socket.gethostname(), "started": now(),
-                "command": " ".join(["kegon", *sys.argv[1:]]) if sys.argv else "kegon"}
+            raise ScenarioError(
+                f"{self.flag} {self.run_dir}: cannot lock the run directory ({LOCK}): {exc.strerror or exc}"
+            ) from None
+        info = {
+            "pid": os.getpid(),
+            "host": socket.gethostname(),
+            "started": now(),
+            "command": " ".join(["kegon", *sys.argv[1:]]) if sys.argv else "kegon",
+        }
         try:
             atomic_write(self.run_dir / HOLDER, json.dumps(info).encode())
         except OSError:
@@ -172,14 +179,23 @@ def claim_new(run_dir: Path, force: bool, *, rerun: bool) -> tuple[RunLock, dict
     try:
         if any(p.name not in KEEP for p in run_dir.iterdir()):
             if not force:
-                raise ScenarioError(f"--out {run_dir}: the run directory exists and is not empty; "
-                                    f"choose another --out, or pass --force to overwrite it")
+                raise ScenarioError(
+                    f"--out {run_dir}: the run directory exists and is not empty; "
+                    f"choose another --out, or pass --force to overwrite it"
+                )
             if read_marker(run_dir) is None:
-                raise ScenarioError(f"--out {run_dir}: --force removes only a kegon run directory, and this "
-                                    f"directory has no {MARKER}; nothing was removed. Choose another --out")
+                raise ScenarioError(
+                    f"--out {run_dir}: --force removes only a kegon run directory, and this "
+                    f"directory has no {MARKER}; nothing was removed. Choose another --out"
+                )
             _remove_contents(run_dir)
-        marker = {"kegon": MARK, "version": 1, "created": now(), "recording_id": str(uuid.uuid4()),
-                  "rerun": bool(rerun)}
+        marker = {
+            "kegon": MARK,
+            "version": 1,
+            "created": now(),
+            "recording_id": str(uuid.uuid4()),
+            "rerun": bool(rerun),
+        }
         atomic_write(run_dir / MARKER, json.dumps(marker, indent=2).encode())
     except BaseException:
         lock.release()
@@ -195,8 +211,10 @@ def claim_existing(run_dir: Path) -> tuple[RunLock, dict]:
     marker = read_marker(run_dir)
     if marker is None:
         if (run_dir / "checkpoint.pkl").exists():
-            raise ScenarioError(f"--resume {run_dir}: written by an older kegon, whose checkpoint is a Python "
-                                f"pickle (checkpoint.pkl); loading one can run code, so this kegon refuses it. "
-                                f"Run the scenario again")
+            raise ScenarioError(
+                f"--resume {run_dir}: written by an older kegon, whose checkpoint is a Python "
+                f"pickle (checkpoint.pkl); loading one can run code, so this kegon refuses it. "
+                f"Run the scenario again"
+            )
         raise ScenarioError(f"--resume {run_dir}: not a kegon run directory (no valid {MARKER})")
     return RunLock(run_dir, "--resume").acquire(), marker

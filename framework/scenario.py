@@ -23,8 +23,8 @@ from .yamlload import load_value, load_yaml
 SCHEMA_VERSION = 1
 SCHEMES = ("gauss-seidel", "jacobi", "implicit")
 MAX_WINDOWS = 100_000_000  # coupling windows in one run
-MAX_SUBSTEPS = 100_000     # substeps of one component in one window
-MAX_EXTENDS = 16           # depth of an ``extends:`` chain
+MAX_SUBSTEPS = 100_000  # substeps of one component in one window
+MAX_EXTENDS = 16  # depth of an ``extends:`` chain
 
 
 class _Model(BaseModel):
@@ -34,8 +34,12 @@ class _Model(BaseModel):
 class TimeConfig(_Model):
     start: float = Field(0.0, description="simulated start time [s]", json_schema_extra={"units": "s"})
     end: float = Field(..., gt=0, description="simulated end time [s]", json_schema_extra={"units": "s"})
-    window: float = Field(..., gt=0, description="coupling window [s]: components exchange data once per window",
-                          json_schema_extra={"units": "s"})
+    window: float = Field(
+        ...,
+        gt=0,
+        description="coupling window [s]: components exchange data once per window",
+        json_schema_extra={"units": "s"},
+    )
 
     @model_validator(mode="after")
     def _whole_windows(self):
@@ -43,15 +47,20 @@ class TimeConfig(_Model):
         if span <= 0:
             raise ValueError(f"end ({self.end}) must be after start ({self.start})")
         if self.window > span:
-            raise ValueError(f"window ({self.window} s) is longer than the run ({span} s); "
-                             f"use a window of at most {span} s")
+            raise ValueError(
+                f"window ({self.window} s) is longer than the run ({span} s); use a window of at most {span} s"
+            )
         n = span / self.window
         if n > MAX_WINDOWS:
-            raise ValueError(f"the run is {n:.3g} windows of {self.window:g} s; at most {MAX_WINDOWS:.0e} "
-                             f"are allowed: lengthen the window or shorten the run")
+            raise ValueError(
+                f"the run is {n:.3g} windows of {self.window:g} s; at most {MAX_WINDOWS:.0e} "
+                f"are allowed: lengthen the window or shorten the run"
+            )
         if abs(n - round(n)) > 1e-6 * max(1.0, n):
-            raise ValueError(f"the run ({span} s) is not a whole number of windows ({self.window} s); "
-                             f"nearest whole: end = {self.start + max(1, round(n)) * self.window:g}")
+            raise ValueError(
+                f"the run ({span} s) is not a whole number of windows ({self.window} s); "
+                f"nearest whole: end = {self.start + max(1, round(n)) * self.window:g}"
+            )
         return self
 
     @property
@@ -61,33 +70,45 @@ class TimeConfig(_Model):
 
 class CouplingConfig(_Model):
     scheme: Literal["gauss-seidel", "jacobi", "implicit"] = Field(
-        "gauss-seidel", description="gauss-seidel: in order, later components see this window's outputs; "
+        "gauss-seidel",
+        description="gauss-seidel: in order, later components see this window's outputs; "
         "jacobi: everyone reads the previous window; implicit: repeat the window with rollback until the "
-        "exchanged values settle")
+        "exchanged values settle",
+    )
     order: list[str] | None = Field(None, description="explicit stepping order (component names)")
     tolerance: float = Field(1e-6, gt=0, description="implicit: relative change of exchanged values")
     max_iterations: int = Field(20, ge=1, le=1000, description="implicit: iterations per window")
 
 
 class OutputConfig(_Model):
-    every: float | None = Field(None, gt=0, description="time between output frames [s] (default: every window)",
-                                json_schema_extra={"units": "s"})
+    every: float | None = Field(
+        None,
+        gt=0,
+        description="time between output frames [s] (default: every window)",
+        json_schema_extra={"units": "s"},
+    )
     netcdf: bool = Field(True, description="write fields.nc and particles.nc")
     rerun: bool = Field(True, description="write run.rrd for the rerun viewer")
-    record: list[str] = Field(["*"], description="what to record: 'component' or 'component.port' "
-                              "('*' for everything). Components nobody consumes and nothing records are not built.")
-    exchange: bool | list[str] = Field(False, description="record every exchanged port every window "
-                                       "(exchange-*.nc) for replay; or a list of 'component.port' to record")
+    record: list[str] = Field(
+        ["*"],
+        description="what to record: 'component' or 'component.port' "
+        "('*' for everything). Components nobody consumes and nothing records are not built.",
+    )
+    exchange: bool | list[str] = Field(
+        False,
+        description="record every exchanged port every window "
+        "(exchange-*.nc) for replay; or a list of 'component.port' to record",
+    )
     checkpoint: bool = Field(True, description="write a checkpoint with each frame (for --resume)")
     export: list[Literal["vtk", "ply", "obj", "vdb", "netcdf-flat"]] = Field(
-        default_factory=list, description="formats `kegon export` writes into RUN_DIR/export when the run "
-        "completes (needs netcdf: true)")
+        default_factory=list,
+        description="formats `kegon export` writes into RUN_DIR/export when the run completes (needs netcdf: true)",
+    )
 
     @model_validator(mode="after")
     def _export_needs_netcdf(self):
         if self.export and not self.netcdf:
-            raise ValueError(f"export {list(self.export)} reads the run's netCDF files; set netcdf: true or "
-                             f"export: []")
+            raise ValueError(f"export {list(self.export)} reads the run's netCDF files; set netcdf: true or export: []")
         return self
 
 
@@ -110,18 +131,26 @@ class SweepConfig(_Model):
     parameters: dict[str, list[Any]] = Field(..., description="dotted path -> values")
     mode: Literal["grid", "zip"] = Field("grid", description="grid: every combination; zip: element-wise")
     replay: Literal["auto", "none"] | list[str] = Field(
-        "auto", description="sources computed once and replayed in every variant: auto (those the sweep "
+        "auto",
+        description="sources computed once and replayed in every variant: auto (those the sweep "
         "changes neither directly nor through their static inputs), none, or a list of names (you state that "
-        "the sweep's changes do not reach them)")
+        "the sweep's changes do not reach them)",
+    )
     seeds: Literal["shared", "spawn"] = Field(
-        "shared", description="shared: every variant runs with the scenario's seed, so that the variants differ "
-        "only by what is swept; spawn: an independent seed per variant")
+        "shared",
+        description="shared: every variant runs with the scenario's seed, so that the variants differ "
+        "only by what is swept; spawn: an independent seed per variant",
+    )
 
 
 class Scenario(_Model):
     schema_version: Literal[1] = Field(..., description="version of this file format")
-    name: str = Field("scenario", pattern=NAME_PATTERN, description="names the run directory "
-                      "(runs/<name>-<time>): letters, digits, '.', '_', '=' and '-', not starting with '.'")
+    name: str = Field(
+        "scenario",
+        pattern=NAME_PATTERN,
+        description="names the run directory "
+        "(runs/<name>-<time>): letters, digits, '.', '_', '=' and '-', not starting with '.'",
+    )
     description: str = ""
     seed: int = Field(0, ge=0)
     time: TimeConfig
@@ -144,6 +173,7 @@ class Scenario(_Model):
 
 # ---------------------------------------------------------------------------------------------------
 # overrides
+
 
 def parse_override(text: str) -> tuple[list[str], Any]:
     if "=" not in text:
@@ -179,6 +209,7 @@ def set_dotted(data: dict, keys: list[str], value: Any) -> None:
 
 # ---------------------------------------------------------------------------------------------------
 # validation
+
 
 def _fmt_loc(loc) -> str:
     return ".".join(str(p) for p in loc) if loc else "(top level)"
@@ -250,8 +281,13 @@ def _new_component(data: dict, keys: list[str], text: str) -> str | None:
     """A --set that reaches into a component the scenario does not have (a misspelt name), unless it
     gives the new component's implementation (``components.NAME.impl=...`` or a whole mapping)."""
     comps = data.get("components")
-    if keys[0] != "components" or len(keys) < 3 or not isinstance(comps, dict) or keys[1] in comps \
-            or keys[2] in ("impl", "kind"):
+    if (
+        keys[0] != "components"
+        or len(keys) < 3
+        or not isinstance(comps, dict)
+        or keys[1] in comps
+        or keys[2] in ("impl", "kind")
+    ):
         return None
     return f"--set {text!r}: there is no component {keys[1]!r} in the scenario{suggest(keys[1], comps, 'components')}"
 
@@ -292,16 +328,18 @@ def _component_params(data: dict, lines, source, overridden) -> tuple[dict[str, 
         kind, impl = cfg.get("kind") or name, cfg.get("impl")
         if not isinstance(kind, str) or not isinstance(impl, str) or not isinstance(cfg.get("params", {}), dict):
             continue  # reported by the scenario model: impl and kind are names, params a mapping
-        where = "--set" if _overridden(f"components.{name}.impl", overridden) \
+        where = (
+            "--set"
+            if _overridden(f"components.{name}.impl", overridden)
             else _line(lines, source, ("components", name, "impl"))
+        )
         try:
             cls = registry.lookup(kind, impl)
         except ScenarioError as exc:
             problems.append(f"{where}: components.{name}.impl: {exc}")
             continue
         except Exception as exc:  # an installed implementation that cannot be imported
-            problems.append(f"{where}: components.{name}.impl: {impl!r} cannot be loaded: "
-                            f"{type(exc).__name__}: {exc}")
+            problems.append(f"{where}: components.{name}.impl: {impl!r} cannot be loaded: {type(exc).__name__}: {exc}")
             continue
         raw = dict(cfg.get("params") or {})
         if cfg.get("path") is not None:
@@ -315,8 +353,9 @@ def _component_params(data: dict, lines, source, overridden) -> tuple[dict[str, 
     return params, problems
 
 
-def validate(data: Any, *, lines: dict | None = None, source: str = "<scenario>",
-             overrides: Sequence[str] = ()) -> tuple[Scenario, dict[str, Parameters]]:
+def validate(
+    data: Any, *, lines: dict | None = None, source: str = "<scenario>", overrides: Sequence[str] = ()
+) -> tuple[Scenario, dict[str, Parameters]]:
     """Validate raw scenario data; returns the scenario and each component's validated parameters.
 
     Raises one ScenarioError listing every problem.
@@ -324,12 +363,16 @@ def validate(data: Any, *, lines: dict | None = None, source: str = "<scenario>"
     lines = lines or {}
     data = copy.deepcopy(data) if data is not None else {}
     if not isinstance(data, dict):
-        raise ScenarioError(f"{source}: a scenario is a mapping of keys (schema_version, time, components, ...), "
-                            f"not a {type(data).__name__}")
+        raise ScenarioError(
+            f"{source}: a scenario is a mapping of keys (schema_version, time, components, ...), "
+            f"not a {type(data).__name__}"
+        )
     overridden, problems = _apply_overrides(data, overrides)
     if data.get("schema_version") not in (None, SCHEMA_VERSION):
-        problems.append(f"{source}: schema_version: {data['schema_version']!r} is not supported; "
-                        f"this kegon reads schema_version {SCHEMA_VERSION}")
+        problems.append(
+            f"{source}: schema_version: {data['schema_version']!r} is not supported; "
+            f"this kegon reads schema_version {SCHEMA_VERSION}"
+        )
         raise ScenarioError(problems)
     scenario = None
     try:
@@ -357,9 +400,11 @@ def _check_substeps(s: Scenario, params: dict[str, Parameters], lines, source) -
         step = getattr(p, "max_step", None)
         if isinstance(step, (int, float)) and step > 0 and s.time.window / step > MAX_SUBSTEPS:
             path = ("components", name, "params", "max_step")
-            out.append(f"{_line(lines, source, path)}: components.{name}.params.max_step: {step:g} s gives "
-                       f"{s.time.window / step:.3g} substeps per {s.time.window:g} s window; at most "
-                       f"{MAX_SUBSTEPS} are allowed")
+            out.append(
+                f"{_line(lines, source, path)}: components.{name}.params.max_step: {step:g} s gives "
+                f"{s.time.window / step:.3g} substeps per {s.time.window:g} s window; at most "
+                f"{MAX_SUBSTEPS} are allowed"
+            )
     return out
 
 
@@ -369,26 +414,34 @@ def _check_names(s: Scenario, lines, source) -> list[str]:
     for name in s.components:
         problem = name_problem(name)
         if problem:
-            out.append(f"{_line(lines, source, ('components', name))}: components: {problem}; a component "
-                       f"name names its group in fields.nc and its entities in run.rrd")
+            out.append(
+                f"{_line(lines, source, ('components', name))}: components: {problem}; a component "
+                f"name names its group in fields.nc and its entities in run.rrd"
+            )
     if s.coupling.order is not None:
         for i, n in enumerate(s.coupling.order):
             if n not in names:
-                out.append(f"{source}:{lines.get(('coupling', 'order', i), '?')}: coupling.order[{i}]: "
-                           f"no component {n!r}{suggest(n, sorted(names), 'components')}")
+                out.append(
+                    f"{source}:{lines.get(('coupling', 'order', i), '?')}: coupling.order[{i}]: "
+                    f"no component {n!r}{suggest(n, sorted(names), 'components')}"
+                )
     for i, c in enumerate(s.connections):
         for end in ("source", "to"):
             text = getattr(c, end)
             comp, _, port = text.partition(".")
             if comp not in names or not port:
                 key = "from" if end == "source" else end
-                out.append(f"{source}:{lines.get(('connections', i, key), '?')}: connections[{i}].{key}: "
-                           f"{text!r} is not 'component.port' with a component in {sorted(names)}")
+                out.append(
+                    f"{source}:{lines.get(('connections', i, key), '?')}: connections[{i}].{key}: "
+                    f"{text!r} is not 'component.port' with a component in {sorted(names)}"
+                )
     if s.output.every is not None:
         windows = s.output.every / s.time.window
         if windows < 1 - 1e-9 or abs(windows - round(windows)) > 1e-6 * windows:
-            out.append(f"{source}:{lines.get(('output', 'every'), '?')}: output.every: {s.output.every} s is "
-                       f"not a whole number of windows ({s.time.window} s)")
+            out.append(
+                f"{source}:{lines.get(('output', 'every'), '?')}: output.every: {s.output.every} s is "
+                f"not a whole number of windows ({s.time.window} s)"
+            )
     if s.sweep is not None:
         for path, values in s.sweep.parameters.items():
             if not values:
@@ -423,8 +476,7 @@ def read(path: Path, seen: tuple = ()) -> tuple[Any, dict[tuple, int]]:
     if isinstance(data, dict) and "extends" in data:
         ref = data.pop("extends")
         if not isinstance(ref, str) or not ref.strip():
-            raise ScenarioError(f"{path}: extends: give the file name of the scenario this one extends "
-                                f"(got {ref!r})")
+            raise ScenarioError(f"{path}: extends: give the file name of the scenario this one extends (got {ref!r})")
         base = Path(ref)
         base = base if base.is_absolute() else path.parent / base
         if base.resolve() in seen or base.resolve() == path.resolve():
@@ -433,8 +485,9 @@ def read(path: Path, seen: tuple = ()) -> tuple[Any, dict[tuple, int]]:
             raise ScenarioError(f"{path}: extends: a chain of more than {MAX_EXTENDS} files")
         parent, _ = read(base, (*seen, path.resolve()))
         if not isinstance(parent, dict):
-            raise ScenarioError(f"{path}: extends: {base} is not a scenario (it holds a "
-                                f"{type(parent).__name__}, not a mapping of keys)")
+            raise ScenarioError(
+                f"{path}: extends: {base} is not a scenario (it holds a {type(parent).__name__}, not a mapping of keys)"
+            )
         data = merge(parent, data)
     return data, lines
 
@@ -451,6 +504,7 @@ def load(source: str | Path | dict, overrides: Sequence[str] = ()) -> tuple[Scen
 def default_path() -> Path:
     """The built-in default scene, shipped inside the package."""
     from importlib.resources import files
+
     return Path(str(files("kegon.scenarios") / "kegon-falls.yaml"))
 
 
@@ -467,5 +521,5 @@ def resolved(scenario: Scenario, params: dict[str, Parameters]) -> dict:
 def json_schema(only: str | None = None) -> dict:
     """The JSON Schema of kegon's files (:mod:`.schema`): scenarios, extending scenarios, studies."""
     from .schema import json_schema as build
-    return build(only)
 
+    return build(only)

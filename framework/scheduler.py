@@ -36,7 +36,7 @@ class WindowRecord:
     """What happened in the last window."""
 
     k: int = 0
-    wall: dict[str, float] = dataclasses.field(default_factory=dict)       # s, per component
+    wall: dict[str, float] = dataclasses.field(default_factory=dict)  # s, per component
     substeps: dict[str, int] = dataclasses.field(default_factory=dict)
     diagnostics: dict[str, dict[str, float]] = dataclasses.field(default_factory=dict)
     iterations: int = 1
@@ -60,7 +60,7 @@ class Observer:
 
     def start(self, sim: Simulation) -> None: ...
     def on_compile_start(self, sim: Simulation) -> None: ...  # before the components compile their kernels
-    def on_compiled(self, sim: Simulation) -> None: ...       # after: sim.compile_wall holds the times
+    def on_compiled(self, sim: Simulation) -> None: ...  # after: sim.compile_wall holds the times
     def on_window(self, sim: Simulation) -> None: ...
     def on_frame(self, sim: Simulation, frame: int) -> None: ...
     def on_interrupt(self, sim: Simulation) -> None: ...  # the run stops at this window boundary
@@ -84,18 +84,17 @@ class Simulation:
         self.k = 0
         self.wall_total: dict[str, float] = {}
         self.overhead_total = 0.0
-        self.compile_wall: dict[str, float] = {}     # s of JIT compilation per component, apart from wall_total
+        self.compile_wall: dict[str, float] = {}  # s of JIT compilation per component, apart from wall_total
         self.compiled_midrun: list[tuple[int, str, Compilation]] = []  # (window, component, compilation)
         self._jit = CompileWatch()
         self._compiled = False
         self.record = WindowRecord()
         self._inputs = {n: plan.inputs_of(n) for n in plan.nodes}
         self._reads = self._plan_reads()
-        self._exchanged_ports = {n: {e.src_port for e in plan.edges if e.src == n and not e.static}
-                                 for n in plan.nodes}
+        self._exchanged_ports = {n: {e.src_port for e in plan.edges if e.src == n and not e.static} for n in plan.nodes}
         self._ready = False
         self.stop_signal: int | None = None  # set (by a signal handler) to stop at the next window boundary
-        self.ended: str | None = None        # why a component ended the run itself (EndOfSimulation)
+        self.ended: str | None = None  # why a component ended the run itself (EndOfSimulation)
         self._closed = False
 
     # -- clock ---------------------------------------------------------------------------------------
@@ -118,10 +117,15 @@ class Simulation:
         for name in self.plan.setup_order:
             node = self.plan.nodes[name]
             comp = node.cls(node.params, name)
-            static = {e.dst_port: self.published[e.src][e.src_port]
-                      for e in self._inputs[name] if e.static}
-            ctx = Context(name=name, rng=np.random.default_rng(children[name]), window=self.window,
-                          t_start=self.start, t_end=self.scenario.time.end, inputs=static)
+            static = {e.dst_port: self.published[e.src][e.src_port] for e in self._inputs[name] if e.static}
+            ctx = Context(
+                name=name,
+                rng=np.random.default_rng(children[name]),
+                window=self.window,
+                t_start=self.start,
+                t_end=self.scenario.time.end,
+                inputs=static,
+            )
             t0 = time.perf_counter()
             try:
                 with self._jit.watching() as jit:
@@ -131,8 +135,9 @@ class Simulation:
                 _terminate_quietly(comp)  # what it set up so far (an FMU's extraction directory) goes
                 if isinstance(exc, (KegonError, KeyboardInterrupt)) or not isinstance(exc, Exception):
                     raise  # a ScenarioError found at setup stays a scenario error (exit code 2)
-                raise SimulationError(f"{name} ({node.kind}.{node.impl}) failed in setup: "
-                                      f"{type(exc).__name__}: {exc}") from exc
+                raise SimulationError(
+                    f"{name} ({node.kind}.{node.impl}) failed in setup: {type(exc).__name__}: {exc}"
+                ) from exc
             jit_s = sum(c.seconds for c in jit)
             self.compile_wall[name] = jit_s
             self.wall_total[name] = time.perf_counter() - t0 - jit_s
@@ -154,8 +159,9 @@ class Simulation:
                 raise
             except Exception as exc:
                 node = self.plan.nodes[name]
-                raise SimulationError(f"{name} ({node.kind}.{node.impl}) failed to compile its kernels: "
-                                      f"{type(exc).__name__}: {exc}") from exc
+                raise SimulationError(
+                    f"{name} ({node.kind}.{node.impl}) failed to compile its kernels: {type(exc).__name__}: {exc}"
+                ) from exc
             self.compile_wall[name] = self.compile_wall.get(name, 0.0) + time.perf_counter() - t0
         self._compiled = True
         self._notify("on_compiled")
@@ -201,8 +207,10 @@ class Simulation:
         except ValueError as exc:
             raise SimulationError(f"{name}: {exc} at window {self.k}; the component's state is not usable") from None
         if n > MAX_SUBSTEPS:
-            raise SimulationError(f"{name}: needs {n} substeps per {self.window} s window "
-                                  f"(stable dt {max_dt:.3g} s); shorten time.window or change its parameters")
+            raise SimulationError(
+                f"{name}: needs {n} substeps per {self.window} s window "
+                f"(stable dt {max_dt:.3g} s); shorten time.window or change its parameters"
+            )
         return n
 
     def step_component(self, name: str, inputs: dict[str, Any]) -> None:
@@ -223,8 +231,10 @@ class Simulation:
             raise
         except Exception as exc:
             node = self.plan.nodes[name]
-            raise SimulationError(f"{name} ({node.kind}.{node.impl}) failed at window {self.k} "
-                                  f"(t = {self.t:g} s): {type(exc).__name__}: {exc}") from exc
+            raise SimulationError(
+                f"{name} ({node.kind}.{node.impl}) failed at window {self.k} "
+                f"(t = {self.t:g} s): {type(exc).__name__}: {exc}"
+            ) from exc
         jit_s = sum(c.seconds for c in jit)  # a kernel compiled mid-run: compile time, not the window's work
         if jit:
             self.compile_wall[name] = self.compile_wall.get(name, 0.0) + jit_s
@@ -248,10 +258,12 @@ class Simulation:
             value = self.published[name].get(port.name)
             if isinstance(value, np.ndarray) and value.dtype.kind == "f" and not np.isfinite(value).all():
                 bad = int(np.size(value) - np.count_nonzero(np.isfinite(value)))
-                raise SimulationError(f"{name}.{port.name}: {bad} non-finite values after window {self.k} "
-                                      f"(t = {self.t:g} to {self.time_of(self.k + 1):g} s); the last good "
-                                      f"frame and checkpoint are kept. Shorten time.window or check "
-                                      f"{name}'s parameters")
+                raise SimulationError(
+                    f"{name}.{port.name}: {bad} non-finite values after window {self.k} "
+                    f"(t = {self.t:g} to {self.time_of(self.k + 1):g} s); the last good "
+                    f"frame and checkpoint are kept. Shorten time.window or check "
+                    f"{name}'s parameters"
+                )
 
     def _sweep(self, iteration: int) -> None:
         k = self.k + 1
@@ -349,8 +361,10 @@ class Simulation:
             try:
                 getattr(obs, event)(self, *args)
             except RuntimeError as exc:  # netCDF4 reports a failed write (a full disk) as RuntimeError
-                raise SimulationError(f"cannot write {_open_files(obs)} at window {self.k}: {exc}; every "
-                                      f"frame and checkpoint before it is kept") from exc
+                raise SimulationError(
+                    f"cannot write {_open_files(obs)} at window {self.k}: {exc}; every "
+                    f"frame and checkpoint before it is kept"
+                ) from exc
 
     def _stop_if_asked(self) -> None:
         if self.stop_signal is not None:
@@ -409,8 +423,7 @@ def _dynamic_only(values: dict[str, dict[str, Any]], plan: Plan) -> dict[str, di
     out = {}
     for n, outs in values.items():
         node = plan.nodes[n]
-        out[n] = {p.name: outs[p.name] for p in node.outputs
-                  if p.kind is not DataKind.GEOMETRY and p.name in outs}
+        out[n] = {p.name: outs[p.name] for p in node.outputs if p.kind is not DataKind.GEOMETRY and p.name in outs}
     return out
 
 

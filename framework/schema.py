@@ -21,8 +21,10 @@ from typing import Any
 from . import registry
 
 DIALECT = "https://json-schema.org/draft/2020-12/schema"
-DESCRIPTION = ("A kegon file: a study (with study_version), a scenario extending another (with extends: "
-               "every key optional), or a complete scenario. Component params are checked by impl.")
+DESCRIPTION = (
+    "A kegon file: a study (with study_version), a scenario extending another (with extends: "
+    "every key optional), or a complete scenario. Component params are checked by impl."
+)
 
 
 def _rewrite_refs(node: Any, rename: dict[str, str]) -> Any:
@@ -31,7 +33,7 @@ def _rewrite_refs(node: Any, rename: dict[str, str]) -> Any:
         out = {}
         for k, v in node.items():
             if k == "$ref" and isinstance(v, str) and v.startswith("#/$defs/"):
-                name = v[len("#/$defs/"):]
+                name = v[len("#/$defs/") :]
                 out[k] = f"#/$defs/{rename.get(name, name)}"
             else:
                 out[k] = _rewrite_refs(v, rename)
@@ -61,6 +63,7 @@ def _without_required(node: Any, rename: dict[str, str]) -> Any:
         if isinstance(n, list):
             return [strip(v) for v in n]
         return n
+
     return strip(node)
 
 
@@ -75,13 +78,14 @@ def numeric(prop: dict, schema: dict) -> bool:
             for q in p.get(key, []):
                 walk(q)
         t = p.get("type")
-        for name in ([t] if isinstance(t, str) else t or []):
+        for name in [t] if isinstance(t, str) else t or []:
             if name == "array":
                 walk(p.get("items", {}) if isinstance(p.get("items"), dict) else {})
                 for q in p.get("prefixItems", []):
                     walk(q)
             else:
                 kinds.add(name)
+
     walk(prop)
     return bool(kinds & {"number", "integer"})
 
@@ -106,33 +110,43 @@ def _params_by_impl(defs: dict) -> tuple[list[str], list[dict]]:
             continue
         refs = [{"$ref": f"#/$defs/{k}"} for k in keys]
         params = refs[0] if len(refs) == 1 else {"anyOf": refs}
-        rules.append({"if": {"properties": {"impl": {"const": impl}}, "required": ["impl"]},
-                      "then": {"properties": {"params": params}}})
+        rules.append(
+            {
+                "if": {"properties": {"impl": {"const": impl}}, "required": ["impl"]},
+                "then": {"properties": {"params": params}},
+            }
+        )
     return sorted(by_impl), rules
 
 
 def _scenario_defs(defs: dict) -> None:
     from .scenario import Scenario
+
     absorb(Scenario.model_json_schema(by_alias=True), "Scenario", defs)
     impls, rules = _params_by_impl(defs)
     comp = defs["ComponentConfig"]
     comp["properties"]["impl"] = {**comp["properties"]["impl"], "enum": impls}
-    comp["properties"]["params"] = {"type": "object", "description": "the implementation's parameters "
-                                    "(kegon components KIND lists them)"}
+    comp["properties"]["params"] = {
+        "type": "object",
+        "description": "the implementation's parameters (kegon components KIND lists them)",
+    }
     comp["allOf"] = rules
     scenario_keys = [k for k in list(defs) if not k.startswith("params.")]
     rename = {k: f"Partial{k}" for k in scenario_keys}
     for k in scenario_keys:
         defs[rename[k]] = _without_required(defs[k], rename)
     defs["PartialScenario"]["properties"]["extends"] = {
-        "type": "string", "minLength": 1,
+        "type": "string",
+        "minLength": 1,
         "description": "the scenario file this one extends (relative to this file): its keys are merged "
-                       "under this file's, mapping by mapping"}
+        "under this file's, mapping by mapping",
+    }
     defs["PartialScenario"]["required"] = ["extends"]
 
 
 def _study_defs(defs: dict) -> None:
     from .study import Study
+
     absorb(Study.model_json_schema(), "Study", defs, prefix="Study.")
 
 
@@ -142,15 +156,24 @@ def json_schema(only: str | None = None) -> dict:
     _scenario_defs(defs)
     _study_defs(defs)
     if only == "scenario":
-        body = {"if": {"required": ["extends"]}, "then": {"$ref": "#/$defs/PartialScenario"},
-                "else": {"$ref": "#/$defs/Scenario"}}
+        body = {
+            "if": {"required": ["extends"]},
+            "then": {"$ref": "#/$defs/PartialScenario"},
+            "else": {"$ref": "#/$defs/Scenario"},
+        }
         title = "kegon scenario file"
     elif only == "study":
         body = {"$ref": "#/$defs/Study"}
         title = "kegon study file"
     else:
-        body = {"if": {"required": ["study_version"]}, "then": {"$ref": "#/$defs/Study"},
-                "else": {"if": {"required": ["extends"]}, "then": {"$ref": "#/$defs/PartialScenario"},
-                         "else": {"$ref": "#/$defs/Scenario"}}}
+        body = {
+            "if": {"required": ["study_version"]},
+            "then": {"$ref": "#/$defs/Study"},
+            "else": {
+                "if": {"required": ["extends"]},
+                "then": {"$ref": "#/$defs/PartialScenario"},
+                "else": {"$ref": "#/$defs/Scenario"},
+            },
+        }
         title = "kegon scenario or study file"
     return {"$schema": DIALECT, "title": title, "description": DESCRIPTION, **body, "$defs": defs}

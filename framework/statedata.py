@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 MAX_DEPTH = 100
-_BIG = 2 ** 63
+_BIG = 2**63
 
 
 class NotData(TypeError):
@@ -49,8 +49,9 @@ def encode(value: Any, path: str = "state") -> tuple[Any, dict[str, np.ndarray]]
 
     def store(array: np.ndarray, where: str) -> str:
         if array.dtype.hasobject:
-            raise NotData(where, f"an array of dtype {array.dtype} holds Python objects; use a numeric, "
-                                 f"bool or string dtype")
+            raise NotData(
+                where, f"an array of dtype {array.dtype} holds Python objects; use a numeric, bool or string dtype"
+            )
         key = f"a{len(arrays)}"
         arrays[key] = array
         return key
@@ -82,8 +83,11 @@ def encode(value: Any, path: str = "state") -> tuple[Any, dict[str, np.ndarray]]
                     raise NotData(where, f"key {k!r} is a {_type_name(k)}; keys are str or int")
                 items.append([k, enc(x, f"{where}.{k}" if type(k) is str else f"{where}[{k}]", depth + 1)])
             return {"dict": items}
-        raise NotData(where, f"a {_type_name(v)} is not plain data (allowed: dict, list, tuple, numpy arrays "
-                             f"and scalars, bool, int, float, str, bytes, None)")
+        raise NotData(
+            where,
+            f"a {_type_name(v)} is not plain data (allowed: dict, list, tuple, numpy arrays "
+            f"and scalars, bool, int, float, str, bytes, None)",
+        )
 
     return enc(value, path, 0), arrays
 
@@ -111,7 +115,7 @@ def decode(tree: Any, arrays: dict[str, np.ndarray]) -> Any:
             return [dec(x, depth + 1) for x in node]
         if t is not dict or len(node) != 1:
             raise BadTree(f"unexpected node {str(node)[:60]!r}")
-        (tag, val), = node.items()
+        ((tag, val),) = node.items()
         if tag == "dict" and type(val) is list:
             out = {}
             for item in val:

@@ -37,8 +37,8 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from .core import ScenarioError
-from .yamlload import load_yaml
 from .text import first_paragraph
+from .yamlload import load_yaml
 
 
 class _M(BaseModel):
@@ -52,8 +52,11 @@ class Setting(_M):
 
 class Compare(_M):
     measures: list[str] = Field(default_factory=list, description="component.port scalars (final value)")
-    absolute: list[str] = Field(default_factory=list, description="measures compared by absolute difference "
-                                "(shares, whose reference may be near zero); the others relatively")
+    absolute: list[str] = Field(
+        default_factory=list,
+        description="measures compared by absolute difference "
+        "(shares, whose reference may be near zero); the others relatively",
+    )
     field: str | None = Field(None, description="component.port grid field compared at the final frame")
 
 
@@ -79,6 +82,7 @@ def is_study(path: str | Path) -> bool:
 
 def load_study(path: str | Path) -> tuple[Study, Path]:
     from .scenario import _errors, _text
+
     path = Path(path)
     if not path.is_file():
         raise ScenarioError(f"{path}: no such study file")
@@ -102,6 +106,7 @@ def validate_study(path: str | Path) -> str:
     """Check a study file, its base with the common overrides and every setting, and the compared
     outputs; raise one ScenarioError with every problem, or return a description."""
     from . import api
+
     spec, base = load_study(path)
     problems: list[str] = []
     lines = [f"study {spec.name}: base {base}"]
@@ -113,8 +118,10 @@ def validate_study(path: str | Path) -> str:
             problems += [f"{path}: {label} ({s.name}): {p}" for p in exc.problems]
             continue
         plan = plan or setup.plan
-        lines.append(f"  {label} {s.name}: {setup.scenario.time.n_windows} windows of "
-                     f"{setup.scenario.time.window:g} s, scheme {setup.scenario.coupling.scheme}")
+        lines.append(
+            f"  {label} {s.name}: {setup.scenario.time.n_windows} windows of "
+            f"{setup.scenario.time.window:g} s, scheme {setup.scenario.coupling.scheme}"
+        )
     if plan is not None:
         problems += _compare_problems(spec, plan, path)
     if problems:
@@ -125,12 +132,16 @@ def validate_study(path: str | Path) -> str:
 def _compare_problems(spec: Study, plan, path) -> list[str]:
     """compare.measures, .absolute and .field must name outputs of the base scenario (component.port)."""
     from .text import suggest
+
     outputs = [f"{n}.{p.name}" for n, node in plan.nodes.items() for p in node.outputs]
     named = [(f"compare.measures[{i}]", m) for i, m in enumerate(spec.compare.measures)]
     named += [(f"compare.absolute[{i}]", m) for i, m in enumerate(spec.compare.absolute)]
     named += [("compare.field", spec.compare.field)] if spec.compare.field else []
-    return [f"{path}: {where}: {name!r} is not an output of the base scenario{suggest(name, outputs, 'outputs')}"
-            for where, name in named if name not in outputs]
+    return [
+        f"{path}: {where}: {name!r} is not an output of the base scenario{suggest(name, outputs, 'outputs')}"
+        for where, name in named
+        if name not in outputs
+    ]
 
 
 def _run_setting(base: str, overrides: list[str], out: str) -> dict[str, Any]:
@@ -142,12 +153,19 @@ def _run_setting(base: str, overrides: list[str], out: str) -> dict[str, Any]:
     import time
 
     from . import api
+
     setup = api.load(base, overrides)
     t = setup.scenario.time
     warm = tempfile.mkdtemp(prefix="kegon-warmup-")
     try:
-        api.run(base, out=warm, progress=False, rerun=False, force=True,
-                overrides=[*overrides, f"time.end={t.start + 2 * t.window!r}", "output.netcdf=false"])
+        api.run(
+            base,
+            out=warm,
+            progress=False,
+            rerun=False,
+            force=True,
+            overrides=[*overrides, f"time.end={t.start + 2 * t.window!r}", "output.netcdf=false"],
+        )
     finally:
         shutil.rmtree(warm, ignore_errors=True)
     t0 = time.perf_counter()
@@ -207,6 +225,7 @@ def pareto_front(times: list[float], errors: list[float]) -> list[int]:
 
 def study(path: str | Path, out: str | Path | None = None, progress: bool = True, reuse: bool = False) -> Path:
     from . import api
+
     spec, base = load_study(path)
     out_dir = Path(out) if out else Path("runs") / f"study-{spec.name}"
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -244,12 +263,14 @@ def study(path: str | Path, out: str | Path | None = None, progress: bool = True
             relative = key not in spec.compare.absolute and r
             row[f"err_{key}"] = abs(value - r) / abs(r) if relative else abs(value - r)
         if ref_field is not None and spec.compare.field:  # a field was given: _field_ds found it
-            row["err_field_l2"] = field_error(_field_ds(res, spec.compare.field), ref_field,
-                                              spec.compare.field.split(".", 1)[1])
+            row["err_field_l2"] = field_error(
+                _field_ds(res, spec.compare.field), ref_field, spec.compare.field.split(".", 1)[1]
+            )
     for row in rows:
         errs = [v for k, v in row.items() if k.startswith("err_")]
-        row["error"] = row.get("err_field_l2", max(errs) if errs else np.nan) if row["status"] == "completed" \
-            else np.nan
+        row["error"] = (
+            row.get("err_field_l2", max(errs) if errs else np.nan) if row["status"] == "completed" else np.nan
+        )
     _write(out_dir, rows, spec)
     print(_table(rows))
     return out_dir
@@ -257,6 +278,7 @@ def study(path: str | Path, out: str | Path | None = None, progress: bool = True
 
 def _measures(res, names: list[str]) -> dict[str, float]:
     from .sweep import final_scalars
+
     values = final_scalars(res)
     missing = [n for n in names if n not in values]
     if missing:
@@ -281,7 +303,7 @@ def _table(rows) -> str:
         cells = []
         for c in cols:
             v = r.get(c, "")
-            cells.append(f"{v:>14.4g}" if isinstance(v, float) else f"{str(v):>14}")
+            cells.append(f"{v:>14.4g}" if isinstance(v, float) else f"{v!s:>14}")
         lines.append("  ".join(cells))
     return "\n".join(lines)
 
@@ -295,10 +317,15 @@ def _write(out_dir: Path, rows, spec: Study) -> None:
         w.writeheader()
         w.writerows(rows)
     import xarray as xr
-    data = {c: ("setting", [r.get(c, np.nan) for r in rows]) for c in columns
-            if c not in ("setting", "status") and all(isinstance(r.get(c, np.nan), (int, float)) for r in rows)}
-    ds = xr.Dataset(data, coords={"setting": [r["setting"] for r in rows],
-                                  "status": ("setting", [r["status"] for r in rows])})
+
+    data = {
+        c: ("setting", [r.get(c, np.nan) for r in rows])
+        for c in columns
+        if c not in ("setting", "status") and all(isinstance(r.get(c, np.nan), (int, float)) for r in rows)
+    }
+    ds = xr.Dataset(
+        data, coords={"setting": [r["setting"] for r in rows], "status": ("setting", [r["status"] for r in rows])}
+    )
     ds.attrs["study"] = spec.name
     ds.to_netcdf(out_dir / "results.nc")
     _pareto_plot(out_dir / "pareto.png", rows, spec)
@@ -306,24 +333,36 @@ def _write(out_dir: Path, rows, spec: Study) -> None:
 
 def _pareto_plot(path: Path, rows, spec: Study) -> None:
     from .plots import pareto_plot
+
     done = [r for r in rows if r["status"] == "completed" and r["setting"] != spec.reference.name]
     if not done:
         return
     times = [r["wall_s"] for r in done]
     errors = [max(r["error"], 1e-16) for r in done]
-    what = (f"relative L2 error of {spec.compare.field}" if spec.compare.field
-            else "largest error of the compared measures")
-    pareto_plot(path, [r["setting"] for r in done], times, errors, [r.get("peak_rss_mb", np.nan) for r in done],
-                pareto_front(times, errors), f"study {spec.name}: against the reference {spec.reference.name}",
-                f"{what} [1]")
+    what = (
+        f"relative L2 error of {spec.compare.field}" if spec.compare.field else "largest error of the compared measures"
+    )
+    pareto_plot(
+        path,
+        [r["setting"] for r in done],
+        times,
+        errors,
+        [r.get("peak_rss_mb", np.nan) for r in done],
+        pareto_front(times, errors),
+        f"study {spec.name}: against the reference {spec.reference.name}",
+        f"{what} [1]",
+    )
 
 
 def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(prog="kegon study", description=first_paragraph(__doc__))
     ap.add_argument("study", help="study YAML file")
     ap.add_argument("--out", default=None, help="study directory (default: runs/study-<name>)")
-    ap.add_argument("--reuse", action="store_true", help="reuse settings already run in the study directory "
-                    "(their timing.json); compare again")
+    ap.add_argument(
+        "--reuse",
+        action="store_true",
+        help="reuse settings already run in the study directory (their timing.json); compare again",
+    )
     ap.add_argument("--quiet", action="store_true")
     a = ap.parse_args(argv)
     study(a.study, a.out, progress=not a.quiet, reuse=a.reuse)

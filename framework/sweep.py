@@ -86,8 +86,10 @@ def replayed_sources(setup: api.Setup, swept: list[str]) -> list[str]:
     if choice != "auto":
         unknown = [n for n in choice if n not in sources]
         if unknown:
-            raise ScenarioError(f"sweep.replay: {', '.join(unknown)} are not sources (fed by nothing) of this "
-                                f"scenario; sources: {', '.join(sources) or 'none'}")
+            raise ScenarioError(
+                f"sweep.replay: {', '.join(unknown)} are not sources (fed by nothing) of this "
+                f"scenario; sources: {', '.join(sources) or 'none'}"
+            )
         sources = list(choice)
     out = []
     for name in sources:
@@ -112,8 +114,9 @@ def _source_run(setup: api.Setup, sources: list[str]) -> dict:
     return data
 
 
-def _variant_data(setup: api.Setup, values: dict[str, Any], seed: int, replay_dir: Path | None,
-                  sources: list[str]) -> dict:
+def _variant_data(
+    setup: api.Setup, values: dict[str, Any], seed: int, replay_dir: Path | None, sources: list[str]
+) -> dict:
     data = setup.resolved()
     data.pop("sweep", None)
     for path, value in values.items():
@@ -121,8 +124,11 @@ def _variant_data(setup: api.Setup, values: dict[str, Any], seed: int, replay_di
     if "seed" not in values:
         data["seed"] = seed
     for name in sources:
-        data["components"][name] = {"kind": data["components"][name]["kind"], "impl": "replay",
-                                    "params": {"path": str(replay_dir), "component": name}}
+        data["components"][name] = {
+            "kind": data["components"][name]["kind"],
+            "impl": "replay",
+            "params": {"path": str(replay_dir), "component": name},
+        }
     return data
 
 
@@ -131,6 +137,7 @@ def run_variant(data: dict, out: str, threads: int | None = None) -> dict:
     if threads:
         try:
             import numba
+
             numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
         except Exception:  # a worker without numba threads still runs, only slower
             pass
@@ -141,13 +148,17 @@ def run_variant(data: dict, out: str, threads: int | None = None) -> dict:
     except KegonError as exc:
         return {"status": "failed", "wall_s": time.perf_counter() - t0, "error": str(exc)}
     except Exception as exc:  # a bug in a component must not lose the other variants
-        return {"status": "failed", "wall_s": time.perf_counter() - t0,
-                "error": f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=5)}"}
+        return {
+            "status": "failed",
+            "wall_s": time.perf_counter() - t0,
+            "error": f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=5)}",
+        }
 
 
 def final_scalars(res: api.Results) -> dict[str, float]:
     """The last frame of every recorded 0-d scalar output, as {component.port: value}."""
     import netCDF4
+
     out: dict[str, float] = {}
     path = res.run_dir / "fields.nc"
     if not path.exists():
@@ -155,8 +166,12 @@ def final_scalars(res: api.Results) -> dict[str, float]:
     with netCDF4.Dataset(path) as nc:
         for comp, grp in nc.groups.items():
             for name, var in grp.variables.items():
-                if var.dimensions == ("time",) and name != "time" and getattr(var, "kegon_kind", "") == \
-                        DataKind.SCALAR.value and len(var):
+                if (
+                    var.dimensions == ("time",)
+                    and name != "time"
+                    and getattr(var, "kegon_kind", "") == DataKind.SCALAR.value
+                    and len(var)
+                ):
                     out[f"{comp}.{name}"] = float(var[-1])
     return out
 
@@ -182,8 +197,15 @@ def _close(handle) -> None:
         h.close()
 
 
-def sweep(source: str | Path, *, out: str | Path | None = None, overrides: Sequence[str] = (),
-          scheduler: str | None = None, workers: int | None = None, progress: bool = True) -> Path:
+def sweep(
+    source: str | Path,
+    *,
+    out: str | Path | None = None,
+    overrides: Sequence[str] = (),
+    scheduler: str | None = None,
+    workers: int | None = None,
+    progress: bool = True,
+) -> Path:
     """Run every variant; returns the sweep directory holding measures.csv and the plots."""
     setup = api.load(source, list(overrides))
     values = variants(setup)
@@ -196,8 +218,10 @@ def sweep(source: str | Path, *, out: str | Path | None = None, overrides: Seque
     sources = replayed_sources(setup, swept)
     replay_dir = sweep_dir / "sources"
     if sources:
-        say(f"computed once and replayed in every variant: {', '.join(sources)} "
-            f"(fed by nothing, not changed by the sweep)")
+        say(
+            f"computed once and replayed in every variant: {', '.join(sources)} "
+            f"(fed by nothing, not changed by the sweep)"
+        )
         summary = replay_dir / "summary.json"
         if not (summary.exists() and json.loads(summary.read_text())["status"] == "completed"):
             api.run(_source_run(setup, sources), out=replay_dir, progress=progress, force=True)
@@ -221,13 +245,20 @@ def sweep(source: str | Path, *, out: str | Path | None = None, overrides: Seque
     todo = [(n, v, d) for n, v, d in jobs if d is not None]
     results = _run_all(todo, sweep_dir, scheduler, workers, progress, say) if todo else {}
     rows = []
-    for name, vals, data in jobs:
+    for name, vals, _data in jobs:
         if name in results:
             r = results[name]
         else:
             r = {"status": "completed", "measures": final_scalars(api.Results(sweep_dir / name))}
-        rows.append({"variant": name, **vals, "status": r["status"], **r.get("measures", {}),
-                     "error": (r.get("error") or "").splitlines()[0] if r.get("error") else ""})
+        rows.append(
+            {
+                "variant": name,
+                **vals,
+                "status": r["status"],
+                **r.get("measures", {}),
+                "error": (r.get("error") or "").splitlines()[0] if r.get("error") else "",
+            }
+        )
     write_table(sweep_dir / "measures.csv", rows)
     plot_measures(sweep_dir, rows, swept, setup)
     failed = [r["variant"] for r in rows if r["status"] != "completed"]
@@ -279,8 +310,14 @@ class SweepMonitor:
         self.bar = None
         if enabled:
             from tqdm import tqdm
-            self.bar = tqdm(total=sum(planned.values()), unit="window", desc=f"sweep ({len(planned)} variants)",
-                            file=sys.stderr, mininterval=0.5)
+
+            self.bar = tqdm(
+                total=sum(planned.values()),
+                unit="window",
+                desc=f"sweep ({len(planned)} variants)",
+                file=sys.stderr,
+                mininterval=0.5,
+            )
 
     def _say(self, text: str) -> None:
         if self.bar is not None:
@@ -288,6 +325,7 @@ class SweepMonitor:
 
     def poll(self) -> None:
         from .liveprogress import read_progress
+
         for name in self.planned:
             if name in self.done:
                 continue
@@ -299,21 +337,28 @@ class SweepMonitor:
                 if info["phase"] == "compiling":
                     self._say(f"  {name}: compiling kernels")
                 elif info["phase"] == "running":
-                    self._say(f"  {name}: running ({info['windows_planned']} windows; kernels ready in "
-                              f"{info.get('compile_s', 0.0):.1f} s)")
+                    self._say(
+                        f"  {name}: running ({info['windows_planned']} windows; kernels ready in "
+                        f"{info.get('compile_s', 0.0):.1f} s)"
+                    )
             self.seen[name] = info
         self._show()
 
     def _show(self) -> None:
         if self.bar is None:
             return
-        windows = {n: (self.planned[n] if n in self.done else self.seen.get(n, {}).get("windows", 0))
-                   for n in self.planned}
+        windows = {
+            n: (self.planned[n] if n in self.done else self.seen.get(n, {}).get("windows", 0)) for n in self.planned
+        }
         self.bar.update(sum(windows.values()) - self.bar.n)
-        running = [f"{n.split('-')[0]} {windows[n]}/{self.planned[n]}" for n in self.planned
-                   if n not in self.done and self.seen.get(n, {}).get("phase") in ("running", "compiling")]
-        self.bar.set_postfix_str(f"{len(self.done)} done" + (f"; {', '.join(running)}" if running else ""),
-                                 refresh=False)
+        running = [
+            f"{n.split('-')[0]} {windows[n]}/{self.planned[n]}"
+            for n in self.planned
+            if n not in self.done and self.seen.get(n, {}).get("phase") in ("running", "compiling")
+        ]
+        self.bar.set_postfix_str(
+            f"{len(self.done)} done" + (f"; {', '.join(running)}" if running else ""), refresh=False
+        )
 
     def finished(self, name: str, result: dict) -> None:
         self.done.add(name)
@@ -352,6 +397,7 @@ def plot_measures(sweep_dir: Path, rows: list[dict], swept: list[str], setup: ap
     """One PNG per measure against the first swept parameter (:func:`.plots.measure_plot`): in a zip
     sweep one series, in a grid sweep one per combination of the other parameters; units on both axes."""
     from .plots import measure_plot, measure_units, param_units
+
     done = [r for r in rows if r["status"] == "completed"]
     if not done or not swept:
         return []
@@ -373,6 +419,5 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--workers", type=int, default=None, help="local worker processes (default: one per core)")
     ap.add_argument("--quiet", action="store_true")
     a = ap.parse_args(argv)
-    sweep(a.scenario, out=a.out, overrides=a.overrides, scheduler=a.scheduler, workers=a.workers,
-          progress=not a.quiet)
+    sweep(a.scenario, out=a.out, overrides=a.overrides, scheduler=a.scheduler, workers=a.workers, progress=not a.quiet)
     return 0

@@ -60,8 +60,9 @@ def check_outputs(cls: type[Component], params, outputs: Mapping[str, Any]) -> N
         assert value.dtype == np.dtype(port.dtype), f"{port.name}: dtype {value.dtype}, declared {port.dtype}"
         assert not value.flags.writeable, f"{port.name}: published arrays must be read-only"
         if port.labels:
-            assert value.ndim and value.shape[-1] == len(port.labels), \
+            assert value.ndim and value.shape[-1] == len(port.labels), (
                 f"{port.name}: {len(port.labels)} labels for a last axis of {value.shape[-1:]}"
+            )
         if port.kind is DataKind.SCALAR:
             assert value.ndim <= 1, f"{port.name}: a scalar port carries a 0-d (or short 1-d) array"
             assert value.ndim == 0 or len(port.dims) in (0, 1), f"{port.name}: dims {port.dims} for {value.shape}"
@@ -85,8 +86,14 @@ def _inputs_at(inputs: InputsLike | None, k: int, t: float) -> Mapping[str, Any]
 
 def _make(cls, params, static_inputs, window, seed, name) -> Component:
     comp = cls(params, name)
-    ctx = Context(name=name, rng=np.random.default_rng(seed), window=window, t_start=0.0,
-                  t_end=100 * window, inputs=dict(static_inputs or {}))
+    ctx = Context(
+        name=name,
+        rng=np.random.default_rng(seed),
+        window=window,
+        t_start=0.0,
+        t_end=100 * window,
+        inputs=dict(static_inputs or {}),
+    )
     comp.setup(ctx)
     return comp
 
@@ -119,9 +126,16 @@ def _assert_same(a: Mapping[str, Any], b: Mapping[str, Any], what: str) -> None:
             assert np.array_equal(va, vb, equal_nan=True), f"{what}: output {key!r} differs after set_state"
 
 
-def check_component(cls: type[Component], params: Mapping[str, Any] | Any = None, *,
-                    inputs: InputsLike | None = None, static_inputs: Mapping[str, Any] | None = None,
-                    window: float = 0.01, warmup: int = 2, seed: int = 0):
+def check_component(
+    cls: type[Component],
+    params: Mapping[str, Any] | Any = None,
+    *,
+    inputs: InputsLike | None = None,
+    static_inputs: Mapping[str, Any] | None = None,
+    window: float = 0.01,
+    warmup: int = 2,
+    seed: int = 0,
+):
     """Run the conformance check; returns (component after the check, its last outputs)."""
     if params is None or isinstance(params, Mapping):
         params = cls.Parameters(**(params or {}))

@@ -6,20 +6,20 @@ import difflib
 import re
 from collections.abc import Iterable
 
-_ROLE = re.compile(r":[a-z]+:`~?([^`]+)`")      # :class:`~kegon.X` -> kegon.X
-_LITERAL = re.compile(r"``([^`]*)``")           # ``kegon run`` -> kegon run
+_ROLE = re.compile(r":[a-z]+:`~?([^`]+)`")  # :class:`~kegon.X` -> kegon.X
+_LITERAL = re.compile(r"``([^`]*)``")  # ``kegon run`` -> kegon run
 _SINGLE = re.compile(r"(?<![`\w])`([^`]+)`(?!`)")  # `text` -> text
 
 
 def did_you_mean(word: object, choices: Iterable[object]) -> str:
-    """"did you mean 'every'?" when a choice is close to ``word`` (difflib), else ""."""
+    """ "did you mean 'every'?" when a choice is close to ``word`` (difflib), else ""."""
     names = [str(c) for c in choices]
     close = difflib.get_close_matches(str(word), names, n=2, cutoff=0.6)
     return f"did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
 
 
 def suggest(word: object, choices: Iterable[object], label: str) -> str:
-    """"; did you mean 'every'? (allowed keys: end, every)", or "; allowed keys: end, every" when no
+    """ "; did you mean 'every'? (allowed keys: end, every)", or "; allowed keys: end, every" when no
     name is close: what may stand where ``word`` stands, for the end of a message."""
     names = [str(c) for c in choices]
     hint = did_you_mean(word, names)

@@ -24,7 +24,7 @@ def _text(units: str) -> str:
     return "1" if text in ("", "-") else text
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def parse(units: str) -> Unit:
     """The cf_units.Unit of a unit string; raises UnitError when UDUNITS-2 cannot read it."""
     try:
@@ -44,7 +44,7 @@ def is_known(units: str) -> bool:
     return True
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def conversion(src: str, dst: str) -> tuple[float, float] | None:
     """(scale, offset) with ``value_dst = value_src * scale + offset``, or None if not convertible."""
     if _text(src) == _text(dst):

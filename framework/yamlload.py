@@ -40,7 +40,8 @@ class _Loader(_SafeLoader):  # libyaml where PyYAML has it: 30x faster
 
 _Loader.yaml_implicit_resolvers = {
     first: [(tag, rx) for tag, rx in resolvers if tag != _T + "timestamp"]
-    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+}
 
 
 def _where(source: str, node) -> str:
@@ -52,7 +53,7 @@ def _path_text(path: tuple) -> str:
 
 
 def _tag(tag: str) -> str:
-    return "!!" + tag[len(_T):] if tag.startswith(_T) else tag
+    return "!!" + tag[len(_T) :] if tag.startswith(_T) else tag
 
 
 def _compose(text: str, source: str):
@@ -83,8 +84,11 @@ class _Builder:
 
     def scalar(self, node, path: tuple) -> Any:
         if node.tag not in SCALAR_TAGS:
-            raise self.fail(node, path, f"the tag {_tag(node.tag)} is not allowed; a scenario uses only the "
-                                        f"standard tags {SHOWN_TAGS}")
+            raise self.fail(
+                node,
+                path,
+                f"the tag {_tag(node.tag)} is not allowed; a scenario uses only the standard tags {SHOWN_TAGS}",
+            )
         try:
             return self.loader.construct_object(node, deep=True)
         except (yaml.YAMLError, ValueError, KeyError, TypeError, OverflowError):
@@ -93,8 +97,11 @@ class _Builder:
     def build(self, node, path: tuple = (), depth: int = 0) -> Any:
         self.nodes += 1
         if self.nodes > MAX_NODES:
-            raise self.fail(node, path, f"the document expands to more than {MAX_NODES} nodes "
-                                        f"(aliases included); a scenario is far smaller")
+            raise self.fail(
+                node,
+                path,
+                f"the document expands to more than {MAX_NODES} nodes (aliases included); a scenario is far smaller",
+            )
         if depth > MAX_DEPTH:
             raise self.fail(node, path, f"nested deeper than {MAX_DEPTH} levels")
         self.lines.setdefault(path, node.start_mark.line + 1)

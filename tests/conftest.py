@@ -19,7 +19,9 @@ def toy_pair(window=0.05, end=2.0, scheme="gauss-seidel", hold="constant", **out
     out = {"netcdf": False, "rerun": False, "checkpoint": False}
     out.update(output)
     return {
-        "schema_version": 1, "name": "toy-pair", "time": {"end": end, "window": window},
+        "schema_version": 1,
+        "name": "toy-pair",
+        "time": {"end": end, "window": window},
         "coupling": {"scheme": scheme, "order": ["left", "right"], "tolerance": 1e-12, "max_iterations": 50},
         "output": out,
         "components": {
@@ -34,9 +36,14 @@ def source_sink(end=1.0, window=0.1, **output):
     out = {"netcdf": True, "rerun": False, "checkpoint": True}
     out.update(output)
     return {
-        "schema_version": 1, "name": "source-sink", "time": {"end": end, "window": window}, "output": out,
-        "components": {"source": {"kind": "toy", "impl": "source", "params": {"frequency": 0.5}},
-                       "sink": {"kind": "toy", "impl": "sink"}},
+        "schema_version": 1,
+        "name": "source-sink",
+        "time": {"end": end, "window": window},
+        "output": out,
+        "components": {
+            "source": {"kind": "toy", "impl": "source", "params": {"frequency": 0.5}},
+            "sink": {"kind": "toy", "impl": "sink"},
+        },
     }
 
 
@@ -45,8 +52,12 @@ def build_fmu(source: str, module: str, out: Path, cls: str) -> Path:
     shutil.copy(DATA / source, out / f"{module}.py")
     exe = Path(sys.executable).with_name("pythonfmu")
     cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "pythonfmu"]
-    subprocess.run([*cmd, "build", "-f", f"{module}.py", "--handle-state", "--serialize-state", "-d", str(out)],
-                   cwd=out, check=True, capture_output=True)
+    subprocess.run(
+        [*cmd, "build", "-f", f"{module}.py", "--handle-state", "--serialize-state", "-d", str(out)],
+        cwd=out,
+        check=True,
+        capture_output=True,
+    )
     return out / f"{cls}.fmu"
 
 
@@ -78,8 +89,14 @@ def _add_units(fmu: Path, units: dict[str, str]) -> None:
         xml = re.sub(rf'(<ScalarVariable[^>]*name="{name}"[^>]*>\s*<Real)', rf'\1 unit="{unit}"', xml)
     defs = "".join(f'<Unit name="{u}"/>' for u in sorted(set(units.values())))
     # UnitDefinitions come first after the interface elements (FMI 2.0 schema order)
-    at = min(i for i in (xml.find(f"<{tag}") for tag in ("TypeDefinitions", "LogCategories", "DefaultExperiment",
-                                                          "VendorAnnotations", "ModelVariables")) if i >= 0)
+    at = min(
+        i
+        for i in (
+            xml.find(f"<{tag}")
+            for tag in ("TypeDefinitions", "LogCategories", "DefaultExperiment", "VendorAnnotations", "ModelVariables")
+        )
+        if i >= 0
+    )
     xml = xml[:at] + f"<UnitDefinitions>{defs}</UnitDefinitions>" + xml[at:]
     items["modelDescription.xml"] = xml.encode()
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
@@ -92,16 +109,36 @@ def tiny_falls(end=0.4, window=0.04, **output):
     out = {"netcdf": False, "rerun": False, "checkpoint": False}
     out.update(output)
     return {
-        "schema_version": 1, "name": "tiny-falls", "seed": 0, "time": {"end": end, "window": window},
-        "coupling": {"scheme": "gauss-seidel"}, "output": out,
+        "schema_version": 1,
+        "name": "tiny-falls",
+        "seed": 0,
+        "time": {"end": end, "window": window},
+        "coupling": {"scheme": "gauss-seidel"},
+        "output": out,
         "components": {
             "terrain": {"impl": "basin-rock", "params": {"rock": {"width": 110.0, "height": 40.0, "slope_deg": 60.0}}},
             "atmosphere": {"impl": "vapor-density"},
-            "stream": {"impl": "sph", "params": {"spacing": 2.0, "flow_rate": 40.0, "entry_velocity": 5.0,
-                                                  "lip_width": 8.0, "max_particles": 4000, "prefill": True,
-                                                  "air_coupling": "two-way"}},
-            "spray": {"impl": "drag-particles", "params": {"max_particles": 20000, "droplets_per_particle": 4,
-                                                           "splash_droplet_mass": 20.0, "mist_droplet_mass": 2.0}},
+            "stream": {
+                "impl": "sph",
+                "params": {
+                    "spacing": 2.0,
+                    "flow_rate": 40.0,
+                    "entry_velocity": 5.0,
+                    "lip_width": 8.0,
+                    "max_particles": 4000,
+                    "prefill": True,
+                    "air_coupling": "two-way",
+                },
+            },
+            "spray": {
+                "impl": "drag-particles",
+                "params": {
+                    "max_particles": 20000,
+                    "droplets_per_particle": 4,
+                    "splash_droplet_mass": 20.0,
+                    "mist_droplet_mass": 2.0,
+                },
+            },
             "cloud": {"impl": "stable-fluids", "params": {"grid": [16, 12, 14]}},
             "measures": {"kind": "analysis", "impl": "cloud-measures"},
         },
@@ -113,6 +150,7 @@ def tiny_run(tmp_path_factory):
     """One small run of the whole scene with netCDF output (4 frames, t = 0 .. 0.12 s), shared by the
     tests that read output: CF layout, export."""
     from kegon.framework import api
+
     data = tiny_falls(end=0.12, window=0.04, netcdf=True)
     return api.run(data, out=tmp_path_factory.mktemp("tiny") / "run", progress=False)
 
@@ -120,6 +158,7 @@ def tiny_run(tmp_path_factory):
 def cf_high_priority_failures(path) -> list[str]:
     """The messages of every failed high-priority check of the IOOS compliance checker (cf:1.8) on ``path``."""
     from compliance_checker.suite import CheckSuite
+
     suite = CheckSuite()
     suite.load_all_available_checkers()
     ds = suite.load_dataset(str(path))

@@ -1,7 +1,7 @@
 """The atmosphere driven over time by an FMU through the framework's FMU component.
 
-    weather (fmu: T [K], p, e [hPa]) --> atmosphere.surface_* (T converted K -> degC) --> air_density
-    grid (test component: the cloud grid) --> atmosphere.cloud_grid
+weather (fmu: T [K], p, e [hPa]) --> atmosphere.surface_* (T converted K -> degC) --> air_density
+grid (test component: the cloud grid) --> atmosphere.cloud_grid
 """
 
 import shutil
@@ -11,7 +11,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import DATA, _add_units
 from kegon.framework import api, registry
 from kegon.framework.core import Component, Grid, geometry
@@ -19,6 +18,7 @@ from kegon.framework.core import Component, Grid, geometry
 
 class GridSource(Component):
     """Publishes a small cloud grid."""
+
     kind, impl = "test", "grid-source"
     outputs = (geometry("cloud_grid"),)
 
@@ -37,8 +37,12 @@ def weather_fmu(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("weather")
     shutil.copy(DATA / "weather_fmu.py", out / "weather.py")
     exe = Path(sys.executable).with_name("pythonfmu")
-    subprocess.run([str(exe), "build", "-f", "weather.py", "--handle-state", "--serialize-state", "-d", str(out)],
-                   cwd=out, check=True, capture_output=True)
+    subprocess.run(
+        [str(exe), "build", "-f", "weather.py", "--handle-state", "--serialize-state", "-d", str(out)],
+        cwd=out,
+        check=True,
+        capture_output=True,
+    )
     fmu = out / "Weather.fmu"
     _add_units(fmu, {"surface_temperature": "K", "surface_pressure": "hPa", "surface_vapor_pressure": "hPa"})
     return fmu
@@ -50,22 +54,28 @@ def eq30(t_c, p_hpa, e_hpa):
 
 def test_fmu_drives_the_atmosphere_over_time(weather_fmu, tmp_path):
     data = {
-        "schema_version": 1, "name": "fmu-weather", "time": {"end": 2.0, "window": 0.25},
+        "schema_version": 1,
+        "name": "fmu-weather",
+        "time": {"end": 2.0, "window": 0.25},
         "output": {"netcdf": True, "rerun": False, "record": ["atmosphere"]},
         "components": {
             "weather": {"kind": "driver", "impl": "fmu", "path": str(weather_fmu)},
             "grid": {"kind": "test", "impl": "grid-source"},
-            "atmosphere": {"impl": "vapor-density", "params": {"buoyancy_model": "paper", "lapse_rate": 0.0,
-                                                               "surface_height": 5.0}},
+            "atmosphere": {
+                "impl": "vapor-density",
+                "params": {"buoyancy_model": "paper", "lapse_rate": 0.0, "surface_height": 5.0},
+            },
         },
     }
     setup = api.load(data)
-    assert any("converted: weather.surface_temperature -> atmosphere.surface_temperature (K -> degC)" in n
-               for n in setup.plan.notes)
+    assert any(
+        "converted: weather.surface_temperature -> atmosphere.surface_temperature (K -> degC)" in n
+        for n in setup.plan.notes
+    )
     res = api.run(setup, out=tmp_path / "run", progress=False)
     ds = res.fields("atmosphere")
     t = ds["time"].values
-    rho = ds["air_density"].values[:, 0, 0, 0]   # the lowest cell centre, z = 5 m = surface_height
+    rho = ds["air_density"].values[:, 0, 0, 0]  # the lowest cell centre, z = 5 m = surface_height
     t_c = 15.0 + 10.0 * np.sin(2 * np.pi * t / 4.0)
     e = 10.0 + 0.5 * np.sin(2 * np.pi * t / 4.0)
     expected = eq30(t_c, 1000.0, e)

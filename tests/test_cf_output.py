@@ -4,7 +4,6 @@ import netCDF4
 import numpy as np
 import pytest
 from cf_units import Unit
-
 from conftest import cf_high_priority_failures
 from kegon.framework import api, cfnetcdf
 from kegon.framework.core import Context, SimulationError
@@ -86,7 +85,7 @@ def test_each_frame_of_particles_is_found_by_its_offset(run):
     water = run.particles("stream", "water")
     last = run.snapshot("stream", "water", -1)
     assert len(last["water_id"]) == int(water["particle_count"][-1]) > 0
-    assert np.array_equal(last["water_id"], water["water_id"].values[int(water["particle_offset"][-1]):])
+    assert np.array_equal(last["water_id"], water["water_id"].values[int(water["particle_offset"][-1]) :])
 
 
 def test_an_integer_beyond_int32_stops_the_run_naming_the_port():
@@ -99,7 +98,8 @@ def test_an_integer_beyond_int32_stops_the_run_naming_the_port():
 
 def test_terrain_mesh_and_mask_are_in_the_run_directory(run):
     import trimesh
-    mesh = trimesh.load(run.run_dir / "terrain.ply")   # an independent PLY reader
+
+    mesh = trimesh.load(run.run_dir / "terrain.ply")  # an independent PLY reader
     setup = api.load(run.scenario)
     node = setup.plan.nodes["terrain"]
     terrain = node.cls(node.params, "terrain")
@@ -108,15 +108,18 @@ def test_terrain_mesh_and_mask_are_in_the_run_directory(run):
     vertices, triangles = solid.mesh()
     assert len(mesh.faces) == len(triangles) > 10
     assert np.allclose(mesh.bounds, [vertices.min(axis=0), vertices.max(axis=0)], atol=1e-4)
-    assert np.isclose(mesh.area, sum(np.linalg.norm(np.cross(*(vertices[t[1:]] - vertices[t[0]])), axis=0) / 2
-                                     for t in triangles), rtol=1e-5)
+    assert np.isclose(
+        mesh.area,
+        sum(np.linalg.norm(np.cross(*(vertices[t[1:]] - vertices[t[0]])), axis=0) / 2 for t in triangles),
+        rtol=1e-5,
+    )
     with netCDF4.Dataset(run.run_dir / "fields.nc") as nc:
         grp = nc["terrain"]
         mask = np.asarray(grp["solid_mask"][:])
         assert grp["solid_mask"].flag_meanings == "air solid"
         for d in "xyz":
             assert np.array_equal(grp[d][:], nc["cloud"][d][:])
-        grid = cfnetcdf.grid_of(nc["cloud"])   # the mask is the solid's occupancy of the fields' grid
+        grid = cfnetcdf.grid_of(nc["cloud"])  # the mask is the solid's occupancy of the fields' grid
     assert np.array_equal(mask.astype(bool), solid.occupancy(grid)) and 0 < mask.mean() < 1
 
 

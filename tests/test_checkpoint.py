@@ -11,7 +11,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-
 from conftest import toy_pair
 from kegon.framework import api, cli, registry
 from kegon.framework.core import Component, ScenarioError, SimulationError, readonly, scalar
@@ -24,13 +23,20 @@ def test_a_checkpoint_is_an_npz_without_pickles_and_a_json_manifest(tmp_path):
     assert m["threads"] >= 1
     assert m["scenario_sha256"] == hashlib.sha256((res.run_dir / "scenario.yaml").read_bytes()).hexdigest()
     files = m["files"]
-    assert {"scenario.yaml", "provenance.json", "kegon-run.json", "diagnostics.csv", "fields.nc",
-            m["state"]["file"]} == set(files)
+    assert {
+        "scenario.yaml",
+        "provenance.json",
+        "kegon-run.json",
+        "diagnostics.csv",
+        "fields.nc",
+        m["state"]["file"],
+    } == set(files)
     assert files["fields.nc"]["kind"] == "netcdf" and files["fields.nc"]["variables"]["/left/x"]["n"] == 11
     with np.load(res.run_dir / m["state"]["file"], allow_pickle=False) as z:
         assert all(z[name].dtype != object for name in z.files)
     assert not list(res.run_dir.glob("*.pkl"))
     from kegon.framework import checkpoint
+
     assert checkpoint.verify(res.run_dir, m) == []  # still true after fields.nc was compressed
 
 
@@ -63,6 +69,7 @@ def test_a_pickled_checkpoint_is_refused_and_never_loaded(tmp_path, keep_marker)
     with pytest.raises(ScenarioError, match=r"pickle \(checkpoint.pkl\).*can run code"):
         api.resume(run_dir, progress=False)
     from kegon.framework.bench import bench_scene
+
     with pytest.raises(ScenarioError, match=r"pickle"):
         bench_scene(None, steps=1, warmup=0, start_from=str(run_dir), progress=False)
     assert not marker.exists()
@@ -70,6 +77,7 @@ def test_a_pickled_checkpoint_is_refused_and_never_loaded(tmp_path, keep_marker)
 
 def test_bench_from_a_run_directory_reads_its_checkpoint(tmp_path):
     from kegon.framework.bench import bench_scene
+
     res = api.run(toy_pair(window=0.1, end=1.0, netcdf=True, checkpoint=True), out=tmp_path / "run", progress=False)
     r = bench_scene(None, steps=2, warmup=0, start_from=str(res.run_dir), progress=False)
     assert r["scenario"] == "toy-pair" and r["steps"] == 2
@@ -77,6 +85,7 @@ def test_bench_from_a_run_directory_reads_its_checkpoint(tmp_path):
 
 class Opaque(Component):
     """Keeps its state in an object: not plain data."""
+
     kind, impl = "test", "opaque-state"
     outputs = (scalar("n", "1"),)
 
@@ -98,9 +107,13 @@ registry.register(Opaque)
 
 
 def test_a_state_that_is_not_plain_data_stops_the_run_naming_where(tmp_path):
-    data = {"schema_version": 1, "name": "opaque", "time": {"end": 0.3, "window": 0.1},
-            "output": {"netcdf": False, "rerun": False, "checkpoint": True},
-            "components": {"box": {"kind": "test", "impl": "opaque-state"}}}
+    data = {
+        "schema_version": 1,
+        "name": "opaque",
+        "time": {"end": 0.3, "window": 0.1},
+        "output": {"netcdf": False, "rerun": False, "checkpoint": True},
+        "components": {"box": {"kind": "test", "impl": "opaque-state"}},
+    }
     with pytest.raises(SimulationError, match=r"state.components.box.counter: a .*Counter is not plain data"):
         api.run(data, out=tmp_path / "run", progress=False)
 
@@ -108,6 +121,7 @@ def test_a_state_that_is_not_plain_data_stops_the_run_naming_where(tmp_path):
 def _full_after(monkeypatch, n_ok):
     """From the (n_ok + 1)-th state file on, the disk is full: a part is written, then ENOSPC."""
     from kegon.framework import statedata
+
     real = statedata.save_arrays
     calls = {"n": 0}
 
@@ -127,19 +141,22 @@ def _scenario_file(tmp_path):
     return data
 
 
-def test_a_full_disk_while_checkpointing_is_one_line_and_keeps_the_last_good_checkpoint(tmp_path, monkeypatch,
-                                                                                           capsys):
+def test_a_full_disk_while_checkpointing_is_one_line_and_keeps_the_last_good_checkpoint(tmp_path, monkeypatch, capsys):
     data = _scenario_file(tmp_path)
     run_dir = tmp_path / "run"
     _full_after(monkeypatch, 5)  # checkpoints of windows 0..4 are written, window 5's fails
     rc = cli.main(["run", str(tmp_path / "s.yaml"), "--out", str(run_dir), "--quiet"])
     err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
     assert rc == 1
-    assert err == [f"kegon: simulation failed: cannot write {run_dir / 'checkpoint-00000005.npz'}: No space left on "
-                   f"device (free some space, then continue with --resume); the checkpoint of window 4 is kept"]
+    assert err == [
+        f"kegon: simulation failed: cannot write {run_dir / 'checkpoint-00000005.npz'}: No space left on "
+        f"device (free some space, then continue with --resume); the checkpoint of window 4 is kept"
+    ]
     manifest = json.loads((run_dir / "checkpoint.json").read_text())
-    assert manifest["k"] == 4 and sorted(p.name for p in run_dir.glob("checkpoint*")) == \
-        ["checkpoint-00000004.npz", "checkpoint.json"]
+    assert manifest["k"] == 4 and sorted(p.name for p in run_dir.glob("checkpoint*")) == [
+        "checkpoint-00000004.npz",
+        "checkpoint.json",
+    ]
     assert not list(run_dir.glob("*.tmp"))
     assert json.loads((run_dir / "summary.json").read_text())["status"] == "failed"
     monkeypatch.undo()  # space is free again
@@ -151,6 +168,7 @@ def test_a_full_disk_while_checkpointing_is_one_line_and_keeps_the_last_good_che
 
 def test_a_full_disk_for_the_summary_is_one_line_and_leaves_no_temporary_file(tmp_path, monkeypatch, capsys):
     from kegon.framework import output
+
     _scenario_file(tmp_path)
     real = output.atomic_write
 
@@ -161,6 +179,7 @@ def test_a_full_disk_for_the_summary_is_one_line_and_leaves_no_temporary_file(tm
         def partial(f):
             f.write(b'{"scen')
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
         return real(path, partial)
 
     monkeypatch.setattr(output, "atomic_write", atomic_write)
@@ -168,13 +187,16 @@ def test_a_full_disk_for_the_summary_is_one_line_and_leaves_no_temporary_file(tm
     rc = cli.main(["run", str(tmp_path / "s.yaml"), "--out", str(run_dir), "--quiet"])
     err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
     assert rc == 1
-    assert err == [f"kegon: simulation failed: cannot write {run_dir / 'summary.json'}: No space left on device "
-                   f"(free some space, then continue with --resume); every frame and the checkpoint are written"]
+    assert err == [
+        f"kegon: simulation failed: cannot write {run_dir / 'summary.json'}: No space left on device "
+        f"(free some space, then continue with --resume); every frame and the checkpoint are written"
+    ]
     assert not (run_dir / "summary.json").exists() and not list(run_dir.glob("*.tmp"))
 
 
 def test_atomic_write_keeps_the_old_file_when_writing_fails(tmp_path):
     from kegon.framework.rundir import atomic_write
+
     target = tmp_path / "f.json"
     atomic_write(target, b"old")
 
@@ -190,6 +212,7 @@ def test_atomic_write_keeps_the_old_file_when_writing_fails(tmp_path):
 
 def test_a_netcdf_write_failure_is_one_line_naming_the_file(tmp_path, monkeypatch, capsys):
     from kegon.framework.output import NetCDFWriter
+
     data = _scenario_file(tmp_path)
     real = NetCDFWriter.write
 
@@ -203,8 +226,10 @@ def test_a_netcdf_write_failure_is_one_line_naming_the_file(tmp_path, monkeypatc
     rc = cli.main(["run", str(tmp_path / "s.yaml"), "--out", str(run_dir), "--quiet"])
     err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
     assert rc == 1
-    assert err == [f"kegon: simulation failed: cannot write {run_dir / 'fields.nc'} at window 6: NetCDF: HDF "
-                   f"error; every frame and checkpoint before it is kept"]
+    assert err == [
+        f"kegon: simulation failed: cannot write {run_dir / 'fields.nc'} at window 6: NetCDF: HDF "
+        f"error; every frame and checkpoint before it is kept"
+    ]
     assert json.loads((run_dir / "checkpoint.json").read_text())["k"] == 5
     monkeypatch.undo()
     res = api.resume(run_dir, progress=False)

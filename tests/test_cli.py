@@ -8,15 +8,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-
 from conftest import toy_pair
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
 
 def kegon(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "kegon.framework.cli", *args], capture_output=True, text=True,
-                          cwd=cwd, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "kegon.framework.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=300
+    )
 
 
 def test_help_lists_the_commands():
@@ -81,13 +81,24 @@ def test_schema_is_json_schema():
 
 def test_version():
     from importlib.metadata import version
+
     out = kegon("--version")
     assert out.returncode == 0 and out.stdout.strip() == f"kegon {version('kegon')}"
 
 
-@pytest.mark.parametrize("command", [["--help"], ["run", "--help"], ["sweep", "--help"], ["render", "--help"],
-                                     ["study", "--help"], ["export", "--help"], ["bench", "scene", "--help"],
-                                     ["components", "toy"]])
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["--help"],
+        ["run", "--help"],
+        ["sweep", "--help"],
+        ["render", "--help"],
+        ["study", "--help"],
+        ["export", "--help"],
+        ["bench", "scene", "--help"],
+        ["components", "toy"],
+    ],
+)
 def test_help_is_plain_text(command):
     out = kegon(*command)
     assert out.returncode == 0 and out.stdout.strip()
@@ -95,12 +106,20 @@ def test_help_is_plain_text(command):
 
 
 def test_set_errors_are_blamed_on_set_with_a_suggestion():
-    out = kegon("validate", str(SCENARIOS / "kegon-falls.yaml"), "--set", "components.clod.params.grid=1",
-                "--set", "time.edn=3", "--set", "components.cloud.impl=stable-fluid")
+    out = kegon(
+        "validate",
+        str(SCENARIOS / "kegon-falls.yaml"),
+        "--set",
+        "components.clod.params.grid=1",
+        "--set",
+        "time.edn=3",
+        "--set",
+        "components.cloud.impl=stable-fluid",
+    )
     assert out.returncode == 2, out.stderr
     lines = [l.strip() for l in out.stderr.splitlines()[1:]]
     assert len(lines) == 3, out.stderr
-    assert all(l.startswith("--set") for l in lines), out.stderr       # never a line of the file
+    assert all(l.startswith("--set") for l in lines), out.stderr  # never a line of the file
     assert "no component 'clod'" in lines[0] and "did you mean 'cloud'?" in lines[0]
     assert any("time.edn" in l and "did you mean 'end'?" in l for l in lines)
     assert any("did you mean 'stable-fluids'?" in l for l in lines)
@@ -110,10 +129,17 @@ def test_validate_recognises_a_study_and_checks_every_setting(tmp_path):
     out = kegon("validate", str(SCENARIOS / "study-coupling.yaml"))
     assert out.returncode == 0 and "valid" in out.stdout and "gauss-seidel-10ms" in out.stdout, out.stderr
     (tmp_path / "toy.yaml").write_text(yaml.safe_dump(toy_pair()))
-    study = {"study_version": 1, "name": "s", "base": "toy.yaml", "reference": {"name": "r", "set": []},
-             "settings": [{"name": "good", "set": ["time.window=0.1"]},
-                          {"name": "bad", "set": ["components.left.params.hodl=linear"]}],
-             "compare": {"measures": ["left.x", "left.z"]}}
+    study = {
+        "study_version": 1,
+        "name": "s",
+        "base": "toy.yaml",
+        "reference": {"name": "r", "set": []},
+        "settings": [
+            {"name": "good", "set": ["time.window=0.1"]},
+            {"name": "bad", "set": ["components.left.params.hodl=linear"]},
+        ],
+        "compare": {"measures": ["left.x", "left.z"]},
+    }
     (tmp_path / "study.yaml").write_text(yaml.safe_dump(study))
     out = kegon("validate", str(tmp_path / "study.yaml"))
     assert out.returncode == 2
@@ -129,7 +155,7 @@ def test_components_show_units_only_on_numbers():
     out = kegon("components", "toy")
     rows = {l.split()[1]: l for l in out.stdout.splitlines() if l.strip().startswith("param")}
     assert "[s]" in rows["max_step"] and "[s-1]" in rows["a"]
-    assert "[" not in rows["hold"].split("=")[1].split("one of")[0]   # a choice of names has no unit
+    assert "[" not in rows["hold"].split("=")[1].split("one of")[0]  # a choice of names has no unit
 
 
 def test_unknown_benchmark_lists_the_available_ones():
@@ -138,16 +164,22 @@ def test_unknown_benchmark_lists_the_available_ones():
 
 
 def test_fmu_scenario_runs_end_to_end_from_the_cli(lag_fmu, tmp_path):
-    data = {"schema_version": 1, "name": "fmu-sink", "time": {"end": 1.0, "window": 0.1},
-            "components": {"lag": {"kind": "driver", "impl": "fmu", "path": str(lag_fmu),
-                                   "params": {"parameters": {"k": 2.0}}},
-                           "sink": {"kind": "driver", "impl": "fmu", "path": str(lag_fmu)}},
-            "connections": [{"from": "lag.y", "to": "sink.u"}]}   # two FMU instances in series, K -> K
+    data = {
+        "schema_version": 1,
+        "name": "fmu-sink",
+        "time": {"end": 1.0, "window": 0.1},
+        "components": {
+            "lag": {"kind": "driver", "impl": "fmu", "path": str(lag_fmu), "params": {"parameters": {"k": 2.0}}},
+            "sink": {"kind": "driver", "impl": "fmu", "path": str(lag_fmu)},
+        },
+        "connections": [{"from": "lag.y", "to": "sink.u"}],
+    }  # two FMU instances in series, K -> K
     path = tmp_path / "fmu.yaml"
     path.write_text(yaml.safe_dump(data))
     out = kegon("run", str(path), "--out", str(tmp_path / "run"), "--scheme", "implicit")
     assert out.returncode == 0, out.stderr
     import xarray as xr
+
     y = xr.open_dataset(tmp_path / "run" / "fields.nc", group="lag")["y"].values
     assert y[-1] == pytest.approx(1 - np.exp(-2.0), abs=1e-12)
 

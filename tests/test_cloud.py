@@ -11,14 +11,12 @@ import math
 import numpy as np
 import pydantic
 import pytest
-
 from kegon.components.cloud import StableFluidsCloud
 from kegon.components.cloud import kernels as K
 from kegon.components.cloud.operators import CELL, Advector, MacGrid, Projector, diffuse
 from kegon.components.cloud.pressure import PoissonProblem
 from kegon.framework.core import Context, Grid
 from kegon.framework.testing import check_component
-
 
 # ------------------------------------------------------------------------------------------------
 # stand-in terrain
@@ -36,8 +34,9 @@ def _box_sdf(points, lo, hi):
 class SlabAndBox:
     """A floor slab (z < floor) and a box obstacle standing on it, in the box lo..hi [m]."""
 
-    def __init__(self, lo=(0.0, 0.0, 0.0), hi=(40.0, 20.0, 20.0), floor=3.0,
-                 box=((20.0, 6.0, 0.0), (28.0, 14.0, 10.0))):
+    def __init__(
+        self, lo=(0.0, 0.0, 0.0), hi=(40.0, 20.0, 20.0), floor=3.0, box=((20.0, 6.0, 0.0), (28.0, 14.0, 10.0))
+    ):
         self.lo = np.asarray(lo, float)
         self.hi = np.asarray(hi, float)
         self.floor = floor
@@ -77,8 +76,22 @@ class SlabAndBox:
     def mesh(self):
         lo, hi = self.box
         v = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-        t = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
-                      [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+        t = np.array(
+            [
+                [0, 1, 3],
+                [0, 3, 2],
+                [4, 6, 7],
+                [4, 7, 5],
+                [0, 4, 5],
+                [0, 5, 1],
+                [2, 3, 7],
+                [2, 7, 6],
+                [0, 2, 6],
+                [0, 6, 4],
+                [1, 5, 7],
+                [1, 7, 3],
+            ]
+        )
         return v, t
 
 
@@ -115,8 +128,13 @@ def test_check_component():
         values["spray_count"] = values["spray_count"] * (1 + k)
         return values
 
-    comp, outs = check_component(StableFluidsCloud, {"grid": SHAPE, "advection": "maccormack"},
-                                 inputs=inputs, static_inputs={"solid": SlabAndBox()}, window=0.1)
+    _comp, outs = check_component(
+        StableFluidsCloud,
+        {"grid": SHAPE, "advection": "maccormack"},
+        inputs=inputs,
+        static_inputs={"solid": SlabAndBox()},
+        window=0.1,
+    )
     grid = outs["cloud_grid"]
     assert isinstance(grid, Grid) and grid.shape == SHAPE
     np.testing.assert_allclose(grid.hi, [40.0, 20.0, 20.0])
@@ -208,8 +226,8 @@ def test_no_flow_into_solids_and_no_cloud_inside():
     comp = _make({"advection": "maccormack"})
     values = _spray_inputs()
     occupied = comp.context.inputs["solid"].occupancy(comp.grid)
-    values["spray_count"][occupied] = 7.0          # spray reported inside the rock is ignored
-    values["spray_drag"][..., 0] += 30.0           # blow towards the box obstacle
+    values["spray_count"][occupied] = 7.0  # spray reported inside the rock is ignored
+    values["spray_drag"][..., 0] += 30.0  # blow towards the box obstacle
     for k in range(6):
         comp.set_inputs(values)
         comp.do_step(k * 0.1, 0.1)
@@ -266,8 +284,8 @@ def _rotation_error(n, scheme, revolutions=1.0, cfl=1.5):
     u = np.zeros(mac.open[0].shape)
     v = np.zeros(mac.open[1].shape)
     w = np.zeros(mac.open[2].shape)
-    u[...] = -omega * (xs(0.5, n)[None, :, None] - 0.5)       # u at (i h, (j+.5) h)
-    v[...] = omega * (xs(0.5, n)[:, None, None] - 0.5)        # v at ((i+.5) h, j h)
+    u[...] = -omega * (xs(0.5, n)[None, :, None] - 0.5)  # u at (i h, (j+.5) h)
+    v[...] = omega * (xs(0.5, n)[:, None, None] - 0.5)  # v at ((i+.5) h, j h)
     x, y = np.meshgrid(xs(0.5, n), xs(0.5, n), indexing="ij")
 
     def blob(cx, cy):
@@ -275,7 +293,7 @@ def _rotation_error(n, scheme, revolutions=1.0, cfl=1.5):
         return np.repeat(np.exp(-r2 / (2 * 0.1**2))[:, :, None], 3, axis=2)
 
     q = blob(0.5, 0.75)
-    steps = int(math.ceil(revolutions * omega * 0.5 / (cfl * h) * 1.0))
+    steps = math.ceil(revolutions * omega * 0.5 / (cfl * h))
     dt = revolutions / steps
     adv = Advector(scheme, True, mac.spacing)
     out = np.zeros_like(q)
@@ -314,12 +332,12 @@ def test_advection_rotation_convergence_study():
 def test_cloud_budget_per_window(conserve):
     comp = _make({"cloud_lifetime": 2.0, "conserve_mass": conserve})
     values = _spray_inputs(up=6.0)
-    values["spray_drag"] *= 0.25                 # a gentle push (5 m s-2 forward, 7.5 up)
+    values["spray_drag"] *= 0.25  # a gentle push (5 m s-2 forward, 7.5 up)
     values["buoyancy"][...] = 0.5
     total_out = 0.0
     for k in range(25):
         if k == 15:
-            values["spray_count"][...] = 0.0   # the spray stops: the cloud drifts out and decays
+            values["spray_count"][...] = 0.0  # the spray stops: the cloud drifts out and decays
         comp.set_inputs(values)
         comp.do_step(k * 0.5, 0.5)
         d = comp.diagnostics()
@@ -341,6 +359,7 @@ def test_outflow_matches_the_mass_carried_out(advection, tol):
 
     Without the mass fix, what advection itself creates or destroys is reported apart (measured: 0.01 %
     semi-Lagrangian, 5 % MacCormack, whose limiter is not conservative)."""
+
     class Empty(SlabAndBox):
         def occupancy(self, grid):
             return np.zeros(grid.shape, bool)
@@ -400,8 +419,15 @@ def test_component_diagnostics_and_zero_input():
     comp.set_inputs({})
     comp.do_step(0.0, 0.1)
     d = comp.diagnostics()
-    for key in ("cloud_mass", "max_divergence", "pressure_iterations", "pressure_residual",
-                "cloud_outflow", "cloud_decay", "cloud_source"):
+    for key in (
+        "cloud_mass",
+        "max_divergence",
+        "pressure_iterations",
+        "pressure_residual",
+        "cloud_outflow",
+        "cloud_decay",
+        "cloud_source",
+    ):
         assert key in d
     assert d["cloud_mass"] == 0.0 and d["viscosity_skipped"] == 1.0
     outs = comp.get_outputs()
@@ -412,6 +438,7 @@ def test_component_diagnostics_and_zero_input():
 @pytest.mark.jit_off
 def test_sealed_air_pocket_is_treated_as_solid():
     """A hollow rock encloses air with no pressure reference: it joins the solid, the rest still solves."""
+
     class HollowRock(SlabAndBox):
         def occupancy(self, grid):
             occ = super().occupancy(grid)
@@ -461,7 +488,7 @@ def test_the_push_of_the_water_gives_the_air_exactly_its_momentum():
     g = comp.mac
     rng = np.random.default_rng(2)
     force = np.zeros((*SHAPE, 3))
-    force[3:8, 2:8, 4:8] = rng.normal(0.0, 3.0, (5, 6, 4, 3))      # clear of the slab, box and faces
+    force[3:8, 2:8, 4:8] = rng.normal(0.0, 3.0, (5, 6, 4, 3))  # clear of the slab, box and faces
     rho, dt, vol = 1.2, 0.05, comp.grid.cell_volume
     for name, rate in (("spray_drag", 0.0), ("curtain_drag", 0.0), ("curtain_drag", 50.0)):
         comp.faces = comp.mac.zeros_faces()
@@ -471,7 +498,7 @@ def test_the_push_of_the_water_gives_the_air_exactly_its_momentum():
         want = force.astype(np.float32).astype(float).sum(axis=(0, 1, 2)) * vol * dt / (1.0 + rate * dt / rho)
         np.testing.assert_allclose(air, want, rtol=1e-10, atol=1e-10 * np.abs(want).sum())
         comp.forces.clear()
-    assert g.open[0].min() == 0.0                                    # there are closed faces elsewhere
+    assert g.open[0].min() == 0.0  # there are closed faces elsewhere
 
 
 @pytest.mark.jit_off
@@ -489,8 +516,9 @@ def test_spray_velocity_rate_is_the_same_relaxation_for_any_window():
         comp.set_inputs({"spray_count": count, "spray_velocity": velocity})
         w = comp.faces[2]
         for _ in range(steps):
-            K.blend_spray_velocity(w.size, w, 2, comp.count, comp.spray, -math.expm1(-3.0 * 0.2 / steps),
-                                   comp.mac.open[2], *comp.spray_box)
+            K.blend_spray_velocity(
+                w.size, w, 2, comp.count, comp.spray, -math.expm1(-3.0 * 0.2 / steps), comp.mac.open[2], *comp.spray_box
+            )
         values.append(w[7, 5, 7])
     assert values[0] == pytest.approx(2.0 * (1 - math.exp(-0.6)), rel=1e-12)
     assert values[1] == pytest.approx(values[0], rel=1e-12)

@@ -1,26 +1,30 @@
 """The component contract and its conformance check — which must be able to fail."""
 
 import numpy as np
+import pydantic
 import pytest
-
 from kegon.components.toy import LinearODE, Sink, Source
 from kegon.framework import registry
-from kegon.framework.core import Component, Parameters, ScenarioError, param, readonly, scalar
+from kegon.framework.core import Component, ScenarioError, readonly, scalar
 from kegon.framework.testing import check_component
 from kegon.framework.units import conversion, is_known, parse
 
 
-@pytest.mark.parametrize("cls,params,inputs", [
-    (LinearODE, {"hold": "linear", "max_step": 0.003}, {"u": np.array(0.3)}),
-    (Source, {}, None),
-    (Sink, {"max_step": 0.004}, {"y": np.array(0.5)}),
-])
+@pytest.mark.parametrize(
+    "cls,params,inputs",
+    [
+        (LinearODE, {"hold": "linear", "max_step": 0.003}, {"u": np.array(0.3)}),
+        (Source, {}, None),
+        (Sink, {"max_step": 0.004}, {"y": np.array(0.5)}),
+    ],
+)
 def test_toy_components_conform(cls, params, inputs):
     check_component(cls, params, inputs=inputs)
 
 
 class Forgetful(Component):
     """Keeps a counter it does not put in its state: the check must catch it."""
+
     kind, impl = "test", "forgetful"
     outputs = (scalar("n", "1"),)
 
@@ -76,6 +80,7 @@ class OrderedState(Forgetful):
 
     def get_state(self):
         import collections
+
         return collections.OrderedDict(n=self.n)
 
     def set_state(self, state):
@@ -83,8 +88,11 @@ class OrderedState(Forgetful):
 
 
 def test_check_requires_plain_data_state():
-    with pytest.raises(AssertionError, match=r"Pickled.get_state\(\) is not plain data: state.clock: a "
-                                             r".*Forgetful is not plain data"):
+    with pytest.raises(
+        AssertionError,
+        match=r"Pickled.get_state\(\) is not plain data: state.clock: a "
+        r".*Forgetful is not plain data",
+    ):
         check_component(Pickled)
     with pytest.raises(AssertionError, match=r"not plain data: state: a collections.OrderedDict"):
         check_component(OrderedState)
@@ -92,11 +100,26 @@ def test_check_requires_plain_data_state():
 
 def test_plain_data_survives_the_checkpoint_format_bit_identically():
     from kegon.framework import statedata
+
     rng = np.random.default_rng(5)
-    state = {"a": np.arange(6, dtype=">i4").reshape(2, 3), "f": np.asfortranarray(np.ones((3, 2), np.float32)),
-             "rng": rng.bit_generator.state, "big": 2 ** 200, "neg": -2 ** 70, "x": 0.1, "nan": float("nan"),
-             "z": -0.0, "t": (1, "a", None, True), "b": b"\x00\xff", "s": np.float64(2.5), "i": np.int64(3),
-             "l": [np.zeros(0), {"k": 1}], 5: "int key", "u": np.str_("h\u00e9"), "e": np.empty((0, 3))}
+    state = {
+        "a": np.arange(6, dtype=">i4").reshape(2, 3),
+        "f": np.asfortranarray(np.ones((3, 2), np.float32)),
+        "rng": rng.bit_generator.state,
+        "big": 2**200,
+        "neg": -(2**70),
+        "x": 0.1,
+        "nan": float("nan"),
+        "z": -0.0,
+        "t": (1, "a", None, True),
+        "b": b"\x00\xff",
+        "s": np.float64(2.5),
+        "i": np.int64(3),
+        "l": [np.zeros(0), {"k": 1}],
+        5: "int key",
+        "u": np.str_("h\u00e9"),
+        "e": np.empty((0, 3)),
+    }
     back = statedata.roundtrip(state)
     assert statedata.difference(state, back) is None
     assert back["f"].flags.f_contiguous and back["a"].dtype == np.dtype(">i4") and type(back["t"]) is tuple
@@ -123,7 +146,7 @@ def test_check_catches_writable_outputs():
 
 def test_parameters_are_frozen_and_reject_unknown_keys():
     p = LinearODE.Parameters(a=-2.0)
-    with pytest.raises(Exception):
+    with pytest.raises(pydantic.ValidationError):
         p.a = 1.0
     with pytest.raises(Exception, match="extra"):
         LinearODE.Parameters(colour="red")
@@ -152,4 +175,4 @@ def test_units_come_from_udunits_not_a_table():
     assert conversion("g cm-3", "kg m-3") == pytest.approx((1000.0, 0.0))
     assert parse("W m-2").is_convertible(parse("kg s-3"))
     assert not is_known("furlongs per bogus") and conversion("bogus", "m") is None
-    assert conversion("seconds since 1970-01-01", "s") is None   # reference times never convert on an edge
+    assert conversion("seconds since 1970-01-01", "s") is None  # reference times never convert on an edge

@@ -1,12 +1,11 @@
 """Coupling schemes on two linear ODEs split across two components (exact answer: a matrix exponential).
 
-    left  --x-->  right      dx/dt = -x + 0.5 y
-    left <--y--   right      dy/dt = -x - 0.5 y     (order [left, right]: the y edge is lagged)
+left  --x-->  right      dx/dt = -x + 0.5 y
+left <--y--   right      dy/dt = -x - 0.5 y     (order [left, right]: the y edge is lagged)
 """
 
 import numpy as np
 import pytest
-
 from conftest import toy_pair
 from kegon.framework import api
 from kegon.framework.scheduler import Simulation

@@ -11,12 +11,11 @@ import xml.etree.ElementTree as ET
 import netCDF4
 import numpy as np
 import pytest
-from vtkmodules.util.numpy_support import vtk_to_numpy
-
 from conftest import cf_high_priority_failures, source_sink
 from kegon.framework import api
 from kegon.framework.core import ScenarioError
 from kegon.framework.export import export, select_frames
+from vtkmodules.util.numpy_support import vtk_to_numpy
 
 TIMES = [0.0, 0.04, 0.08, 0.12]
 
@@ -48,6 +47,7 @@ def _arrays(data) -> dict:
 
 def test_vti_frames_hold_every_grid_field_and_the_terrain_mask_on_the_cell_centres(exported):
     from vtkmodules.vtkIOXML import vtkXMLImageDataReader
+
     run, out, _ = exported
     x, y, z = (_nc(run, "fields.nc", f"cloud/{d}") for d in "xyz")
     density = _nc(run, "fields.nc", "cloud/cloud_density")
@@ -58,8 +58,13 @@ def test_vti_frames_hold_every_grid_field_and_the_terrain_mask_on_the_cell_centr
         assert np.allclose(img.GetOrigin(), [x[0], y[0], z[0]])
         assert np.allclose(img.GetSpacing(), [x[1] - x[0], y[1] - y[0], z[1] - z[0]])
         arrays = _arrays(img)
-        assert {"cloud.cloud_density", "cloud.air_velocity", "atmosphere.air_density", "spray.spray_count",
-                "terrain.solid_mask"} <= set(arrays)
+        assert {
+            "cloud.cloud_density",
+            "cloud.air_velocity",
+            "atmosphere.air_density",
+            "spray.spray_count",
+            "terrain.solid_mask",
+        } <= set(arrays)
         # VTK's point order is x fastest: (nz, ny, nx) in C order
         shape = (len(z), len(y), len(x))
         assert np.array_equal(arrays["cloud.cloud_density"].reshape(shape).transpose(2, 1, 0), density[i])
@@ -70,6 +75,7 @@ def test_vti_frames_hold_every_grid_field_and_the_terrain_mask_on_the_cell_centr
 
 def test_vtp_frames_hold_each_particle_set_and_the_terrain(exported):
     from vtkmodules.vtkIOXML import vtkXMLPolyDataReader
+
     run, out, _ = exported
     counts = _nc(run, "particles.nc", "stream/water/particle_count")
     offsets = _nc(run, "particles.nc", "stream/water/particle_offset")
@@ -89,26 +95,30 @@ def test_vtp_frames_hold_each_particle_set_and_the_terrain(exported):
         assert (out / "vtk" / f"{name}_0003.vtp").exists()
     terrain = _read(vtkXMLPolyDataReader, out / "vtk" / "terrain.vtp")
     import trimesh
+
     assert terrain.GetNumberOfPolys() == len(trimesh.load(run.run_dir / "terrain.ply").faces) > 10
 
 
 def test_pvd_series_give_paraview_the_time_steps(exported):
     import pyvista as pv
+
     run, out, _ = exported
     reader = pv.get_reader(str(out / "vtk" / "fields.pvd"))
     assert np.allclose(reader.time_values, TIMES)
     reader.set_active_time_point(2)
     block = reader.read()[0]
     assert "cloud.cloud_density" in block.point_data
-    assert np.array_equal(np.asarray(block.point_data["cloud.cloud_density"]),
-                          _nc(run, "fields.nc", "cloud/cloud_density")[2].ravel(order="F"))
-    whole = pv.get_reader(str(out / "vtk" / "run.pvd"))   # everything in one go
+    assert np.array_equal(
+        np.asarray(block.point_data["cloud.cloud_density"]),
+        _nc(run, "fields.nc", "cloud/cloud_density")[2].ravel(order="F"),
+    )
+    whole = pv.get_reader(str(out / "vtk" / "run.pvd"))  # everything in one go
     assert np.allclose(whole.time_values, TIMES)
     whole.set_active_time_point(3)
     parts = whole.read()
     with netCDF4.Dataset(run.run_dir / "particles.nc") as nc:
         sets = sum(len(group.groups) for group in nc.groups.values())
-    assert sets == 4 and len(parts) == 1 + sets + 1   # fields, the particle sets, terrain
+    assert sets == 4 and len(parts) == 1 + sets + 1  # fields, the particle sets, terrain
     assert {type(p).__name__ for p in parts} == {"ImageData", "PolyData"}
     files = {d.get("file") for d in ET.parse(out / "vtk" / "run.pvd").getroot().iter("DataSet")}
     assert all((out / "vtk" / f).exists() for f in files)
@@ -117,6 +127,7 @@ def test_pvd_series_give_paraview_the_time_steps(exported):
 def test_ply_frames_load_with_plyfile_and_trimesh(exported):
     import trimesh
     from plyfile import PlyData
+
     run, out, _ = exported
     counts = _nc(run, "particles.nc", "stream/water/particle_count")
     offsets = _nc(run, "particles.nc", "stream/water/particle_offset")
@@ -135,6 +146,7 @@ def test_ply_frames_load_with_plyfile_and_trimesh(exported):
 
 def test_terrain_obj_loads_with_trimesh(exported):
     import trimesh
+
     run, out, _ = exported
     obj = trimesh.load(out / "obj" / "terrain.obj", process=False)
     ply = trimesh.load(run.run_dir / "terrain.ply", process=False)
@@ -144,6 +156,7 @@ def test_terrain_obj_loads_with_trimesh(exported):
 def test_flat_netcdf_opens_in_vtk_cf_reader_with_its_arrays_and_passes_the_cf_checker(exported):
     from vtkmodules.vtkCommonExecutionModel import vtkStreamingDemandDrivenPipeline
     from vtkmodules.vtkIONetCDF import vtkNetCDFCFReader
+
     run, out, files = exported
     reader = vtkNetCDFCFReader()
     reader.SetFileName(str(out / "netcdf-flat" / "fields-cloud.nc"))
@@ -154,7 +167,7 @@ def test_flat_netcdf_opens_in_vtk_cf_reader_with_its_arrays_and_passes_the_cf_ch
     assert np.allclose(steps, TIMES)
     reader.UpdateTimeStep(steps[2])
     img = reader.GetOutput()
-    assert type(img).__name__ == "vtkImageData"   # a Cartesian box, not wrapped onto a sphere
+    assert type(img).__name__ == "vtkImageData"  # a Cartesian box, not wrapped onto a sphere
     x, y, z = (_nc(run, "fields.nc", f"cloud/{d}") for d in "xyz")
     assert np.allclose(img.GetBounds(), [x[0], x[-1], y[0], y[-1], z[0], z[-1]])
     arrays = _arrays(img)
@@ -176,15 +189,27 @@ def test_frames_are_selected_by_index_range_or_last(tiny_run, tmp_path):
     files = export(tiny_run.run_dir, "vtk", frames="last", out=tmp_path)["vtk"]
     assert {p.name for p in files if p.suffix == ".vti"} == {"fields_0003.vti"}
     import pyvista as pv
+
     assert np.allclose(pv.get_reader(str(tmp_path / "vtk" / "run.pvd")).time_values, [0.12])
 
 
 def _vdb_python():
     """An interpreter with OpenVDB's bindings: this one, or the system's (Debian's python3-openvdb)."""
     for python in (sys.executable, "/usr/bin/python3", shutil.which("python3")):
-        if python and os.path.exists(python) and subprocess.run(
-                [python, "-c", "import importlib.util as u, sys; sys.exit(not (u.find_spec('openvdb') or "
-                 "u.find_spec('pyopenvdb')))"], capture_output=True).returncode == 0:
+        if (
+            python
+            and os.path.exists(python)
+            and subprocess.run(
+                [
+                    python,
+                    "-c",
+                    "import importlib.util as u, sys; sys.exit(not (u.find_spec('openvdb') or "
+                    "u.find_spec('pyopenvdb')))",
+                ],
+                capture_output=True,
+            ).returncode
+            == 0
+        ):
             return python
     return None
 
@@ -226,6 +251,7 @@ def test_vdb_density_reads_back_with_openvdb(tiny_run, tmp_path):
 
 def test_vdb_without_bindings_says_what_to_do(tiny_run, tmp_path, monkeypatch):
     from kegon.framework import vdb_writer
+
     try:
         vdb_writer.bindings()
         pytest.skip("this Python has OpenVDB bindings")

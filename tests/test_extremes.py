@@ -9,10 +9,9 @@ import math
 
 import numpy as np
 import pytest
-
 from conftest import tiny_falls
 from kegon.framework import api
-from kegon.framework.core import Context, Grid, ScenarioError
+from kegon.framework.core import Context, ScenarioError
 from kegon.framework.scheduler import Simulation
 
 NOMINAL_WINDOW = 0.04
@@ -80,10 +79,18 @@ def test_every_droplet_one_micron_or_five_millimetres(diameter, factor):
     at the nominal window and 10 times it: bounded, and the air no faster than the water."""
     window = NOMINAL_WINDOW * factor
     data = tiny_falls(end=max(0.4, 4 * window), window=window)
-    data["components"]["spray"]["params"].update({
-        "diameter_distribution": "fixed", "diameter": diameter, "splash_diameter_mean": diameter,
-        "splash_diameter_shape": 100.0, "mist_diameter": diameter, "mist_diameter_sigma": 0.0,
-        "diameter_min": 1e-6, "diameter_max": 5e-3})
+    data["components"]["spray"]["params"].update(
+        {
+            "diameter_distribution": "fixed",
+            "diameter": diameter,
+            "splash_diameter_mean": diameter,
+            "splash_diameter_shape": 100.0,
+            "mist_diameter": diameter,
+            "mist_diameter_sigma": 0.0,
+            "diameter_min": 1e-6,
+            "diameter_max": 5e-3,
+        }
+    )
     sim = run(data)
     bounded(sim)
     drops = sim.published["spray"]["droplet_diameter"]
@@ -107,12 +114,15 @@ def test_impossible_rocks_are_refused_naming_the_parameter(rock, limit):
     assert "components.terrain.params" in text and limit in text
 
 
-@pytest.mark.parametrize("params", [
-    {"surface_temperature": -40.0, "surface_vapor_pressure": 0.0},
-    {"surface_temperature": 50.0, "surface_vapor_pressure": 0.0},
-    {"surface_temperature": -40.0, "surface_relative_humidity": 1.0, "surface_vapor_pressure": None},
-    {"surface_temperature": 50.0, "surface_relative_humidity": 1.0, "surface_vapor_pressure": None},
-])
+@pytest.mark.parametrize(
+    "params",
+    [
+        {"surface_temperature": -40.0, "surface_vapor_pressure": 0.0},
+        {"surface_temperature": 50.0, "surface_vapor_pressure": 0.0},
+        {"surface_temperature": -40.0, "surface_relative_humidity": 1.0, "surface_vapor_pressure": None},
+        {"surface_temperature": 50.0, "surface_relative_humidity": 1.0, "surface_vapor_pressure": None},
+    ],
+)
 @pytest.mark.parametrize("model", ["paper", "balanced"])
 def test_atmosphere_extremes(params, model):
     data = tiny_falls()
@@ -142,6 +152,7 @@ def _spray_cloud(positions, velocities, jitter=1.0):
     from kegon.components.cloud import StableFluidsCloud
     from kegon.components.spray import DragParticleSpray
     from kegon.components.terrain import BasinRockTerrain
+
     rng = np.random.default_rng(0)
     solid = BasinRockTerrain(BasinRockTerrain.Parameters(), "terrain")
     solid.setup(Context("terrain", rng, 0.04))
@@ -152,8 +163,14 @@ def _spray_cloud(positions, velocities, jitter=1.0):
     spray = DragParticleSpray(DragParticleSpray.Parameters(droplets_per_particle=2, jitter=jitter), "spray")
     spray.setup(Context("spray", rng, 0.04, inputs={"cloud_grid": grid, "solid": solid}))
     n = len(positions)
-    spray.set_inputs({"isolated_id": np.arange(n, dtype=np.int64), "isolated_position": positions,
-                      "isolated_velocity": velocities, "isolated_mass": np.full(n, 100.0)})
+    spray.set_inputs(
+        {
+            "isolated_id": np.arange(n, dtype=np.int64),
+            "isolated_position": positions,
+            "isolated_velocity": velocities,
+            "isolated_mass": np.full(n, 100.0),
+        }
+    )
     spray.do_step(0.0, 0.04)
     out = spray.get_outputs()
     cloud.set_inputs({name: out[name] for name in ("spray_count", "spray_velocity", "spray_drag")})
@@ -163,20 +180,20 @@ def _spray_cloud(positions, velocities, jitter=1.0):
 
 def test_all_spray_in_one_voxel():
     n = 5000
-    pos = np.tile([[67.5, 86.0, 68.0]], (n, 1))     # near the top of a 15 x 13.3 x 14.3 m voxel
-    vel = np.tile([[0.0, 0.0, -40.0]], (n, 1))      # 1.6 m down in the 40 ms window: the same voxel
-    spray, cloud, out, cl, _, _ = _spray_cloud(pos, vel, jitter=0.0)
+    pos = np.tile([[67.5, 86.0, 68.0]], (n, 1))  # near the top of a 15 x 13.3 x 14.3 m voxel
+    vel = np.tile([[0.0, 0.0, -40.0]], (n, 1))  # 1.6 m down in the 40 ms window: the same voxel
+    _spray, _cloud, out, cl, _, _ = _spray_cloud(pos, vel, jitter=0.0)
     assert np.count_nonzero(out["spray_count"]) == 1 and out["droplet_water"].sum() > 0
     # 5 t of water (1 % of 5,000 parcels of 100 kg) in 2,860 m3 of air (3.4 t): the air follows the drops
     assert np.isfinite(cl["air_velocity"]).all() and np.isfinite(cl["cloud_density"]).all()
-    assert np.abs(cl["air_velocity"]).max() <= 40.0 * (1 + 1e-6)   # no faster than the spray
+    assert np.abs(cl["air_velocity"]).max() <= 40.0 * (1 + 1e-6)  # no faster than the spray
 
 
 def test_spray_source_inside_solid():
-    pos = np.array([[150.0, 80.0, 20.0], [10.0, 80.0, 50.0]])   # inside the rock, inside the wall
+    pos = np.array([[150.0, 80.0, 20.0], [10.0, 80.0, 50.0]])  # inside the rock, inside the wall
     vel = np.zeros((2, 3))
-    spray, cloud, out, cl, solid, grid = _spray_cloud(pos, vel)
-    assert out["droplet_position"].shape[0] == 0            # every droplet removed as a terrain hit
+    spray, _cloud, out, cl, solid, grid = _spray_cloud(pos, vel)
+    assert out["droplet_position"].shape[0] == 0  # every droplet removed as a terrain hit
     assert spray.diagnostics()["removed_terrain"] == 4
     mask = solid.occupancy(grid)
     assert (np.asarray(cl["cloud_density"])[mask] == 0).all()

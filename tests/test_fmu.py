@@ -3,7 +3,6 @@
 import fmpy
 import numpy as np
 import pytest
-
 from kegon.framework import api
 from kegon.framework.core import ScenarioError, SimulationError
 from kegon.framework.fmu import FMUComponent, fmi_units
@@ -11,9 +10,13 @@ from kegon.framework.testing import check_component
 
 
 def fmu_scenario(path, end=1.0, window=0.1, **params):
-    return {"schema_version": 1, "name": "fmu", "time": {"end": end, "window": window},
-            "output": {"netcdf": True, "rerun": False, "checkpoint": True},
-            "components": {"lag": {"kind": "driver", "impl": "fmu", "path": str(path), "params": params}}}
+    return {
+        "schema_version": 1,
+        "name": "fmu",
+        "time": {"end": end, "window": window},
+        "output": {"netcdf": True, "rerun": False, "checkpoint": True},
+        "components": {"lag": {"kind": "driver", "impl": "fmu", "path": str(path), "params": params}},
+    }
 
 
 def test_ports_and_units_come_from_the_model_description(lag_fmu):
@@ -73,17 +76,19 @@ def test_fmu_without_state_support_refuses_rollback_clearly(tmp_path):
     from pathlib import Path
 
     from conftest import DATA
+
     shutil.copy(DATA / "lag_fmu.py", tmp_path / "lag.py")
     exe = Path(sys.executable).with_name("pythonfmu")
-    subprocess.run([str(exe), "build", "-f", "lag.py", "-d", str(tmp_path)], cwd=tmp_path, check=True,
-                   capture_output=True)
+    subprocess.run(
+        [str(exe), "build", "-f", "lag.py", "-d", str(tmp_path)], cwd=tmp_path, check=True, capture_output=True
+    )
     data = fmu_scenario(tmp_path / "Lag.fmu")
     data["coupling"] = {"scheme": "implicit"}
     data["output"]["checkpoint"] = False
     with pytest.raises(SimulationError, match="cannot save its state.*use gauss-seidel or jacobi"):
         api.run(data, out=tmp_path / "run", progress=False)
     data["coupling"] = {"scheme": "gauss-seidel"}
-    data["output"]["checkpoint"] = True   # checkpoints are skipped with a warning, the run completes
+    data["output"]["checkpoint"] = True  # checkpoints are skipped with a warning, the run completes
     res = api.run(data, out=tmp_path / "run2", progress=False)
     assert res.summary["status"] == "completed"
 
@@ -97,11 +102,16 @@ def lag_fmu3(tmp_path_factory):
     from pathlib import Path
 
     from conftest import DATA
+
     out = tmp_path_factory.mktemp("fmu3")
     shutil.copy(DATA / "lag_fmu3.py", out / "lag3.py")
     exe = Path(sys.executable).with_name("pythonfmu3")
-    subprocess.run([str(exe), "build", "-f", "lag3.py", "--handle-state", "--serialize-state", "-d", str(out)],
-                   cwd=out, check=True, capture_output=True)
+    subprocess.run(
+        [str(exe), "build", "-f", "lag3.py", "--handle-state", "--serialize-state", "-d", str(out)],
+        cwd=out,
+        check=True,
+        capture_output=True,
+    )
     return out / "Lag3.fmu"
 
 

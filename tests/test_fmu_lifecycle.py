@@ -13,7 +13,6 @@ import netCDF4
 import numpy as np
 import pytest
 import yaml
-
 from conftest import build_fmu, rewrite_fmu
 from kegon.framework import api
 from kegon.framework.core import ScenarioError, SimulationError
@@ -33,6 +32,7 @@ def stair_fmu(tmp_path_factory):
 def temp_dir(tmp_path, monkeypatch):
     """The folder where FMUs are extracted during the test (tempfile's, in this process)."""
     import tempfile
+
     folder = tmp_path / "tmp"
     folder.mkdir()
     monkeypatch.setattr(tempfile, "tempdir", str(folder))
@@ -42,13 +42,26 @@ def temp_dir(tmp_path, monkeypatch):
 def _scenario(components, end=1.0, window=0.1, connections=(), **output):
     out = {"netcdf": True, "rerun": False, "checkpoint": True}
     out.update(output)
-    return {"schema_version": 1, "name": "fmus", "time": {"end": end, "window": window}, "output": out,
-            "coupling": {"order": list(components)}, "components": components, "connections": list(connections)}
+    return {
+        "schema_version": 1,
+        "name": "fmus",
+        "time": {"end": end, "window": window},
+        "output": out,
+        "coupling": {"order": list(components)},
+        "components": components,
+        "connections": list(connections),
+    }
 
 
 def _cli(*args, cwd=None, env=None):
-    return subprocess.run([sys.executable, "-m", "kegon.framework.cli", *args], capture_output=True, text=True,
-                          cwd=cwd, env=env, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "kegon.framework.cli", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        env=env,
+        timeout=120,
+    )
 
 
 def _env_with_tmp(folder):
@@ -56,9 +69,14 @@ def _env_with_tmp(folder):
 
 
 def test_integer_and_boolean_variables_are_ports_and_strings_are_named_as_left_out(counter_fmu, tmp_path, temp_dir):
-    data = _scenario({"a": {"kind": "counter", "impl": "fmu", "path": str(counter_fmu)},
-                      "b": {"kind": "counter", "impl": "fmu", "path": str(counter_fmu)}},
-                     end=0.5, connections=[{"from": "a.count", "to": "b.step"}])
+    data = _scenario(
+        {
+            "a": {"kind": "counter", "impl": "fmu", "path": str(counter_fmu)},
+            "b": {"kind": "counter", "impl": "fmu", "path": str(counter_fmu)},
+        },
+        end=0.5,
+        connections=[{"from": "a.count", "to": "b.step"}],
+    )
     setup = api.load(data)
     outs = {p.name: p.dtype for p in setup.plan.nodes["a"].outputs}
     assert outs == {"count": "int32", "odd": "int8", "level": "float64"}
@@ -74,8 +92,17 @@ def test_integer_and_boolean_variables_are_ports_and_strings_are_named_as_left_o
 
 
 def test_an_fmu_ending_the_simulation_itself_ends_the_run_cleanly_with_a_note(stair_fmu, tmp_path):
-    data = _scenario({"stair": {"kind": "driver", "impl": "fmu", "path": str(stair_fmu),
-                                "params": {"parameters": {"stop_at": 1.0}}}}, end=2.0)
+    data = _scenario(
+        {
+            "stair": {
+                "kind": "driver",
+                "impl": "fmu",
+                "path": str(stair_fmu),
+                "params": {"parameters": {"stop_at": 1.0}},
+            }
+        },
+        end=2.0,
+    )
     (tmp_path / "stair.yaml").write_text(yaml.safe_dump(data))
     (tmp_path / "tmp").mkdir()
     out = _cli("run", "stair.yaml", "--out", "run", cwd=tmp_path, env=_env_with_tmp(tmp_path / "tmp"))
@@ -95,6 +122,7 @@ def test_an_fmu_ending_the_simulation_itself_ends_the_run_cleanly_with_a_note(st
 def test_an_fmu_whose_library_cannot_be_loaded_fails_cleanly_with_a_relative_out(lag_fmu, tmp_path):
     def garble(items):
         items["binaries/linux64/Lag.so"] = b"not a shared library"
+
     broken = rewrite_fmu(lag_fmu, tmp_path / "Broken.fmu", garble)
     data = _scenario({"lag": {"kind": "driver", "impl": "fmu", "path": str(broken)}})
     (tmp_path / "broken.yaml").write_text(yaml.safe_dump(data))
@@ -111,7 +139,10 @@ def test_an_fmu_whose_library_cannot_be_loaded_fails_cleanly_with_a_relative_out
 def test_a_model_identifier_leading_out_of_the_fmu_is_refused_by_validate(lag_fmu, tmp_path):
     def escape(items):
         xml = items["modelDescription.xml"].decode()
-        items["modelDescription.xml"] = xml.replace('modelIdentifier="Lag"', 'modelIdentifier="../../../../tmp/evil"').encode()
+        items["modelDescription.xml"] = xml.replace(
+            'modelIdentifier="Lag"', 'modelIdentifier="../../../../tmp/evil"'
+        ).encode()
+
     evil = rewrite_fmu(lag_fmu, tmp_path / "Evil.fmu", escape)
     data = _scenario({"lag": {"kind": "driver", "impl": "fmu", "path": str(evil)}})
     with pytest.raises(ScenarioError, match=r"modelIdentifier '\.\./\.\./\.\./\.\./tmp/evil' is not a plain file name"):
@@ -123,23 +154,34 @@ def test_a_model_identifier_leading_out_of_the_fmu_is_refused_by_validate(lag_fm
 
 
 def test_a_failed_fmu_run_leaves_no_extraction_directory(lag_fmu, tmp_path, temp_dir):
-    data = _scenario({"lag": {"kind": "driver", "impl": "fmu", "path": str(lag_fmu),
-                              "params": {"parameters": {"fail_at": 0.5}}}})
+    data = _scenario(
+        {"lag": {"kind": "driver", "impl": "fmu", "path": str(lag_fmu), "params": {"parameters": {"fail_at": 0.5}}}}
+    )
     with pytest.raises(SimulationError, match="failed in doStep"):
         api.run(data, out=tmp_path / "run", progress=False)
     assert list(temp_dir.iterdir()) == []
 
 
 def test_an_interrupted_fmu_run_leaves_no_extraction_directory(lag_fmu, tmp_path):
-    data = _scenario({"lag": {"kind": "driver", "impl": "fmu", "path": str(lag_fmu)},
-                      "src": {"kind": "toy", "impl": "source"},
-                      "slow": {"kind": "toy", "impl": "linear-ode", "params": {"delay": 0.05}}},
-                     end=10.0, connections=[{"from": "src.y", "to": "slow.u"}])
+    data = _scenario(
+        {
+            "lag": {"kind": "driver", "impl": "fmu", "path": str(lag_fmu)},
+            "src": {"kind": "toy", "impl": "source"},
+            "slow": {"kind": "toy", "impl": "linear-ode", "params": {"delay": 0.05}},
+        },
+        end=10.0,
+        connections=[{"from": "src.y", "to": "slow.u"}],
+    )
     (tmp_path / "s.yaml").write_text(yaml.safe_dump(data))
     (tmp_path / "tmp").mkdir()
-    proc = subprocess.Popen([sys.executable, "-m", "kegon.framework.cli", "run", "s.yaml", "--out", "run", "--quiet"],
-                            cwd=tmp_path, env=_env_with_tmp(tmp_path / "tmp"), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "kegon.framework.cli", "run", "s.yaml", "--out", "run", "--quiet"],
+        cwd=tmp_path,
+        env=_env_with_tmp(tmp_path / "tmp"),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.time() + 60
     while time.time() < deadline and not (tmp_path / "run" / "diagnostics.csv").exists():
         time.sleep(0.05)

@@ -1,17 +1,16 @@
 """The graph check before any compute: connections, kinds, units, loops, what is built."""
 
+import numpy as np
 import pytest
-
 from conftest import source_sink, toy_pair
 from kegon.framework import api, registry
 from kegon.framework.core import Component, Parameters, ScenarioError, param, readonly, scalar
 from kegon.framework.scheduler import Simulation
 
-import numpy as np
-
 
 class Barometer(Component):
     """Publishes a pressure in hPa."""
+
     kind, impl = "test", "barometer"
 
     class Parameters(Parameters):
@@ -28,6 +27,7 @@ class Barometer(Component):
 
 class PascalGauge(Component):
     """Reads a pressure in Pa."""
+
     kind, impl = "test", "pascal-gauge"
     inputs = (scalar("pressure", "Pa"),)
     outputs = (scalar("reading", "Pa"),)
@@ -45,6 +45,7 @@ class PascalGauge(Component):
 
 class Clock(Component):
     """Reads a time in seconds: a pressure cannot be converted to it."""
+
     kind, impl = "test", "clock"
     inputs = (scalar("pressure", "s"),)
 
@@ -57,10 +58,13 @@ for cls in (Barometer, PascalGauge, Clock):
 
 
 def gauge_scenario(consumer="pascal-gauge"):
-    return {"schema_version": 1, "name": "gauge", "time": {"end": 0.2, "window": 0.1},
-            "output": {"netcdf": False, "rerun": False, "checkpoint": False},
-            "components": {"baro": {"kind": "test", "impl": "barometer"},
-                           "gauge": {"kind": "test", "impl": consumer}}}
+    return {
+        "schema_version": 1,
+        "name": "gauge",
+        "time": {"end": 0.2, "window": 0.1},
+        "output": {"netcdf": False, "rerun": False, "checkpoint": False},
+        "components": {"baro": {"kind": "test", "impl": "barometer"}, "gauge": {"kind": "test", "impl": consumer}},
+    }
 
 
 def test_units_are_converted_where_a_conversion_exists():

@@ -9,10 +9,9 @@ import time
 
 import pytest
 import yaml
+from conftest import toy_pair
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
-
-from conftest import toy_pair
 from kegon.framework import api
 from kegon.framework.core import ScenarioError
 
@@ -36,19 +35,33 @@ def _edited(**changes):
     return data
 
 
-@pytest.mark.parametrize("change,where", [
-    ({"components__left__impl": ["linear-ode"]}, "components.left.impl"),
-    ({"components__left__impl": {"a": 1}}, "components.left.impl"),
-    ({"components__left__kind": ["toy"]}, "components.left.kind"),
-    ({"components__left__kind": {"toy": 1}}, "components.left.kind"),
-    ({"components__left__params": 3}, "components.left.params"),
-    ({"components__left__params": [1, 2]}, "components.left.params"),
-    ({"time__end": float("inf")}, "time.end"),
-    ({"time__end": float("nan")}, "time.end"),
-    ({"time__window": 1e-300}, "time: Value error, the run is 2e+300 windows"),
-    ({"components__left__params": {"max_step": 1e-300}}, "components.left.params.max_step"),
-], ids=["impl-list", "impl-map", "kind-list", "kind-map", "params-scalar", "params-list", "end-inf", "end-nan",
-        "tiny-window", "tiny-max-step"])
+@pytest.mark.parametrize(
+    "change,where",
+    [
+        ({"components__left__impl": ["linear-ode"]}, "components.left.impl"),
+        ({"components__left__impl": {"a": 1}}, "components.left.impl"),
+        ({"components__left__kind": ["toy"]}, "components.left.kind"),
+        ({"components__left__kind": {"toy": 1}}, "components.left.kind"),
+        ({"components__left__params": 3}, "components.left.params"),
+        ({"components__left__params": [1, 2]}, "components.left.params"),
+        ({"time__end": float("inf")}, "time.end"),
+        ({"time__end": float("nan")}, "time.end"),
+        ({"time__window": 1e-300}, "time: Value error, the run is 2e+300 windows"),
+        ({"components__left__params": {"max_step": 1e-300}}, "components.left.params.max_step"),
+    ],
+    ids=[
+        "impl-list",
+        "impl-map",
+        "kind-list",
+        "kind-map",
+        "params-scalar",
+        "params-list",
+        "end-inf",
+        "end-nan",
+        "tiny-window",
+        "tiny-max-step",
+    ],
+)
 def test_bad_values_are_scenario_errors_with_their_key_path(change, where):
     assert where.replace("Value error, ", "") in _problems(_edited(**change))
 
@@ -113,12 +126,15 @@ def test_extends_must_name_a_file(tmp_path, value):
     assert "extends: give the file name" in _problems(tmp_path / "child.yaml")
 
 
-@pytest.mark.parametrize("override,message", [
-    ("time.end=!!python/name:os.system", "the tag !!python/name:os.system is not allowed"),
-    ("seed=!!int zz", "'zz' is not a valid !!int"),
-    ("coupling.order.0.x.y=1", "the path does not exist"),
-    ("time.end=.inf", "time.end: Input should be a finite number"),
-])
+@pytest.mark.parametrize(
+    "override,message",
+    [
+        ("time.end=!!python/name:os.system", "the tag !!python/name:os.system is not allowed"),
+        ("seed=!!int zz", "'zz' is not a valid !!int"),
+        ("coupling.order.0.x.y=1", "the path does not exist"),
+        ("time.end=.inf", "time.end: Input should be a finite number"),
+    ],
+)
 def test_bad_overrides_are_scenario_errors(override, message):
     assert message in _problems(toy_pair(), [override])
 
@@ -126,8 +142,12 @@ def test_bad_overrides_are_scenario_errors(override, message):
 @pytest.mark.parametrize("text,kind", [("42\n", "int"), ("- a\n", "list"), ("just text\n", "str")])
 def test_a_scenario_that_is_not_a_mapping_from_the_cli(tmp_path, text, kind):
     (tmp_path / "s.yaml").write_text(text)
-    out = subprocess.run([sys.executable, "-m", "kegon.framework.cli", "validate", str(tmp_path / "s.yaml")],
-                         capture_output=True, text=True, timeout=60)
+    out = subprocess.run(
+        [sys.executable, "-m", "kegon.framework.cli", "validate", str(tmp_path / "s.yaml")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert out.returncode == 2 and "Traceback" not in out.stderr
     assert f"a scenario is a mapping of keys (schema_version, time, components, ...), not a {kind}" in out.stderr
 
@@ -135,37 +155,141 @@ def test_a_scenario_that_is_not_a_mapping_from_the_cli(tmp_path, text, kind):
 # ---------------------------------------------------------------------------------------------------
 # the fuzz: mutate a valid toy scenario at known and unknown paths, as data and as YAML text
 
+
 def _dump(data) -> str:
-    return yaml.dump(data, Dumper=getattr(yaml, "CSafeDumper", yaml.SafeDumper), sort_keys=False,
-                     allow_unicode=True).strip()
+    return yaml.dump(
+        data, Dumper=getattr(yaml, "CSafeDumper", yaml.SafeDumper), sort_keys=False, allow_unicode=True
+    ).strip()
 
 
-PATHS = ["name", "seed", "schema_version", "description", "time", "time.end", "time.window", "time.start",
-         "coupling", "coupling.scheme", "coupling.order", "coupling.order.0", "coupling.tolerance",
-         "coupling.max_iterations", "output", "output.every", "output.record", "output.exchange",
-         "output.checkpoint", "components", "components.left", "components.left.impl", "components.left.kind",
-         "components.left.params", "components.left.params.a", "components.left.params.max_step",
-         "components.left.params.hold", "components.left.path", "components.right", "components.new",
-         "components.new.impl", "connections", "connections.0", "connections.0.from", "connections.0.to",
-         "connections.0.lag", "connections.0.initial", "sweep", "sweep.parameters", "sweep.mode", "extends",
-         "unknown", "components.right.params"]
-NAMES = ["linear-ode", "toy", "fmu", "replay", "source", "sink", "../x", "", "*", "left.x", "right.u",
-         "gauss-seidel", "implicit", "constant", "base.yaml", "list.yaml", "42.yaml", "missing.yaml"]
-YAML_SNIPPETS = ["!foo 1", "!!int zz", "!!bool 0", "!!python/name:os.system", "[1, 2", "*nowhere", "&a [*a]",
-                 "!!binary aGk=", "{? [1]: 2}", ".inf", "-.inf", ".nan", "!!float x", "2001-12-14", "!!set {a}",
-                 "0x1F", "1e-300", "~", "'", "{a: 1, a: 2}", "[[[[[[]]]]]]", "!!map [1]", "!!seq {a: 1}",
-                 "{<<: 3}", "{<<: {a: 1}, b: 2}", "!!str", "!!null x", "9" * 40, "-1", "[]", "{}", "|\n  text"]
+PATHS = [
+    "name",
+    "seed",
+    "schema_version",
+    "description",
+    "time",
+    "time.end",
+    "time.window",
+    "time.start",
+    "coupling",
+    "coupling.scheme",
+    "coupling.order",
+    "coupling.order.0",
+    "coupling.tolerance",
+    "coupling.max_iterations",
+    "output",
+    "output.every",
+    "output.record",
+    "output.exchange",
+    "output.checkpoint",
+    "components",
+    "components.left",
+    "components.left.impl",
+    "components.left.kind",
+    "components.left.params",
+    "components.left.params.a",
+    "components.left.params.max_step",
+    "components.left.params.hold",
+    "components.left.path",
+    "components.right",
+    "components.new",
+    "components.new.impl",
+    "connections",
+    "connections.0",
+    "connections.0.from",
+    "connections.0.to",
+    "connections.0.lag",
+    "connections.0.initial",
+    "sweep",
+    "sweep.parameters",
+    "sweep.mode",
+    "extends",
+    "unknown",
+    "components.right.params",
+]
+NAMES = [
+    "linear-ode",
+    "toy",
+    "fmu",
+    "replay",
+    "source",
+    "sink",
+    "../x",
+    "",
+    "*",
+    "left.x",
+    "right.u",
+    "gauss-seidel",
+    "implicit",
+    "constant",
+    "base.yaml",
+    "list.yaml",
+    "42.yaml",
+    "missing.yaml",
+]
+YAML_SNIPPETS = [
+    "!foo 1",
+    "!!int zz",
+    "!!bool 0",
+    "!!python/name:os.system",
+    "[1, 2",
+    "*nowhere",
+    "&a [*a]",
+    "!!binary aGk=",
+    "{? [1]: 2}",
+    ".inf",
+    "-.inf",
+    ".nan",
+    "!!float x",
+    "2001-12-14",
+    "!!set {a}",
+    "0x1F",
+    "1e-300",
+    "~",
+    "'",
+    "{a: 1, a: 2}",
+    "[[[[[[]]]]]]",
+    "!!map [1]",
+    "!!seq {a: 1}",
+    "{<<: 3}",
+    "{<<: {a: 1}, b: 2}",
+    "!!str",
+    "!!null x",
+    "9" * 40,
+    "-1",
+    "[]",
+    "{}",
+    "|\n  text",
+]
 
-leaf = st.one_of(st.none(), st.booleans(), st.integers(), st.integers(min_value=-2 ** 70, max_value=2 ** 70),
-                 st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=6), st.sampled_from(NAMES))
-value = st.one_of(leaf, leaf, st.lists(leaf, max_size=3), st.dictionaries(st.sampled_from(NAMES), leaf, max_size=2),
-                  st.lists(st.lists(leaf, max_size=2), max_size=2))
-path = st.one_of(st.sampled_from(PATHS), st.sampled_from(PATHS),
-                 st.lists(st.sampled_from(PATHS + ["0", "x", "-1", "99"]), min_size=1, max_size=3).map(".".join))
+leaf = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(),
+    st.integers(min_value=-(2**70), max_value=2**70),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=6),
+    st.sampled_from(NAMES),
+)
+value = st.one_of(
+    leaf,
+    leaf,
+    st.lists(leaf, max_size=3),
+    st.dictionaries(st.sampled_from(NAMES), leaf, max_size=2),
+    st.lists(st.lists(leaf, max_size=2), max_size=2),
+)
+path = st.one_of(
+    st.sampled_from(PATHS),
+    st.sampled_from(PATHS),
+    st.lists(st.sampled_from(PATHS + ["0", "x", "-1", "99"]), min_size=1, max_size=3).map(".".join),
+)
 mutation = st.tuples(st.sampled_from(["set", "set", "delete"]), path, value)
 override_value = st.one_of(st.sampled_from(YAML_SNIPPETS), value.map(_dump), st.text(max_size=8))
-override = st.one_of(st.tuples(path, override_value).map(lambda pv: f"{pv[0]}={pv[1]}"),
-                     st.tuples(path, override_value).map(lambda pv: f"{pv[0]}={pv[1]}"), st.text(max_size=10))
+override = st.one_of(
+    st.tuples(path, override_value).map(lambda pv: f"{pv[0]}={pv[1]}"),
+    st.tuples(path, override_value).map(lambda pv: f"{pv[0]}={pv[1]}"),
+    st.text(max_size=10),
+)
 
 
 def _mutate(data, op, dotted, v):
@@ -223,12 +347,23 @@ def _only_scenario_errors(source, overrides):
 FUZZ_EXAMPLES = int(os.environ.get("KEGON_FUZZ_EXAMPLES", "1000"))
 
 
-@settings(max_examples=FUZZ_EXAMPLES, deadline=None, database=None, derandomize=True,
-          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
-@given(mutations=st.lists(mutation, min_size=1, max_size=4), overrides=st.lists(override, max_size=3),
-       snippets=st.lists(st.sampled_from(YAML_SNIPPETS), max_size=1), as_text=st.booleans(), data=st.data())
-def test_fuzzed_scenarios_and_overrides_give_only_scenario_errors(fuzz_dir, mutations, overrides, snippets,
-                                                                  as_text, data):
+@settings(
+    max_examples=FUZZ_EXAMPLES,
+    deadline=None,
+    database=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
+@given(
+    mutations=st.lists(mutation, min_size=1, max_size=4),
+    overrides=st.lists(override, max_size=3),
+    snippets=st.lists(st.sampled_from(YAML_SNIPPETS), max_size=1),
+    as_text=st.booleans(),
+    data=st.data(),
+)
+def test_fuzzed_scenarios_and_overrides_give_only_scenario_errors(
+    fuzz_dir, mutations, overrides, snippets, as_text, data
+):
     doc = toy_pair()
     for op, dotted, v in mutations:
         _mutate(doc, op, dotted, v)

@@ -6,12 +6,11 @@ The stand-in terrain: floor at z = 0, wall face at x = 0, a rock with its toe at
 
 import numpy as np
 import pytest
-
 from kegon.components.measures import CloudMeasures
 from kegon.framework.core import Context, Grid, Rock
 from kegon.framework.testing import check_component
 
-GRID = Grid.over_box((0, 0, 0), (100, 40, 80), (50, 4, 40))   # 2 m cells
+GRID = Grid.over_box((0, 0, 0), (100, 40, 80), (50, 4, 40))  # 2 m cells
 VISIBLE = 500.0
 
 
@@ -43,11 +42,11 @@ def test_only_visible_cloud_outside_the_source_counts():
     curtain in the source region (x < 20 m, halfway from the wall to the toe)."""
     d = np.full(GRID.shape, 1e-3 * VISIBLE)
     d[:, :, :20] = 2.0 * VISIBLE
-    d[:10, :, 20:] = 100.0 * VISIBLE               # x < 20 m: the source region
+    d[:10, :, 20:] = 100.0 * VISIBLE  # x < 20 m: the source region
     m = measured(d)
-    layer_outside = 2.0 * VISIBLE * 80 * 40 * 40    # x from 20 to 100 m, 40 m deep, 40 m wide
+    layer_outside = 2.0 * VISIBLE * 80 * 40 * 40  # x from 20 to 100 m, 40 m deep, 40 m wide
     assert m["visible_mass"] == pytest.approx(layer_outside)
-    assert m["beyond_crest_share"] == pytest.approx(50.0 / 80.0)   # x > 50 m of x >= 20 m
+    assert m["beyond_crest_share"] == pytest.approx(50.0 / 80.0)  # x > 50 m of x >= 20 m
     assert m["cloud_mass"] == pytest.approx(d.sum() * GRID.cell_volume)
 
 
@@ -60,9 +59,9 @@ def test_soaring_height_is_the_quantile_of_the_visible_cloud_in_front_of_the_fac
     face = 40.0 + np.clip(z, 0, 20) / 20.0 * 10.0
     band = (x[:, None] <= face[None, :]) & (x[:, None] >= face[None, :] - 10.0) & (z[None, :] < 30.0)
     d[band[:, None, :].repeat(GRID.shape[1], axis=1)] = VISIBLE
-    d[5:8, :, 30:38] = 10 * VISIBLE                  # x = 10..16 m (far in front, the source), z 60-76 m
-    d[30:40, :, 12:30] = 10 * VISIBLE                # on top of the rock, x = 60..80 m
-    d[18:20, :, 30:39] = 0.5 * VISIBLE               # in the band above 60 m, but not visible
+    d[5:8, :, 30:38] = 10 * VISIBLE  # x = 10..16 m (far in front, the source), z 60-76 m
+    d[30:40, :, 12:30] = 10 * VISIBLE  # on top of the rock, x = 60..80 m
+    d[18:20, :, 30:39] = 0.5 * VISIBLE  # in the band above 60 m, but not visible
     m = measured(d)
     assert m["soaring_height"] == pytest.approx(0.9 * 30.0, rel=1e-9)
 
@@ -93,7 +92,7 @@ def test_solid_body_rotation_has_circulation_two_omega_times_area():
     x, z = GRID.centers(0), GRID.centers(2)
     X, Z = np.meshgrid(x, z, indexing="ij")
     u = np.zeros((*GRID.shape, 3))
-    u[..., 0] = (omega * (Z - 30.0))[:, None, :]     # u = ω × r with ω along +y
+    u[..., 0] = (omega * (Z - 30.0))[:, None, :]  # u = ω × r with ω along +y
     u[..., 2] = (-omega * (X - 70.0))[:, None, :]
     m = measured(np.ones(GRID.shape), u, lee_length=30.0, lee_height=30.0)
     # the box [50, 80] x [20, 50] holds 15 x 15 cell centres of 2 m: area 30 m x 30 m
@@ -103,8 +102,8 @@ def test_solid_body_rotation_has_circulation_two_omega_times_area():
 def test_outflow_share_follows_the_flux_through_each_face():
     d = np.ones(GRID.shape)
     u = np.zeros((*GRID.shape, 3))
-    u[..., 0] = 1.0   # everything blows towards +x
-    u[..., 2] = 0.5   # and up
+    u[..., 0] = 1.0  # everything blows towards +x
+    u[..., 2] = 0.5  # and up
     m = measured(d, u)
     flux_x, flux_z = 1.0 * 40 * 80, 0.5 * 100 * 40
     expected = np.array([0, flux_x, 0, 0, 0, flux_z]) / (flux_x + flux_z)
@@ -118,6 +117,12 @@ def test_no_cloud_gives_zero_measures():
 
 
 def test_measures_conform():
-    check_component(CloudMeasures, static_inputs={"cloud_grid": GRID, "solid": Solid()},
-                    inputs={"cloud_density": np.full(GRID.shape, 2 * VISIBLE, np.float32),
-                            "air_velocity": np.full((*GRID.shape, 3), 0.5, np.float32)}, window=0.5)
+    check_component(
+        CloudMeasures,
+        static_inputs={"cloud_grid": GRID, "solid": Solid()},
+        inputs={
+            "cloud_density": np.full(GRID.shape, 2 * VISIBLE, np.float32),
+            "air_velocity": np.full((*GRID.shape, 3), 0.5, np.float32),
+        },
+        window=0.5,
+    )

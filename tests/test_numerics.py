@@ -9,7 +9,6 @@ import types
 import numba
 import numpy as np
 import pytest
-
 from kegon.framework import numerics
 
 pytestmark = pytest.mark.jit_off
@@ -39,7 +38,7 @@ def test_flat_cell_and_axis_weights_at_the_edges():
     lo, inv_h = np.zeros(3), np.ones(3)
     assert numerics.flat_cell(0.0, 0.0, 0.0, lo, inv_h, 2, 3, 4) == 0
     assert numerics.flat_cell(1.5, 2.5, 3.5, lo, inv_h, 2, 3, 4) == (1 * 3 + 2) * 4 + 3
-    for x in (-1e-12, math.nan, math.inf, -math.inf, 1e300):   # outside, or no position at all
+    for x in (-1e-12, math.nan, math.inf, -math.inf, 1e300):  # outside, or no position at all
         assert numerics.flat_cell(x, 0.0, 0.0, lo, inv_h, 2, 3, 4) == -1
         assert numerics.flat_cell(0.0, 0.0, x, lo, inv_h, 2, 3, 4) == -1
     assert numerics.flat_cell(2.0, 0.0, 0.0, lo, inv_h, 2, 3, 4) == -1

@@ -1,7 +1,8 @@
 """The package list in pyproject.toml matches the folders on disk (setuptools needs every subpackage)."""
 
-import tomllib
 from pathlib import Path
+
+import tomllib
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -27,6 +28,6 @@ def test_entry_points_name_existing_modules():
             module = target.split(":")[0]
             for pkg, folder in mapping.items():
                 if module.startswith(pkg):
-                    rest = module[len(pkg):].lstrip(".").split(".") if module != pkg else []
+                    rest = module[len(pkg) :].lstrip(".").split(".") if module != pkg else []
                     base = ROOT / folder / Path(*rest) if rest else ROOT / folder
                     assert base.with_suffix(".py").exists() or (base / "__init__.py").exists(), (name, target)

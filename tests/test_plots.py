@@ -6,29 +6,29 @@ from itertools import combinations
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.text import Text  # noqa: E402
-
-from conftest import tiny_falls  # noqa: E402
-from kegon.framework import api  # noqa: E402
-from kegon.framework.plots import _series, param_units, place_labels, spans_decades, variant_title  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from conftest import tiny_falls
+from kegon.framework import api
+from kegon.framework.plots import _series, param_units, place_labels, spans_decades, variant_title
+from matplotlib.text import Text
 
 
 def test_units_of_swept_parameters_come_from_their_declaration():
     setup = api.load(tiny_falls())
     assert param_units(setup, "components.terrain.params.rock.height") == "m"
     assert param_units(setup, "components.terrain.params.rock.slope_deg") not in ("", "m")
-    assert param_units(setup, "components.cloud.params.pressure_solver") == ""     # a name, no unit
+    assert param_units(setup, "components.cloud.params.pressure_solver") == ""  # a name, no unit
     assert param_units(setup, "components.nothing.params.x") == "" and param_units(setup, "time.window") == "s"
-    title = variant_title(setup, setup.resolved(), ["components.terrain.params.rock.height",
-                                                    "components.cloud.params.pressure_solver"])
+    title = variant_title(
+        setup, setup.resolved(), ["components.terrain.params.rock.height", "components.cloud.params.pressure_solver"]
+    )
     assert title == "rock.height = 40 m, pressure_solver = mgpcg"
 
 
 def test_log_axes_only_where_values_span_decades():
     assert spans_decades([1e-9, 4e-21, 7e-34]) and not spans_decades([12.5, 12.8, 12.6])
-    assert not spans_decades([0.0, 1.0, 1000.0])      # zero cannot be on a log axis
+    assert not spans_decades([0.0, 1.0, 1000.0])  # zero cannot be on a log axis
 
 
 def test_a_zip_sweep_is_one_series_a_grid_sweep_one_per_combination():
@@ -59,6 +59,7 @@ def test_labels_of_clustered_points_do_not_overlap():
 
 def test_a_parameter_that_is_not_a_number_is_a_category(tmp_path):
     from kegon.framework.plots import measure_plot
+
     rows = [{"variant": f"v{i}", "status": "completed", "p": v, "c.m": float(i)} for i, v in enumerate([None, 0.35])]
     assert [pts[0][0] for pts in _series(rows, ["p"], "grid", "c.m").values()] == [0.0]
     assert measure_plot(tmp_path / "m.png", rows, ["p"], "grid", "c.m", {}).stat().st_size > 0

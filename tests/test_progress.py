@@ -6,7 +6,6 @@ import time
 import numba
 import numpy as np
 import pytest
-
 from conftest import toy_pair
 from kegon.framework import api, registry
 from kegon.framework.core import Component, Parameters, param, readonly, scalar
@@ -15,10 +14,12 @@ from kegon.framework.output import Progress
 
 def _fresh_kernel():
     """A numba kernel nobody has compiled yet (a new function object each call, no cache)."""
+
     def scale_in_place(a, f):
         for i in range(a.size):
             a[i] = a[i] * f
         return a
+
     scale_in_place.__qualname__ = f"scale_in_place_{time.perf_counter_ns()}"
     return numba.njit(cache=False)(scale_in_place)
 
@@ -58,8 +59,11 @@ registry.register(Kernelled)
 def scene(precompile: bool, sleep: float = 0.0, end: float = 0.5) -> dict:
     data = toy_pair(window=0.1, end=end)
     data["coupling"]["order"].append("k")
-    data["components"]["k"] = {"kind": "toy", "impl": "kernelled",
-                               "params": {"precompile": precompile, "compile_sleep": sleep}}
+    data["components"]["k"] = {
+        "kind": "toy",
+        "impl": "kernelled",
+        "params": {"precompile": precompile, "compile_sleep": sleep},
+    }
     return data
 
 
@@ -69,7 +73,7 @@ def test_compile_runs_before_the_first_window_and_is_timed_apart(tmp_path):
     assert s["compile_wall_s"]["k"] >= 0.3 and s["compile_s"] >= 0.3
     assert s["compiled_midrun"] == []
     first = res.diagnostics()["k.wall_s"].iloc[0]
-    assert first < 0.1        # the first window does not carry the compile phase
+    assert first < 0.1  # the first window does not carry the compile phase
 
 
 @pytest.mark.skipif(numba.config.DISABLE_JIT, reason="JIT off: no kernel compiles mid-run")
@@ -88,6 +92,7 @@ def test_progress_prints_the_compile_phase_then_the_windows(tmp_path):
     stream = io.StringIO()
     setup = api.load(scene(precompile=False))
     from kegon.framework.scheduler import Simulation
+
     sim = Simulation(setup.scenario, setup.plan, [Progress(stream=stream)])
     sim.setup()
     sim.run()
@@ -98,8 +103,9 @@ def test_progress_prints_the_compile_phase_then_the_windows(tmp_path):
 
 def test_resume_says_where_it_continues(tmp_path, monkeypatch, capsys):
     from test_resume import stopped_run
+
     run_dir = tmp_path / "run"
-    stopped_run(run_dir, monkeypatch, k=12)   # 40 windows of 0.05 s, stopped after window 12
+    stopped_run(run_dir, monkeypatch, k=12)  # 40 windows of 0.05 s, stopped after window 12
     capsys.readouterr()
     api.resume(run_dir, progress=True)
     err = capsys.readouterr().err

@@ -15,7 +15,6 @@ import netCDF4
 import numpy as np
 import pytest
 import yaml
-
 from conftest import toy_pair
 from kegon.framework import api
 from kegon.framework.core import ScenarioError
@@ -45,13 +44,17 @@ def stopped_run(run_dir, monkeypatch, k=10, **output):
 
 
 def snapshot(run_dir):
-    return {p.name: (p.stat().st_size, p.stat().st_mtime_ns, hashlib.sha256(p.read_bytes()).hexdigest())
-            for p in sorted(run_dir.iterdir()) if p.is_file()}
+    return {
+        p.name: (p.stat().st_size, p.stat().st_mtime_ns, hashlib.sha256(p.read_bytes()).hexdigest())
+        for p in sorted(run_dir.iterdir())
+        if p.is_file()
+    }
 
 
 def _cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "kegon.framework.cli", *args], capture_output=True, text=True,
-                          cwd=cwd, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "kegon.framework.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=120
+    )
 
 
 def _set_value(run_dir):
@@ -63,7 +66,8 @@ def _truncate(name, keep=0.5):
     def damage(run_dir):
         path = run_dir / name if name != "state" else next(run_dir.glob("checkpoint-*.npz"))
         data = path.read_bytes()
-        path.write_bytes(data[:int(len(data) * keep)])
+        path.write_bytes(data[: int(len(data) * keep)])
+
     return damage
 
 
@@ -117,16 +121,20 @@ def test_a_truncated_state_whose_checksum_was_updated_is_still_refused(tmp_path,
     _truncate("state")(run_dir)
     state = next(run_dir.glob("checkpoint-*.npz"))
     m = json.loads((run_dir / "checkpoint.json").read_text())
-    m["files"][state.name] = {"kind": "whole", "bytes": state.stat().st_size,
-                              "sha256": hashlib.sha256(state.read_bytes()).hexdigest()}
+    m["files"][state.name] = {
+        "kind": "whole",
+        "bytes": state.stat().st_size,
+        "sha256": hashlib.sha256(state.read_bytes()).hexdigest(),
+    }
     (run_dir / "checkpoint.json").write_text(json.dumps(m))
     with pytest.raises(ScenarioError, match="the checkpoint's state is damaged: not a readable array file"):
         api.resume(run_dir, progress=False)
 
 
 def test_resuming_a_complete_run_writes_nothing(tmp_path):
-    res = api.run(toy_pair(window=0.1, end=0.5, netcdf=True, checkpoint=True, rerun=True), out=tmp_path / "run",
-                  progress=False)
+    res = api.run(
+        toy_pair(window=0.1, end=0.5, netcdf=True, checkpoint=True, rerun=True), out=tmp_path / "run", progress=False
+    )
     before = snapshot(res.run_dir)
     out = _cli("run", "--resume", str(res.run_dir))
     assert out.returncode == 0 and "already complete" in out.stderr, out.stderr
@@ -135,6 +143,7 @@ def test_resuming_a_complete_run_writes_nothing(tmp_path):
 
 def _recording_id(path):
     import rerun as rr
+
     [entry] = rr.chunk.RrdReader(str(path)).recordings()
     return entry.recording_id
 
@@ -144,8 +153,7 @@ def test_a_resumed_run_continues_the_same_recording(tmp_path, monkeypatch):
     stopped_run(run_dir, monkeypatch, rerun=True)
     api.resume(run_dir, progress=False)
     marker = json.loads((run_dir / "kegon-run.json").read_text())
-    assert _recording_id(run_dir / "run.rrd") == _recording_id(run_dir / "run-resumed-10.rrd") == \
-        marker["recording_id"]
+    assert _recording_id(run_dir / "run.rrd") == _recording_id(run_dir / "run-resumed-10.rrd") == marker["recording_id"]
     other = api.run(toy_pair(window=0.1, end=0.3, rerun=True), out=tmp_path / "other", progress=False)
     assert _recording_id(other.run_dir / "run.rrd") != marker["recording_id"]  # runs are told apart
 
@@ -159,8 +167,12 @@ def test_resume_follows_no_rerun(tmp_path, monkeypatch):
     real = api.observers_for  # a run started with --no-rerun is resumed without a recording too
     monkeypatch.setattr(api, "observers_for", lambda *a, **kw: [*real(*a, **kw), StopAt(10)])
     with pytest.raises(KeyboardInterrupt):
-        api.run(toy_pair(window=0.05, end=2.0, netcdf=True, checkpoint=True, rerun=True), out=second,
-                progress=False, rerun=False)
+        api.run(
+            toy_pair(window=0.05, end=2.0, netcdf=True, checkpoint=True, rerun=True),
+            out=second,
+            progress=False,
+            rerun=False,
+        )
     monkeypatch.setattr(api, "observers_for", real)
     api.resume(second, progress=False)
     assert not list(second.glob("*.rrd"))
@@ -181,8 +193,13 @@ def _checkpoint_frames(run_dir):
 
 
 def _start(tmp_path, *args):
-    return subprocess.Popen([sys.executable, "-m", "kegon.framework.cli", "run", *args, "--quiet"], cwd=tmp_path,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "kegon.framework.cli", "run", *args, "--quiet"],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def _wait_for_frames(run_dir, n, timeout=60):

@@ -9,15 +9,15 @@ import time
 
 import pytest
 import yaml
-
 from conftest import source_sink, toy_pair
 from kegon.framework import api
 from kegon.framework.core import ScenarioError
 
 
 def _cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "kegon.framework.cli", *args], capture_output=True, text=True,
-                          cwd=cwd, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "kegon.framework.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=120
+    )
 
 
 def _slow_run(tmp_path, run_dir, end=3.0):
@@ -25,8 +25,12 @@ def _slow_run(tmp_path, run_dir, end=3.0):
     data["components"]["left"]["params"]["delay"] = 0.02
     path = tmp_path / "slow.yaml"
     path.write_text(yaml.safe_dump(data))
-    proc = subprocess.Popen([sys.executable, "-m", "kegon.framework.cli", "run", str(path), "--out", str(run_dir),
-                             "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "kegon.framework.cli", "run", str(path), "--out", str(run_dir), "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.time() + 60
     while time.time() < deadline and not (run_dir / "checkpoint.json").exists():
         time.sleep(0.05)
@@ -38,9 +42,11 @@ def test_a_second_writer_is_refused_naming_the_holder(tmp_path):
     proc = _slow_run(tmp_path, run_dir)
     try:
         holder = f"process {proc.pid} on {socket.gethostname()}"
-        for attempt in (lambda: api.run(source_sink(), out=run_dir, progress=False),
-                        lambda: api.run(source_sink(), out=run_dir, progress=False, force=True),
-                        lambda: api.resume(run_dir, progress=False)):
+        for attempt in (
+            lambda: api.run(source_sink(), out=run_dir, progress=False),
+            lambda: api.run(source_sink(), out=run_dir, progress=False, force=True),
+            lambda: api.resume(run_dir, progress=False),
+        ):
             with pytest.raises(ScenarioError, match=f"in use by {holder}"):
                 attempt()
     finally:
@@ -57,8 +63,10 @@ def test_force_removes_only_a_kegon_run_directory(tmp_path):
     (mine / "notes.txt").write_text("my notes")
     with pytest.raises(ScenarioError, match="--force removes only a kegon run directory.*nothing was removed"):
         api.run(source_sink(), out=mine, progress=False, force=True)
-    assert (mine / "notes.txt").read_text() == "my notes" and sorted(p.name for p in mine.iterdir()) == \
-        ["notes.txt", "run.lock"]
+    assert (mine / "notes.txt").read_text() == "my notes" and sorted(p.name for p in mine.iterdir()) == [
+        "notes.txt",
+        "run.lock",
+    ]
     first = api.run(source_sink(), out=tmp_path / "run", progress=False)
     marker = json.loads((first.run_dir / "kegon-run.json").read_text())
     (first.run_dir / "extra.txt").write_text("left by the first run")
@@ -114,8 +122,16 @@ def test_component_names_are_plain_names(name):
 def test_sweep_variant_names_are_plain_directory_names(tmp_path):
     from kegon.framework.rundir import name_problem
     from kegon.framework.sweep import _variant_dir, variant_name
-    for i, values in enumerate([{"components.left.params.hold": "../../evil"}, {"a.b": "/etc/passwd"},
-                                {"grid": [40, 40, 40]}, {"x": "a b\x00c"}, {"y": "." * 300}]):
+
+    for i, values in enumerate(
+        [
+            {"components.left.params.hold": "../../evil"},
+            {"a.b": "/etc/passwd"},
+            {"grid": [40, 40, 40]},
+            {"x": "a b\x00c"},
+            {"y": "." * 300},
+        ]
+    ):
         name = variant_name(i, values)
         assert name_problem(name) is None, name
         assert _variant_dir(tmp_path, name).parent == tmp_path
@@ -133,6 +149,7 @@ def test_the_lock_is_released_when_its_holder_is_killed(tmp_path):
 
 def test_a_lock_held_in_this_process_refuses_too(tmp_path):
     from kegon.framework.rundir import RunLock
+
     run = api.run(source_sink(end=0.3), out=tmp_path / "run", progress=False)
     lock = RunLock(run.run_dir, "--out").acquire()
     try:

@@ -3,7 +3,6 @@
 import textwrap
 
 import pytest
-
 from conftest import toy_pair
 from kegon.framework import api, scenario
 from kegon.framework.core import ScenarioError
@@ -36,13 +35,15 @@ def test_every_problem_is_reported_at_once_with_lines(tmp_path):
     text = "\n".join(problems)
     assert len(problems) >= 6, text
     assert any("s.yaml:3" in p and "whole number of windows" in p for p in problems), text
-    assert any("s.yaml:4" in p and "coupling.scheme" in p and "'gauss-seidel'" in p and "gauss-sidel" in p
-               for p in problems), text
+    assert any(
+        "s.yaml:4" in p and "coupling.scheme" in p and "'gauss-seidel'" in p and "gauss-sidel" in p for p in problems
+    ), text
     assert any("s.yaml:5" in p and "output.evry" in p and "unknown key" in p and "every" in p for p in problems), text
     assert any("s.yaml:10" in p and "components.left.params.hold" in p and "'constant'" in p for p in problems), text
     assert any("components.left.params.colour" in p and "unknown key" in p and "hold" in p for p in problems), text
-    assert any("s.yaml:11" in p and "linear-odee" in p and "linear-ode" in p and "registered" in p
-               for p in problems), text
+    assert any("s.yaml:11" in p and "linear-odee" in p and "linear-ode" in p and "registered" in p for p in problems), (
+        text
+    )
 
 
 def test_bounds_are_named(tmp_path):
@@ -101,9 +102,9 @@ def test_json_schema_describes_the_file():
 
 def test_a_scenario_extends_another(tmp_path):
     import yaml
+
     (tmp_path / "base.yaml").write_text(yaml.safe_dump(toy_pair()))
-    (tmp_path / "child.yaml").write_text("extends: base.yaml\nname: child\n"
-                                         "components: {left: {params: {a: -3.0}}}\n")
+    (tmp_path / "child.yaml").write_text("extends: base.yaml\nname: child\ncomponents: {left: {params: {a: -3.0}}}\n")
     sc, params = scenario.load(tmp_path / "child.yaml")
     assert sc.name == "child" and params["left"].a == -3.0 and params["left"].b == 0.5  # merged, not replaced
     (tmp_path / "loop.yaml").write_text("extends: loop.yaml\n")

@@ -4,7 +4,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from kegon.framework import api, scenario
 from kegon.framework.scheduler import Simulation
 from kegon.framework.study import load_study
@@ -45,4 +44,4 @@ def test_sweeps_name_the_paper_variants():
         sc = api.load(SCENARIOS / f"{name}.yaml").scenario
         heights = sc.sweep.parameters["components.terrain.params.rock.height"]
         assert heights == [20.0, 40.0, 60.0] and len(sc.sweep.parameters[f"components.terrain.params.{key}"]) == 3
-        assert sc.sweep.seeds == "shared"          # the variants differ only by the rock
+        assert sc.sweep.seeds == "shared"  # the variants differ only by the rock

@@ -7,7 +7,6 @@ from pathlib import Path
 
 import jsonschema
 import pytest
-
 from conftest import tiny_falls, toy_pair
 from kegon.framework.schema import json_schema
 from kegon.framework.yamlload import load_yaml
@@ -35,7 +34,7 @@ def test_there_are_scenarios_studies_and_extending_files():
 
 @pytest.mark.parametrize("path", FILES, ids=lambda p: p.stem)
 def test_every_shipped_file_validates(validator, path):
-    data, _ = load_yaml(path.read_text(), str(path))   # what kegon reads (YAML 1.1 as PyYAML reads it)
+    data, _ = load_yaml(path.read_text(), str(path))  # what kegon reads (YAML 1.1 as PyYAML reads it)
     assert errors(validator, data) == []
 
 
@@ -46,8 +45,9 @@ def test_component_parameters_are_typed_by_implementation(validator):
         "pressure_solver": lambda d: d["components"]["cloud"]["params"].update(pressure_solver="multigrid"),
         "spacing": lambda d: d["components"]["stream"]["params"].update(spacing="fine"),
         "impl": lambda d: d["components"]["cloud"].update(impl="stable-fluid"),
-        "hold": lambda d: d["components"].update(left={"kind": "toy", "impl": "linear-ode",
-                                                       "params": {"hold": "cubic"}}),
+        "hold": lambda d: d["components"].update(
+            left={"kind": "toy", "impl": "linear-ode", "params": {"hold": "cubic"}}
+        ),
     }
     for name, change in cases.items():
         data = copy.deepcopy(tiny_falls())
@@ -59,22 +59,34 @@ def test_component_parameters_are_typed_by_implementation(validator):
 
 def test_a_parameter_of_another_implementation_is_refused(validator):
     data = toy_pair()
-    data["components"]["left"]["params"]["pressure_solver"] = "cg"   # a cloud parameter on a toy ODE
+    data["components"]["left"]["params"]["pressure_solver"] = "cg"  # a cloud parameter on a toy ODE
     assert any("pressure_solver" in e for e in errors(validator, data))
 
 
 def test_an_extending_file_needs_no_required_keys_but_is_checked(validator):
-    assert errors(validator, {"extends": "kegon-falls.yaml", "name": "child",
-                              "components": {"cloud": {"params": {"grid": [8, 8, 8]}}}}) == []
+    assert (
+        errors(
+            validator,
+            {"extends": "kegon-falls.yaml", "name": "child", "components": {"cloud": {"params": {"grid": [8, 8, 8]}}}},
+        )
+        == []
+    )
     assert errors(validator, {"extends": "kegon-falls.yaml", "tiem": {"end": 1.0}})
-    assert errors(validator, {"extends": "kegon-falls.yaml",
-                              "components": {"cloud": {"impl": "stable-fluids", "params": {"grdi": 1}}}})
-    assert errors(validator, {"name": "no-extends"})   # a complete scenario needs its required keys
+    assert errors(
+        validator,
+        {"extends": "kegon-falls.yaml", "components": {"cloud": {"impl": "stable-fluids", "params": {"grdi": 1}}}},
+    )
+    assert errors(validator, {"name": "no-extends"})  # a complete scenario needs its required keys
 
 
 def test_study_files_are_checked(validator):
-    study = {"study_version": 1, "name": "s", "base": "kegon-falls.yaml", "reference": {"name": "r"},
-             "settings": [{"name": "a", "set": ["time.end=1.0"]}]}
+    study = {
+        "study_version": 1,
+        "name": "s",
+        "base": "kegon-falls.yaml",
+        "reference": {"name": "r"},
+        "settings": [{"name": "a", "set": ["time.end=1.0"]}],
+    }
     assert errors(validator, study) == []
     assert errors(validator, {**study, "setings": []})
     assert errors(validator, {**study, "compare": {"field": 3}})

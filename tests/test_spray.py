@@ -12,15 +12,14 @@ import math
 import numba
 import numpy as np
 import pytest
-from pydantic import ValidationError
-
 from kegon.components.spray import DragParticleSpray, kernels, sources
 from kegon.components.spray.drag import terminal_speed
 from kegon.framework.core import Context, Grid, ScenarioError, SimulationError
 from kegon.framework.testing import check_component
+from pydantic import ValidationError
 
 RHO_P, RHO_A, C_R, G = 1000.0, 1.2, 0.47, 9.81
-MU_20C, RHO_20C = 1.81e-5, 1.204   # air at 20 degC and 1013 hPa, the conditions of Gunn and Kinzer (1949)
+MU_20C, RHO_20C = 1.81e-5, 1.204  # air at 20 degC and 1013 hPa, the conditions of Gunn and Kinzer (1949)
 BIG = Grid.over_box((-1e4, -1e4, -1e5), (1e4, 1e4, 1e3), (4, 4, 4))
 
 
@@ -51,18 +50,22 @@ def make(grid, solid=None, seed=0, window=0.002, **params):
 
 def isolated(ids, position, velocity, mass=None):
     ids = np.asarray(ids, np.int64)
-    out = {"isolated_id": ids,
-           "isolated_position": np.broadcast_to(np.asarray(position, float), (len(ids), 3)).copy(),
-           "isolated_velocity": np.broadcast_to(np.asarray(velocity, float), (len(ids), 3)).copy()}
+    out = {
+        "isolated_id": ids,
+        "isolated_position": np.broadcast_to(np.asarray(position, float), (len(ids), 3)).copy(),
+        "isolated_velocity": np.broadcast_to(np.asarray(velocity, float), (len(ids), 3)).copy(),
+    }
     if mass is not None:
         out["isolated_mass"] = np.full(len(ids), float(mass))
     return out
 
 
 def impacts(n, position, velocity, mass):
-    return {"impact_position": np.broadcast_to(np.asarray(position, float), (n, 3)).copy(),
-            "impact_velocity": np.broadcast_to(np.asarray(velocity, float), (n, 3)).copy(),
-            "impact_mass": np.full(n, float(mass))}
+    return {
+        "impact_position": np.broadcast_to(np.asarray(position, float), (n, 3)).copy(),
+        "impact_velocity": np.broadcast_to(np.asarray(velocity, float), (n, 3)).copy(),
+        "impact_mass": np.full(n, float(mass)),
+    }
 
 
 def uniform_air(grid, u):
@@ -72,8 +75,15 @@ def uniform_air(grid, u):
 def single_droplet(diameter, velocity=(0.0, 0.0, 0.0), air=None, grid=BIG, **params):
     """One real drop (no isolated_mass: a shed droplet is one drop), one-way coupled unless asked."""
     params = {"air_coupling": "one-way", **params}
-    comp = make(grid, droplets_per_particle=1, jitter=0.0, diameter_distribution="fixed", diameter=diameter,
-                lifetime=1e6, **params)
+    comp = make(
+        grid,
+        droplets_per_particle=1,
+        jitter=0.0,
+        diameter_distribution="fixed",
+        diameter=diameter,
+        lifetime=1e6,
+        **params,
+    )
     values = isolated([7], (0.0, 0.0, 0.0), velocity)
     if air is not None:
         values["air_velocity"] = uniform_air(grid, air)
@@ -100,6 +110,7 @@ def _window_inputs(grid):
         values.update(impacts(2, (5.0, 5.0, 2.0), (0.5, 0.0, -20.0), 10.0))
         values["air_velocity"] = uniform_air(grid, (1.0 + 0.1 * k, 0.0, 0.5))
         return values
+
     return inputs
 
 
@@ -108,10 +119,19 @@ def _window_inputs(grid):
 def test_check_component_with_terrain_air_and_impacts(terrain_test):
     grid = Grid.over_box((0, 0, 0), (10, 10, 10), (5, 6, 7))
     floor = FloorPlane(grid.lo, grid.hi, floor=1.0, pool_level=0.5)
-    comp, outs = check_component(DragParticleSpray, {"lifetime": 0.05, "max_particles": 256, "terrain_test": terrain_test,
-                                                     "splash_droplet_mass": 0.05, "mist_droplet_mass": 0.01},
-                                 inputs=_window_inputs(grid), static_inputs={"cloud_grid": grid, "solid": floor},
-                                 window=0.01)
+    _comp, outs = check_component(
+        DragParticleSpray,
+        {
+            "lifetime": 0.05,
+            "max_particles": 256,
+            "terrain_test": terrain_test,
+            "splash_droplet_mass": 0.05,
+            "mist_droplet_mass": 0.01,
+        },
+        inputs=_window_inputs(grid),
+        static_inputs={"cloud_grid": grid, "solid": floor},
+        window=0.01,
+    )
     assert outs["droplet_position"].shape[0] > 0
     assert set(np.unique(outs["droplet_kind"])) == {sources.SHED, sources.SPLASH, sources.MIST}
     assert np.any(outs["spray_drag"] != 0)
@@ -125,15 +145,18 @@ def test_check_component_without_optional_inputs_and_substeps():
         values = isolated(np.arange(3 * k, 3 * k + 6), (5.0, 5.0, 5.0), (1.0, 0.0, 0.0))
         values["air_velocity"] = np.float64(0.0)  # the lagged port's initial value, before the cloud's first window
         return values
-    comp, outs = check_component(DragParticleSpray, {"max_step": 0.004, "cap_policy": "skip-new",
-                                                     "max_particles": 20},
-                                 inputs=inputs, static_inputs={"cloud_grid": grid})
+
+    comp, _outs = check_component(
+        DragParticleSpray,
+        {"max_step": 0.004, "cap_policy": "skip-new", "max_particles": 20},
+        inputs=inputs,
+        static_inputs={"cloud_grid": grid},
+    )
     assert comp.diagnostics()["removed_cap"] > 0
 
 
 # -- motion: measured and analytic answers --------------------------------------------------------
-@pytest.mark.parametrize("diameter, measured", [(1e-4, 0.27), (2e-4, 0.72), (5e-4, 2.06), (1e-3, 4.03),
-                                                (2e-3, 6.49)])
+@pytest.mark.parametrize("diameter, measured", [(1e-4, 0.27), (2e-4, 0.72), (5e-4, 2.06), (1e-3, 4.03), (2e-3, 6.49)])
 @pytest.mark.jit_off
 def test_terminal_speed_within_5_percent_of_gunn_and_kinzer(diameter, measured):
     """Gunn and Kinzer (1949), still air at 20 degC and 1013 hPa: the component's droplet settles at
@@ -160,7 +183,7 @@ def test_ten_micron_droplet_settles_at_stokes_speed():
 def test_constant_law_terminal_speed_is_exact():
     d = 1e-3
     comp = single_droplet(d, drag_law="constant")
-    run(comp, 0.01, 2000)                       # 40 response times
+    run(comp, 0.01, 2000)  # 40 response times
     assert -comp.vel[0, 2] == pytest.approx(quadratic_terminal(d), rel=1e-9)
 
 
@@ -251,8 +274,9 @@ def test_stable_for_every_size_and_step(law, diameter, dt):
 def test_zero_step_changes_nothing():
     grid = Grid.over_box((0, 0, 0), (10, 10, 10), (5, 5, 5))
     comp = make(grid, jitter=2.0)
-    comp.set_inputs({**isolated(np.arange(10), (5, 5, 5), (1, 2, 3), mass=10.0),
-                     "air_velocity": uniform_air(grid, (4, 0, 0))})
+    comp.set_inputs(
+        {**isolated(np.arange(10), (5, 5, 5), (1, 2, 3), mass=10.0), "air_velocity": uniform_air(grid, (4, 0, 0))}
+    )
     comp.do_step(0.0, 0.0)
     assert comp.n == 80
     pos, vel = comp.pos.copy(), comp.vel.copy()
@@ -267,14 +291,29 @@ def _loaded_cells(water_over_air, law="morrison", seed=0, exchange="point-implic
     that nothing leaves them in a step, and their air is set to that of 1 m³), in a 3 m/s wind; the
     water in a cell is ``water_over_air`` times its air on average."""
     grid = Grid.over_box((-1e4, -1e4, -1e4), (1e4, 1e4, 1e4), (2, 2, 2))
-    comp = make(grid, seed=seed, droplets_per_particle=50, jitter=8.0, diameter=3e-4, diameter_sigma=1.5,
-                diameter_min=1e-6, diameter_max=5e-3, drag_law=law, lifetime=1e6, max_particles=10_000,
-                exchange=exchange)
+    comp = make(
+        grid,
+        seed=seed,
+        droplets_per_particle=50,
+        jitter=8.0,
+        diameter=3e-4,
+        diameter_sigma=1.5,
+        diameter_min=1e-6,
+        diameter_max=5e-3,
+        drag_law=law,
+        lifetime=1e6,
+        max_particles=10_000,
+        exchange=exchange,
+    )
     comp.m_air[:] = 1.2
     parcel_mass = water_over_air * 1.2 * 8 / (40 * comp.params.shed_mass_fraction)
-    comp.set_inputs({**isolated(np.arange(40), (0.0, 0.0, 0.0), (0.0, 0.0, -5.0), mass=parcel_mass),
-                     "air_velocity": uniform_air(grid, (3.0, 0.0, 0.0))})
-    comp.do_step(0.0, 0.0)            # sheds the droplets; spread them over the 8 cells
+    comp.set_inputs(
+        {
+            **isolated(np.arange(40), (0.0, 0.0, 0.0), (0.0, 0.0, -5.0), mass=parcel_mass),
+            "air_velocity": uniform_air(grid, (3.0, 0.0, 0.0)),
+        }
+    )
+    comp.do_step(0.0, 0.0)  # sheds the droplets; spread them over the 8 cells
     comp.pos[:] = np.random.default_rng(seed).uniform(-9e3, 9e3, comp.pos.shape)
     kernels.cell_index(comp.pos, comp.n, comp.lo, comp.inv_h, *grid.shape, comp.cell)
     return comp, grid
@@ -290,7 +329,7 @@ def test_air_plus_droplets_conserve_momentum_to_round_off(water_over_air, dt, ex
     comp, grid = _loaded_cells(water_over_air, exchange=exchange)
     mass, before = comp.mass.copy(), comp.vel.copy()
     comp.do_step(0.0, dt)
-    assert comp.n == len(mass)         # nothing removed in one step inside the box
+    assert comp.n == len(mass)  # nothing removed in one step inside the box
     droplets = (mass[:, None] * (comp.vel - before)).sum(axis=0)
     air = (comp.dair * comp.m_air[:, None]).sum(axis=0)
     gravity = mass.sum() * comp.g_eff * dt
@@ -317,7 +356,7 @@ def test_heavy_loading_moves_the_air_with_the_droplets_and_light_loading_not():
     for ratio in (1e4, 1e-6):
         comp, grid = _loaded_cells(ratio)
         comp.diam[:] = 2e-5
-        comp.pos[:] = -5e3                                  # all in cell 0
+        comp.pos[:] = -5e3  # all in cell 0
         kernels.cell_index(comp.pos, comp.n, comp.lo, comp.inv_h, *grid.shape, comp.cell)
         m_water, m_air, t = comp.mass.sum(), 1.2, 0.1
         common = ((comp.mass[:, None] * comp.vel).sum(axis=0) + m_air * np.array([3.0, 0, 0])) / (m_water + m_air)
@@ -338,12 +377,11 @@ def test_droplets_at_terminal_speed_hand_their_weight_to_the_air():
     weight (less the buoyancy of eq 19), spray_drag_z · V = −M g'; here in air so heavy that it does
     not move."""
     grid = Grid.over_box((0, 0, 0), (3, 3, 3), (1, 1, 1))
-    comp = make(grid, droplets_per_particle=100, jitter=0.0, diameter_distribution="fixed", diameter=2e-5,
-                lifetime=1e6)
+    comp = make(grid, droplets_per_particle=100, jitter=0.0, diameter_distribution="fixed", diameter=2e-5, lifetime=1e6)
     comp.m_air[:] = 1e12
     comp.set_inputs(isolated(np.arange(10), (1.5, 1.5, 2.9), (0.0, 0.0, 0.0), mass=0.1))
-    run(comp, 0.01, 10)                                 # 80 response times: at the terminal speed
-    comp.set_inputs({})                                 # a new window
+    run(comp, 0.01, 10)  # 80 response times: at the terminal speed
+    comp.set_inputs({})  # a new window
     run(comp, 0.01, 1)
     drag = comp.get_outputs()["spray_drag"][0, 0, 0].astype(float) * grid.cell_volume
     np.testing.assert_allclose(drag, comp.mass.sum() * comp.g_eff, rtol=1e-6, atol=1e-12)
@@ -369,8 +407,7 @@ def test_each_isolated_parcel_sheds_once_with_its_velocity_and_mass_share():
 
 def test_jitter_and_log_normal_diameters_have_the_stated_statistics_and_are_seeded():
     grid = Grid.over_box((0, 0, 0), (10, 10, 10), (5, 5, 5))
-    params = dict(droplets_per_particle=100, jitter=0.5, diameter=3e-4, diameter_sigma=0.4,
-                  max_particles=200_000)
+    params = dict(droplets_per_particle=100, jitter=0.5, diameter=3e-4, diameter_sigma=0.4, max_particles=200_000)
     comp = make(grid, seed=3, **params)
     comp.set_inputs(isolated(np.arange(1000), (5, 5, 5), (2.0, 0.0, -1.0)))
     comp.do_step(0.0, 0.0)
@@ -382,7 +419,7 @@ def test_jitter_and_log_normal_diameters_have_the_stated_statistics_and_are_seed
     assert np.exp(np.median(ln_d)) == pytest.approx(3e-4, rel=0.01)
     assert ln_d.std() == pytest.approx(0.4, rel=0.02)
     # without isolated_mass each super-droplet is one real drop
-    np.testing.assert_allclose(comp.mass, RHO_P * math.pi / 6 * comp.diam ** 3)
+    np.testing.assert_allclose(comp.mass, RHO_P * math.pi / 6 * comp.diam**3)
     again = make(grid, seed=3, **params)
     again.set_inputs(isolated(np.arange(1000), (5, 5, 5), (2.0, 0.0, -1.0)))
     again.do_step(0.0, 0.0)
@@ -398,8 +435,9 @@ def test_splash_throws_up_the_stated_mass_sizes_and_launch():
     p = DragParticleSpray.Parameters(splash_droplet_mass=0.25, mist_droplet_mass=0.01)
     rng = np.random.default_rng(0)
     n, m, u = 10_000, 100.0, 40.0
-    batch, expected = sources.splash(p, rng, np.tile([3.0, 4.0, 5.0], (n, 1)), np.tile([0.0, 0.0, -u], (n, 1)),
-                                     np.full(n, m))
+    batch, expected = sources.splash(
+        p, rng, np.tile([3.0, 4.0, 5.0], (n, 1)), np.tile([0.0, 0.0, -u], (n, 1)), np.full(n, m)
+    )
     water = 0.05 * m * (1 - (3.0 / u) ** 2) * n
     assert expected == pytest.approx(water)
     splash, mist = batch.kind == sources.SPLASH, batch.kind == sources.MIST
@@ -421,7 +459,7 @@ def test_splash_throws_up_the_stated_mass_sizes_and_launch():
     np.testing.assert_allclose(batch.position[mist], expected, rtol=1e-12, atol=1e-12)
     assert np.linalg.norm(launch, axis=1).min() >= 0.1 * u - 1e-9
     slow, _ = sources.splash(p, rng, np.zeros((100, 3)), np.tile([0.0, 0.0, -2.9], (100, 1)), np.full(100, m))
-    assert len(slow) == 0                                   # below the threshold speed nothing splashes
+    assert len(slow) == 0  # below the threshold speed nothing splashes
 
 
 # -- removal and budgets -----------------------------------------------------------------------------
@@ -429,16 +467,28 @@ def _budget_holds(d):
     causes = ("lifetime", "domain", "terrain", "pool", "cap")
     removed = sum(d[f"removed_{c}"] for c in causes)
     removed_mass = sum(d[f"removed_{c}_mass"] for c in causes)
-    return (d["generated"] - removed == d["present"]
-            and d["generated_mass"] - removed_mass == pytest.approx(d["present_mass"], rel=1e-9, abs=1e-9))
+    return d["generated"] - removed == d["present"] and d["generated_mass"] - removed_mass == pytest.approx(
+        d["present_mass"], rel=1e-9, abs=1e-9
+    )
 
 
 @pytest.mark.jit_off
 def test_budget_in_droplets_and_kg_with_every_removal_cause():
     grid = Grid.over_box((0, 0, 0), (20, 20, 20), (8, 8, 8))
     floor = FloorPlane(grid.lo, grid.hi, floor=2.0, pool_level=2.5)
-    comp = make(grid, floor, droplets_per_particle=4, jitter=3.0, lifetime=0.3, mist_lifetime=0.5, max_particles=900,
-                diameter_distribution="fixed", diameter=5e-3, splash_droplet_mass=2.0, mist_droplet_mass=0.5)
+    comp = make(
+        grid,
+        floor,
+        droplets_per_particle=4,
+        jitter=3.0,
+        lifetime=0.3,
+        mist_lifetime=0.5,
+        max_particles=900,
+        diameter_distribution="fixed",
+        diameter=5e-3,
+        splash_droplet_mass=2.0,
+        mist_droplet_mass=0.5,
+    )
     for k in range(200):
         # sources: sideways fast ones (leave the domain), slow ones high up (live out their lifetime),
         # ones fired downwards near the floor (hit the terrain), impacts on the pool that splash;
@@ -476,8 +526,14 @@ def test_lifetime_removal_happens_in_the_step_the_age_reaches_it(kind_lifetime):
     name, lifetime, kind = kind_lifetime
     grid = Grid.over_box((-100, -100, -100), (100, 100, 100), (2, 2, 2))
     other = "mist_lifetime" if name == "lifetime" else "lifetime"
-    comp = make(grid, gravity=0.0, mist_droplet_mass=1.0, splash_mass_fraction=1.0, mist_mass_fraction=1.0,
-                **{name: lifetime, other: 100.0})
+    comp = make(
+        grid,
+        gravity=0.0,
+        mist_droplet_mass=1.0,
+        splash_mass_fraction=1.0,
+        mist_mass_fraction=1.0,
+        **{name: lifetime, other: 100.0},
+    )
     if kind == sources.SHED:
         comp.set_inputs(isolated([1], (0, 0, 0), (0, 0, 0)))
     else:
@@ -523,13 +579,14 @@ def test_deposit_conserves_cross_section_water_and_momentum():
     unit = 0.25
     inside = kernels.deposit(vel, diam, mass, cell, n, RHO_P, 1 / unit, *accs, seen, touched, count, mean, water)
     assert inside == n
-    cross = 1.5 * mass / (RHO_P * diam)            # Σ over real drops of π D² / 4
+    cross = 1.5 * mass / (RHO_P * diam)  # Σ over real drops of π D² / 4
     assert count.sum() == pytest.approx(cross.sum() / unit, rel=1e-5)
     assert water.sum() == pytest.approx(mass.sum(), rel=1e-5)
     got = (water[..., None].astype(float) * mean).sum(axis=(0, 1, 2))
-    np.testing.assert_allclose(got, (mass[:, None] * vel).sum(axis=0), rtol=0,
-                               atol=1e-5 * (mass[:, None] * np.abs(vel)).sum())
-    assert not any(a.any() for a in accs) and not seen.any()   # the accumulators are zero again
+    np.testing.assert_allclose(
+        got, (mass[:, None] * vel).sum(axis=0), rtol=0, atol=1e-5 * (mass[:, None] * np.abs(vel)).sum()
+    )
+    assert not any(a.any() for a in accs) and not seen.any()  # the accumulators are zero again
     assert np.all(mean[count == 0] == 0.0)
 
 
@@ -540,8 +597,9 @@ def test_spray_count_does_not_depend_on_how_many_super_droplets_carry_the_mist()
     grid = Grid.over_box((0, 0, 0), (40, 40, 40), (2, 2, 2))
     totals = []
     for nominal in (0.08, 0.01):
-        comp = make(grid, mist_droplet_mass=nominal, splash_mass_fraction=1.0, mist_mass_fraction=1.0,
-                    mist_diameter_sigma=0.3)
+        comp = make(
+            grid, mist_droplet_mass=nominal, splash_mass_fraction=1.0, mist_mass_fraction=1.0, mist_diameter_sigma=0.3
+        )
         comp.set_inputs(impacts(200, (20.0, 20.0, 1.0), (0.0, 0.0, -20.0), 1.0))
         comp.do_step(0.0, 0.0)
         totals.append(comp.get_outputs()["spray_count"].sum())
@@ -573,7 +631,7 @@ def test_terrain_cells_flag_every_cell_where_the_interpolated_distance_is_negati
 
     rng = np.random.default_rng(3)
     shape = (7, 6, 5)
-    sdf = (rng.normal(0.0, 1.0, shape) + 1.5).astype(np.float32)   # mostly positive, a few pockets
+    sdf = (rng.normal(0.0, 1.0, shape) + 1.5).astype(np.float32)  # mostly positive, a few pockets
     flags = kernels.terrain_cells(sdf)
     assert 0 < flags.sum() < flags.size
     pts = rng.uniform(0.0, 1.0, (200_000, 3)) * shape
@@ -588,7 +646,9 @@ def test_terrain_cells_flag_every_cell_where_the_interpolated_distance_is_negati
 def test_outputs_right_after_set_state_match_the_original():
     grid = Grid.over_box((0, 0, 0), (10, 10, 10), (5, 5, 5))
     a = make(grid, seed=1)
-    a.set_inputs({**isolated(np.arange(50), (5, 5, 5), (3, 0, 1), mass=10.0), "air_velocity": uniform_air(grid, (1, 1, 0))})
+    a.set_inputs(
+        {**isolated(np.arange(50), (5, 5, 5), (3, 0, 1), mass=10.0), "air_velocity": uniform_air(grid, (1, 1, 0))}
+    )
     run(a, 0.01, 5)
     b = make(grid, seed=2)
     b.set_state(a.get_state())
@@ -606,7 +666,7 @@ def test_motion_is_bit_identical_for_any_thread_count():
     for threads in (1, 2):
         numba.set_num_threads(threads)
         try:
-            comp = make(grid, seed=5, droplets_per_particle=64)   # 12,800 droplets: the parallel loops
+            comp = make(grid, seed=5, droplets_per_particle=64)  # 12,800 droplets: the parallel loops
             comp.set_inputs({**isolated(np.arange(200), (5, 5, 5), (2, 1, 0), mass=30.0), "air_velocity": air})
             run(comp, 0.01, 10)
             results.append(comp.get_outputs())
@@ -632,12 +692,50 @@ def test_serial_and_parallel_loops_agree_bit_for_bit():
         pos, vel, age = pos0.copy(), vel0.copy(), np.full(n, 0.3)
         cell = np.zeros(n, np.int64)
         kernels.cell_index(pos, n, lo, inv_h, *shape, cell)
-        ua, lam, delta = np.zeros((n, 3)), np.zeros(n), delta0.copy()   # the air's change per cell
-        rates(pos, vel, diam, cell, n, air, np.zeros((cells, 3)), np.full(cells, 1.2), lo, inv_h, 1.8e-5, 1000.0, 0,
-              0.47, np.array([0, 0, -9.8]), 0.01, ua, lam)
+        ua, lam, delta = np.zeros((n, 3)), np.zeros(n), delta0.copy()  # the air's change per cell
+        rates(
+            pos,
+            vel,
+            diam,
+            cell,
+            n,
+            air,
+            np.zeros((cells, 3)),
+            np.full(cells, 1.2),
+            lo,
+            inv_h,
+            1.8e-5,
+            1000.0,
+            0,
+            0.47,
+            np.array([0, 0, -9.8]),
+            0.01,
+            ua,
+            lam,
+        )
         cause = np.zeros(n, np.int8)
-        move(pos, vel, age, kind, n, ua, lam, delta, sdf, kernels.terrain_cells(sdf), True, lo, inv_h, shape,
-             np.array([0, 0, -9.8]), 0.01, np.array([0.5, 0.5, 0.5]), 2.0, cell, cause)
+        move(
+            pos,
+            vel,
+            age,
+            kind,
+            n,
+            ua,
+            lam,
+            delta,
+            sdf,
+            kernels.terrain_cells(sdf),
+            True,
+            lo,
+            inv_h,
+            shape,
+            np.array([0, 0, -9.8]),
+            0.01,
+            np.array([0.5, 0.5, 0.5]),
+            2.0,
+            cell,
+            cause,
+        )
         out.append((pos, vel, age, cause, cell, lam))
     for a, b in zip(*out):
         assert np.array_equal(a, b)
@@ -680,16 +778,20 @@ def test_air_velocity_on_another_grid_is_an_error():
 def test_compile_loads_every_kernel_a_step_calls():
     """After compile(), steps with few droplets and with many (both builds of the twins), with splash
     and two-way exchange, load no further kernel: nothing compiles mid-run."""
-    from kegon.framework.testing import loaded_kernels
-    from kegon.framework import numerics
     from kegon.components.spray import drag
+    from kegon.framework import numerics
+    from kegon.framework.testing import loaded_kernels
+
     grid = Grid.over_box((0, 0, 0), (100, 100, 100), (6, 6, 6))
     comp = make(grid, FloorPlane(grid.lo, grid.hi, floor=1.0, pool_level=2.0), max_particles=20_000)
     comp.compile()
     before = loaded_kernels(kernels, drag, numerics)
-    for k, count in enumerate((10, 3000)):          # 80 droplets, then 24,080 (over PARALLEL_FROM)
-        values = {**isolated(np.arange(1000 * k, 1000 * k + count), (50, 50, 50), (1, 0, 0), mass=5.0),
-                  **impacts(3, (50.0, 50.0, 2.0), (0.0, 0.0, -20.0), 10.0), "air_velocity": uniform_air(grid, (1, 0, 0))}
+    for k, count in enumerate((10, 3000)):  # 80 droplets, then 24,080 (over PARALLEL_FROM)
+        values = {
+            **isolated(np.arange(1000 * k, 1000 * k + count), (50, 50, 50), (1, 0, 0), mass=5.0),
+            **impacts(3, (50.0, 50.0, 2.0), (0.0, 0.0, -20.0), 10.0),
+            "air_velocity": uniform_air(grid, (1, 0, 0)),
+        }
         comp.set_inputs(values)
         run(comp, 0.01, 2)
         comp.get_outputs()
@@ -702,8 +804,8 @@ def test_the_tabulated_drag_law_is_the_morrison_formula():
     """The kernels interpolate φ = C_r Re / 24 in a table, uniform in ln Re: within 1e-5 of the formula
     from Re = 1e-3 to 1e4 (a 5 mm drop at 30 m/s), 2e-5 up to 1e6 (around the drag crisis, where no
     droplet goes), and Stokes (φ = 1 to 1e-5) below."""
-    from numba import njit
     from kegon.components.spray.drag import drag_factor, morrison_factor
+    from numba import njit
 
     @njit
     def table(re):

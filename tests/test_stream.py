@@ -8,12 +8,11 @@ import math
 import numba
 import numpy as np
 import pytest
-from pydantic import ValidationError
-
-from kegon.framework.core import Context, ScenarioError, SimulationError
-from kegon.framework.testing import check_component, step_window
 from kegon.components.stream import ISOLATED, MAIN, SURFACE, BallisticStream, SPHStream
 from kegon.components.stream.standin import BoxCavity, WallAndFloor
+from kegon.framework.core import Context, ScenarioError, SimulationError
+from kegon.framework.testing import check_component, step_window
+from pydantic import ValidationError
 
 G = 9.81
 IMPLS = [SPHStream, BallisticStream]
@@ -39,11 +38,13 @@ def run(comp, windows, window=0.01, t0=0.0, each=None):
 
 def tall_air(**kw):
     """A wall at x < 0 and a floor at z = 0, with a large air volume above and beside them."""
-    return WallAndFloor(height=20.0, length=400.0, width=400.0, depth=5.0, pool_level=-1e6,
-                        floor=-10.0, top=kw.get("top", 400.0))
+    return WallAndFloor(
+        height=20.0, length=400.0, width=400.0, depth=5.0, pool_level=-1e6, floor=-10.0, top=kw.get("top", 400.0)
+    )
 
 
 # -- free fall and drag (eqs 15–16) -------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("cls", IMPLS)
 def test_free_fall_is_the_parabola_to_round_off(cls):
@@ -88,6 +89,7 @@ def test_drag_reaches_the_terminal_velocity_of_eq16(cls):
 
 # -- hydrostatics (eqs 11, 12, 14 with the wall terms) ------------------------------------------------
 
+
 def test_resting_column_reaches_hydrostatic_balance():
     """An 8 × 8 × 20 column (s = 0.1 m, 2 m tall) released in a tank. Averaged over 1–3 s, the pressure
     gradient (the eq 14 pressure halved: eq 12's average makes the discrete gradient ∇p/2, see
@@ -124,6 +126,7 @@ def test_resting_column_reaches_hydrostatic_balance():
 
 
 # -- the waterfall: emission, removal, mass budget, boundaries ----------------------------------------
+
 
 @pytest.mark.parametrize("cls", IMPLS)
 def test_mass_budget_and_no_parcel_inside_solid(cls):
@@ -172,6 +175,7 @@ def test_stable_ids_and_isolated_group():
 
 # -- classification (eqs 1–3) -------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("cls", IMPLS)
 def test_classification_lone_block_interior_and_skin(cls):
     """A lone parcel is isolated; in a 9³ block the interior (2+ layers in) is main and the centres of
@@ -197,6 +201,7 @@ def test_classification_lone_block_interior_and_skin(cls):
 
 # -- time step, capacity, parameters ------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("cls", IMPLS)
 def test_unstable_time_step_is_refused(cls):
     """do_step raises SimulationError above the stable limit; max_dt leaves margin for the window;
@@ -220,7 +225,7 @@ def test_sph_time_step_formula():
     comp.add_particles(np.array([[50.0, 0.0, 100.0]]), np.array([[0.0, 0.0, -10.0]]))
     assert comp.stable_dt() == pytest.approx(0.4 * comp.re / (20.0 + 10.0), rel=1e-6)
     visc = make(SPHStream, tall_air(), flow_rate=0.0, viscosity=50.0)
-    assert visc.stable_dt() == pytest.approx(0.125 * visc.re ** 2 / 50.0, rel=1e-9)
+    assert visc.stable_dt() == pytest.approx(0.125 * visc.re**2 / 50.0, rel=1e-9)
 
 
 def test_particle_cap_policies():
@@ -258,11 +263,11 @@ def test_parameter_validation():
 
 # -- the contract ---------------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("cls", IMPLS)
 def test_check_component(cls):
     solid = WallAndFloor(height=10.0, length=30.0, width=20.0, depth=5.0, pool_level=1.0)
-    comp, outs = check_component(cls, params={"spacing": 0.5}, static_inputs={"solid": solid},
-                                 window=0.02, warmup=40)
+    _comp, outs = check_component(cls, params={"spacing": 0.5}, static_inputs={"solid": solid}, window=0.02, warmup=40)
     assert len(outs["water_id"]) > 0
 
 
@@ -304,7 +309,7 @@ def test_density_error_scales_as_one_over_c_squared():
         comp.add_particles((idx + 0.5) * s)
         samples = []
 
-        def record(cm, t):
+        def record(cm, t, samples=samples):
             if t > 1.0:
                 z = cm.pos[2]
                 samples.append(cm.rho[(z > 0.3) & (z < 0.6)].mean() / 1000.0 - 1.0)
@@ -313,26 +318,30 @@ def test_density_error_scales_as_one_over_c_squared():
         compression[c] = float(np.mean(samples))
     assert compression[20.0] / compression[40.0] == pytest.approx(4.0, rel=0.3)
     depth = n[2] * s - 0.45
-    assert compression[20.0] == pytest.approx(G * depth / 20.0 ** 2, rel=0.3)
+    assert compression[20.0] == pytest.approx(G * depth / 20.0**2, rel=0.3)
 
 
 def test_prefill_starts_in_steady_state_on_the_parabola():
     from kegon.components.stream import BallisticStream
     from kegon.components.stream.standin import WallAndFloor
     from kegon.framework.core import Context
+
     solid = WallAndFloor()
-    comp = BallisticStream(BallisticStream.Parameters(prefill=True, spacing=1.0, flow_rate=8.0, lip_width=4.0,
-                                                      entry_velocity=2.0), "stream")
+    comp = BallisticStream(
+        BallisticStream.Parameters(prefill=True, spacing=1.0, flow_rate=8.0, lip_width=4.0, entry_velocity=2.0),
+        "stream",
+    )
     comp.setup(Context("stream", np.random.default_rng(0), 0.01, inputs={"solid": solid}))
     out = comp.get_outputs()
     pos, vel = np.asarray(out["water_position"], float), np.asarray(out["water_velocity"], float)
     assert len(pos) > 10 and comp.counts["added"] == len(pos)
-    tau = (pos[:, 0] - pos[:, 0].min()) / 2.0 + comp.layer_period   # the youngest layer has age one period
+    tau = (pos[:, 0] - pos[:, 0].min()) / 2.0 + comp.layer_period  # the youngest layer has age one period
     assert np.allclose(vel[:, 2], -9.81 * tau, atol=1e-3 * 9.81 * tau.max())
     assert (pos[:, 2] > comp.removal_level).all()
 
 
 # -- what the stream hands on: impacts and the push on the air -------------------------------------------
+
 
 def test_impacts_are_the_parcels_that_reached_the_pool_on_the_removal_level():
     """Every parcel removed by 'basin' in a window is an impact of that window, moved back along its
@@ -351,7 +360,7 @@ def test_impacts_are_the_parcels_that_reached_the_pool_on_the_removal_level():
         total += n
         if n:
             assert np.allclose(out["impact_position"][:, 2], comp.removal_level)
-            assert np.all(out["impact_velocity"][:, 2] < -10.0)     # a 9 m fall: about 13 m/s
+            assert np.all(out["impact_velocity"][:, 2] < -10.0)  # a 9 m fall: about 13 m/s
             assert np.allclose(out["impact_mass"], comp.mass)
     assert total > 0
     assert comp.diagnostics()["impact_mass_total"] == pytest.approx(total * comp.mass, rel=1e-12)
@@ -359,6 +368,7 @@ def test_impacts_are_the_parcels_that_reached_the_pool_on_the_removal_level():
 
 def _coupled(cls, air, grid, **params):
     from kegon.framework.core import Grid  # noqa: F401  (grid built by the caller)
+
     comp = cls(cls.Parameters(flow_rate=0.0, air_coupling="two-way", drag_diameter=0.05, **params), "stream")
     comp.setup(Context("stream", np.random.default_rng(0), 0.01, inputs={"solid": tall_air(), "cloud_grid": grid}))
     return comp
@@ -369,6 +379,7 @@ def test_the_air_takes_the_momentum_the_parcels_lose_to_drag(cls):
     """Parcels falling through a wind: over each window Σ m Δu − N m g T = −Σ curtain_drag V T (eq 16
     and its reaction), so water plus air gain only gravity; parcels moving with the air feel no drag."""
     from kegon.framework.core import Grid
+
     grid = Grid.over_box((0.0, -200.0, -10.0), (400.0, 200.0, 400.0), (8, 8, 8))
     wind = np.broadcast_to(np.array([5.0, -2.0, 1.0], np.float32), (*grid.shape, 3)).copy()
     comp = _coupled(cls, wind, grid)
@@ -402,6 +413,7 @@ def test_two_way_coupling_without_a_cloud_grid_is_a_scenario_error():
 
 # -- what can be known before the run; what compiles before it ------------------------------------------
 
+
 def test_check_names_parameter_value_and_remedy_and_setup_raises_the_same():
     """check() finds a lip sheet outside the domain or not above the removal level, each problem a
     sentence with the parameter, its value and the remedy; setup raises exactly those as ScenarioError;
@@ -423,6 +435,7 @@ def test_check_names_parameter_value_and_remedy_and_setup_raises_the_same():
 def test_validation_reports_the_lip_sheet_before_any_compute():
     """The scenario check (kegon validate, every load) runs the stream's check against the terrain."""
     from kegon.framework import api
+
     with pytest.raises(ScenarioError, match="components.stream: the lip sheet .*lip_width = 1000 m"):
         api.load(None, ["components.stream.params.lip_width=1000"])
 
@@ -476,6 +489,7 @@ def test_the_stand_in_terrains_declare_the_geometry_contract():
     included, as the terrain is: a scene may run them with any consumer of the terrain."""
     from kegon.components.stream.standin import BoxCavity, WallAndFloor
     from kegon.framework.core import SolidGeometry
+
     for solid in (WallAndFloor(), BoxCavity()):
         assert isinstance(solid, SolidGeometry), type(solid).__name__
         assert solid.rock is None and math.isfinite(solid.floor_level) and math.isfinite(solid.wall_face_x)

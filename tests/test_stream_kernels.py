@@ -8,12 +8,11 @@ import math
 import numba
 import numpy as np
 import pytest
-
 from kegon.components.stream import kernels, neighbours
 
 RE = 1.0
-C_DENSITY = 315.0 / (64.0 * math.pi * RE ** 9)   # eq 8
-C_GRAD = 45.0 / (math.pi * RE ** 6)              # eqs 9, 10
+C_DENSITY = 315.0 / (64.0 * math.pi * RE**9)  # eq 8
+C_GRAD = 45.0 / (math.pi * RE**6)  # eqs 9, 10
 
 
 def neighbour_lists(pos):
@@ -42,8 +41,7 @@ def density_of(pos, mass):
     order, sorted_pos, search = neighbour_lists(pos)
     rho = np.empty(n, np.float32)
     nn = np.empty(n, np.int32)
-    kernels.density(n, sorted_pos, search.lists(), mass, RE, C_DENSITY, 1000.0, np.full(n, RE, np.float32),
-                    rho, nn)
+    kernels.density(n, sorted_pos, search.lists(), mass, RE, C_DENSITY, 1000.0, np.full(n, RE, np.float32), rho, nn)
     out_rho, out_nn = np.empty_like(rho), np.empty_like(nn)
     out_rho[order], out_nn[order] = rho, nn
     return out_rho, out_nn
@@ -57,9 +55,22 @@ def accel_of(pos, vel, rho, gas_k=100.0, rho0=1000.0, nu=0.0, mass=1.0):
     p_over_rho = np.empty(n, np.float32)
     kernels.pressure_terms(rho[order].astype(np.float32), n, gas_k, rho0, inv_rho, p_over_rho)
     acc = np.empty((3, n), np.float32)
-    kernels.sph_acceleration(n, sorted_pos, np.ascontiguousarray(vel[:, order], dtype=np.float32), inv_rho,
-                             p_over_rho, search.lists(), mass, RE, C_GRAD, nu, np.zeros(3),
-                             np.full(n, RE, np.float32), np.zeros((3, n), np.float32), acc)
+    kernels.sph_acceleration(
+        n,
+        sorted_pos,
+        np.ascontiguousarray(vel[:, order], dtype=np.float32),
+        inv_rho,
+        p_over_rho,
+        search.lists(),
+        mass,
+        RE,
+        C_GRAD,
+        nu,
+        np.zeros(3),
+        np.full(n, RE, np.float32),
+        np.zeros((3, n), np.float32),
+        acc,
+    )
     out = np.empty((3, n))
     out[:, order] = acc
     return out
@@ -69,7 +80,7 @@ def test_density_kernel_integrates_to_one():
     """∫ W_d dV = 1: the eq 11 density at the centre of a fine lattice with m = h³ (tolerance 1e-3)."""
     h = RE / 10.0
     pos = lattice(10, h)
-    rho, _ = density_of(pos, mass=h ** 3)
+    rho, _ = density_of(pos, mass=h**3)
     centre = np.argmin(np.linalg.norm(pos, axis=0))
     assert rho[centre] == pytest.approx(1.0, abs=1e-3)
 
@@ -79,9 +90,9 @@ def test_poly6_is_nonnegative_and_vanishes_at_the_support():
     """W_d ≥ 0, and a particle exactly r_e away adds nothing (compact support)."""
     pos = np.array([[0.0, RE, 0.5 * RE], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
     rho, nn = density_of(pos[:, :2], mass=1.0)
-    assert rho[0] == pytest.approx(C_DENSITY * RE ** 6, rel=1e-6) and nn[0] == 0 and nn[1] == 0
+    assert rho[0] == pytest.approx(C_DENSITY * RE**6, rel=1e-6) and nn[0] == 0 and nn[1] == 0
     rho, nn = density_of(pos[:, [0, 2]], mass=1.0)
-    assert rho[0] > C_DENSITY * RE ** 6 and nn[0] == 1
+    assert rho[0] > C_DENSITY * RE**6 and nn[0] == 1
 
 
 @pytest.mark.jit_off
@@ -93,12 +104,12 @@ def test_wall_integrals_match_quadrature(d):
     k = (np.arange(-60, 60) + 0.5) * h
     z = k[k < -d * RE]
     X, Y, Z = np.meshgrid(k, k, z, indexing="ij")
-    r2 = X ** 2 + Y ** 2 + Z ** 2
-    psi = np.sum(C_DENSITY * np.clip(RE ** 2 - r2, 0, None) ** 3) * h ** 3
+    r2 = X**2 + Y**2 + Z**2
+    psi = np.sum(C_DENSITY * np.clip(RE**2 - r2, 0, None) ** 3) * h**3
     assert kernels.wall_density_fraction(d * RE, RE) == pytest.approx(psi, abs=2e-3)
     X, Y = np.meshgrid(k, k, indexing="ij")
-    r = np.sqrt(X ** 2 + Y ** 2 + (d * RE) ** 2)
-    phi = np.sum(15.0 / (math.pi * RE ** 6) * np.clip(RE - r, 0, None) ** 3) * h ** 2
+    r = np.sqrt(X**2 + Y**2 + (d * RE) ** 2)
+    phi = np.sum(15.0 / (math.pi * RE**6) * np.clip(RE - r, 0, None) ** 3) * h**2
     assert kernels.wall_pressure_integral(d * RE, RE) == pytest.approx(phi, abs=2e-3 * C_GRAD)
     assert kernels.wall_density_fraction(0.0, RE) == pytest.approx(0.5, abs=1e-12)
 
@@ -152,7 +163,7 @@ def test_uniform_lattice_interior_feels_no_net_force():
     rho = np.full(pos.shape[1], 1050.0)
     acc = accel_of(pos, np.zeros_like(pos), rho)
     centre = np.argmin(np.linalg.norm(pos, axis=0))
-    pair_scale = 100.0 * 50.0 * C_GRAD / 1050.0 ** 2
+    pair_scale = 100.0 * 50.0 * C_GRAD / 1050.0**2
     assert np.all(np.abs(acc[:, centre]) < 1e-4 * pair_scale)
     assert np.abs(acc).max() > 1e-2 * pair_scale  # the skin is pushed: the test can fail
 
@@ -162,13 +173,21 @@ def test_lattice_mass_calibration():
     """The lattice sum used for the parcel mass equals a brute-force sum over the lattice."""
     ratio = 2.1
     g = lattice(3, 1.0)
-    r2 = (g ** 2).sum(axis=0)
-    assert kernels.lattice_kernel_sum(ratio) == pytest.approx(np.sum(np.clip(ratio ** 2 - r2, 0, None) ** 3))
+    r2 = (g**2).sum(axis=0)
+    assert kernels.lattice_kernel_sum(ratio) == pytest.approx(np.sum(np.clip(ratio**2 - r2, 0, None) ** 3))
 
 
 @pytest.mark.jit_off
-@pytest.mark.parametrize("parallel", [False, pytest.param(True, marks=pytest.mark.skipif(
-    numba.config.DISABLE_JIT, reason="JIT off: the parallel build is the serial one"))])
+@pytest.mark.parametrize(
+    "parallel",
+    [
+        False,
+        pytest.param(
+            True,
+            marks=pytest.mark.skipif(numba.config.DISABLE_JIT, reason="JIT off: the parallel build is the serial one"),
+        ),
+    ],
+)
 def test_cell_list_sums_equal_brute_force_float64(parallel, monkeypatch):
     """Density (eq 11) and acceleration (eqs 12–16) of the component, with its cell list, sorting and
     wall terms, against a float64 brute-force evaluation over all pairs (rel. 1e-4 of the scale)."""
@@ -183,16 +202,16 @@ def test_cell_list_sums_equal_brute_force_float64(parallel, monkeypatch):
     for build in kernels.TWINS + neighbours.TWINS:  # every twin takes the build under test
         monkeypatch.setattr(build, "parallel_from", 0 if parallel else 10**9)
     idx = np.stack(np.meshgrid(np.arange(16), np.arange(12), np.arange(12), indexing="ij"), -1).reshape(-1, 3)
-    pos = (idx + 0.5) * 0.25 * 0.97 + rng.normal(0.0, 0.02, size=idx.shape)   # compressed, jittered
+    pos = (idx + 0.5) * 0.25 * 0.97 + rng.normal(0.0, 0.02, size=idx.shape)  # compressed, jittered
     comp.add_particles(pos, rng.normal(0.0, 0.5, size=pos.shape))
     x = comp.pos.astype(np.float64)
     u = comp.vel.astype(np.float64)
     re, m = comp.re, comp.mass
     d = x[:, :, None] - x[:, None, :]
-    r = np.sqrt((d ** 2).sum(axis=0))
+    r = np.sqrt((d**2).sum(axis=0))
     inside = r < re
     wd, wn = comp.store.live("wall_d").astype(np.float64), comp.store.live("wall_n").astype(np.float64)
-    rho = m * comp.c_density * np.where(inside, re ** 2 - r ** 2, 0.0) ** 3
+    rho = m * comp.c_density * np.where(inside, re**2 - r**2, 0.0) ** 3
     rho = rho.sum(axis=1) + 1000.0 * np.array([kernels.wall_density_fraction(float(v), re) for v in wd])
     np.testing.assert_allclose(comp.rho, rho, rtol=1e-5)
     rho = comp.rho.astype(np.float64)
@@ -200,10 +219,14 @@ def test_cell_list_sums_equal_brute_force_float64(parallel, monkeypatch):
     pair = inside & (r > 0)
     q = np.where(pair, re - r, 0.0)
     rs = np.where(pair, r, 1.0)
-    f = -(p[:, None] + p[None, :]) / (2 * rho[None, :]) * comp.c_grad * q ** 2 / rs   # ∇p_i pair factor
+    f = -(p[:, None] + p[None, :]) / (2 * rho[None, :]) * comp.c_grad * q**2 / rs  # ∇p_i pair factor
     grad_p = m * (f[None] * -d).sum(axis=2) * -1.0
-    lap = comp.params.viscosity * m * comp.c_grad * ((u[:, None, :] - u[:, :, None]) / rho[None, None, :]
-                                                    * q[None]).sum(axis=2)
+    lap = (
+        comp.params.viscosity
+        * m
+        * comp.c_grad
+        * ((u[:, None, :] - u[:, :, None]) / rho[None, None, :] * q[None]).sum(axis=2)
+    )
     speed = np.linalg.norm(u, axis=0)
     wall = p / rho * np.array([kernels.wall_pressure_integral(float(v), re) for v in wd]) * wn
     acc = -grad_p / rho + lap + comp.gravity[:, None] - comp.drag_k * speed * u + wall
@@ -213,20 +236,21 @@ def test_cell_list_sums_equal_brute_force_float64(parallel, monkeypatch):
 
 # -- the neighbour search -----------------------------------------------------------------------------
 
+
 @pytest.mark.jit_off
 def test_every_neighbour_is_a_candidate_of_its_cell():
     """A random cloud with a dense clump: for every particle, each other particle within r_e is among
     its cell's candidates (brute force in float64), and the candidates hold each particle at most once."""
     rng = np.random.default_rng(7)
     pos = np.concatenate([rng.uniform(0.0, 4.0 * RE, (3, 300)), rng.normal(2.0 * RE, 0.2 * RE, (3, 100))], axis=1)
-    order, sorted_pos, search = neighbour_lists(pos)
+    _order, sorted_pos, search = neighbour_lists(pos)
     x = sorted_pos.astype(np.float64)
     near = np.sqrt(((x[:, :, None] - x[:, None, :]) ** 2).sum(axis=0)) < RE
     cells, n_occ, cell_start, cand_start, cand_count = search.lists()[:5]
     cand = search.cand
     for q in range(n_occ):
         c = cells[q]
-        own = cand[cand_start[q]:cand_start[q] + cand_count[q]]
+        own = cand[cand_start[q] : cand_start[q] + cand_count[q]]
         assert len(np.unique(own)) == len(own)
         for i in range(cell_start[c], cell_start[c + 1]):
             assert set(np.flatnonzero(near[i])) <= set(own.tolist()), i
@@ -261,6 +285,7 @@ def test_signed_distance_sample_and_its_gradient():
     derivative of the trilinear interpolant (central differences inside a cell, tolerance 1e-9), that of
     the outer cell beyond the outer centres, and 0 along an axis of one centre."""
     from kegon.framework import numerics
+
     rng = np.random.default_rng(4)
     field = rng.normal(size=(4, 5, 3))
     lo, inv_h = np.array([1.0, -2.0, 0.5]), np.array([2.0, 1.0, 4.0])
@@ -268,16 +293,17 @@ def test_signed_distance_sample_and_its_gradient():
         v, gx, gy, gz = numerics.sample_scalar_gradient(field, *p, lo, inv_h)
         assert v == pytest.approx(numerics.sample_scalar(field, *p, lo, inv_h, True), abs=1e-12)
         s = (p - lo) * inv_h - 0.5
-        if np.all((s > 0) & (s < np.array(field.shape) - 1)):   # inside the centres: a smooth polynomial
+        if np.all((s > 0) & (s < np.array(field.shape) - 1)):  # inside the centres: a smooth polynomial
             for a, g in enumerate((gx, gy, gz)):
                 e = np.zeros(3)
                 e[a] = 1e-6 / inv_h[a]
                 up = numerics.sample_scalar(field, *(p + e), lo, inv_h, True)
                 down = numerics.sample_scalar(field, *(p - e), lo, inv_h, True)
                 assert g == pytest.approx((up - down) / (2 * e[a]), abs=1e-6 * (1 + abs(g)))
-    beyond = numerics.sample_scalar_gradient(field, 0.0, -3.0, 0.0, lo, inv_h)   # below every first centre
-    inside = numerics.sample_scalar_gradient(field, lo[0] + 0.5 / inv_h[0], lo[1] + 0.5 / inv_h[1],
-                                             lo[2] + 0.5 / inv_h[2], lo, inv_h)
+    beyond = numerics.sample_scalar_gradient(field, 0.0, -3.0, 0.0, lo, inv_h)  # below every first centre
+    inside = numerics.sample_scalar_gradient(
+        field, lo[0] + 0.5 / inv_h[0], lo[1] + 0.5 / inv_h[1], lo[2] + 0.5 / inv_h[2], lo, inv_h
+    )
     assert beyond[0] == pytest.approx(field[0, 0, 0]) and beyond[1:] == pytest.approx(inside[1:])
     flat = numerics.sample_scalar_gradient(field[:, :, :1], 2.0, 0.0, 0.7, lo, inv_h)
     assert flat[3] == 0.0 and flat[1] != 0.0

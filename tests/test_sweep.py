@@ -6,7 +6,6 @@ import json
 import numpy as np
 import pytest
 import yaml
-
 from conftest import source_sink, toy_pair
 from kegon.framework import api
 from kegon.framework.sweep import sweep
@@ -47,7 +46,7 @@ def test_failed_variant_is_reported_and_rerun_skips_the_completed(tmp_path):
     first = out / rows[0]["variant"] / "summary.json"
     stamp = first.stat().st_mtime_ns
     sweep(path, out=tmp_path / "sweep", workers=1, progress=False)
-    assert first.stat().st_mtime_ns == stamp   # not run again
+    assert first.stat().st_mtime_ns == stamp  # not run again
     rows = read_rows(out / "measures.csv")
     assert rows[0]["status"] == "completed" and rows[1]["status"] == "failed"
 
@@ -60,10 +59,11 @@ def test_variants_share_the_seed_or_get_independent_reproducible_ones(tmp_path, 
     path = tmp_path / "s.yaml"
     path.write_text(yaml.safe_dump(data))
     out = sweep(path, out=tmp_path / "sweep", workers=1, progress=False)
-    seeds = [yaml.safe_load((out / r["variant"] / "scenario.yaml").read_text())["seed"]
-             for r in read_rows(out / "measures.csv")]
-    expected = ([7, 7] if mode == "shared"
-                else [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(7).spawn(2)])
+    seeds = [
+        yaml.safe_load((out / r["variant"] / "scenario.yaml").read_text())["seed"]
+        for r in read_rows(out / "measures.csv")
+    ]
+    expected = [7, 7] if mode == "shared" else [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(7).spawn(2)]
     assert seeds == expected
 
 
@@ -73,14 +73,16 @@ def test_sweeping_the_seed_repeats_a_variant_with_other_draws(tmp_path):
     path = tmp_path / "s.yaml"
     path.write_text(yaml.safe_dump(data))
     out = sweep(path, out=tmp_path / "sweep", workers=1, progress=False)
-    seeds = [yaml.safe_load((out / r["variant"] / "scenario.yaml").read_text())["seed"]
-             for r in read_rows(out / "measures.csv")]
+    seeds = [
+        yaml.safe_load((out / r["variant"] / "scenario.yaml").read_text())["seed"]
+        for r in read_rows(out / "measures.csv")
+    ]
     assert seeds == [3, 4]
 
 
 def test_sweep_progress_shows_each_variant_and_the_dashboard(tmp_path, capsys):
     data = toy_pair(window=0.1, end=2.0)
-    data["components"]["left"]["params"]["delay"] = 0.1     # 20 windows of 0.1 s wall each
+    data["components"]["left"]["params"]["delay"] = 0.1  # 20 windows of 0.1 s wall each
     data["sweep"] = {"parameters": {"components.left.params.a": [-1.0, -2.0]}}
     path = tmp_path / "s.yaml"
     path.write_text(yaml.safe_dump(data))
@@ -92,11 +94,12 @@ def test_sweep_progress_shows_each_variant_and_the_dashboard(tmp_path, capsys):
         assert f"{r['variant']}: running (20 windows" in err and f"{r['variant']}: completed" in err
         progress = json.loads((out / r["variant"] / "progress.json").read_text())
         assert progress["phase"] == "completed" and progress["windows"] == 20
-    assert "40/40" in err     # the bar counts the windows of every variant
+    assert "40/40" in err  # the bar counts the windows of every variant
 
 
 def test_every_variant_is_its_own_recording(tmp_path):
     import rerun as rr
+
     data = toy_pair(window=0.5, end=1.0, rerun=True)
     data["sweep"] = {"parameters": {"components.left.params.a": [-1.0, -2.0]}}
     path = tmp_path / "s.yaml"

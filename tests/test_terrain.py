@@ -7,12 +7,12 @@ profile from the parameters independently of the component and compare.
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
 import pydantic
 import pytest
-
 from kegon.components.terrain import BasinRockTerrain
 from kegon.framework.core import Context, Grid, SolidGeometry
 from kegon.framework.testing import check_component
@@ -28,7 +28,7 @@ def make_solid(**kw):
 
 def surface_profile(params: Params) -> np.ndarray:
     """The solid's surface in (x, z) as a polyline, from far behind the wall to far beyond the domain."""
-    lx, _, lz = params.domain_size
+    _lx, _, _lz = params.domain_size
     far = 10.0 * max(params.domain_size)
     floor = params.floor_height
     lip = floor + params.lip_height
@@ -38,8 +38,12 @@ def surface_profile(params: Params) -> np.ndarray:
     if rock.height > 0:
         run = 0.0 if rock.slope_deg == 90 else rock.height / math.tan(math.radians(rock.slope_deg))
         top = floor + rock.height
-        pts += [(rock.toe_x, floor), (rock.toe_x + run, top), (rock.toe_x + run + rock.width, top),
-                (rock.toe_x + run + rock.width, floor)]
+        pts += [
+            (rock.toe_x, floor),
+            (rock.toe_x + run, top),
+            (rock.toe_x + run + rock.width, top),
+            (rock.toe_x + run + rock.width, floor),
+        ]
     pts.append((far, floor))
     return np.array(pts)
 
@@ -47,7 +51,7 @@ def surface_profile(params: Params) -> np.ndarray:
 def profile_distance(profile: np.ndarray, x: np.ndarray, z: np.ndarray) -> np.ndarray:
     """Unsigned 2-D distance of points (x, z) to a polyline, brute force."""
     best = np.full(x.shape, np.inf)
-    for a, b in zip(profile[:-1], profile[1:]):
+    for a, b in itertools.pairwise(profile):
         e = b - a
         t = np.clip(((x - a[0]) * e[0] + (z - a[1]) * e[1]) / (e @ e), 0.0, 1.0)
         best = np.minimum(best, np.hypot(x - a[0] - t * e[0], z - a[1] - t * e[1]))
@@ -63,8 +67,11 @@ def inside_reference(params: Params, x, z) -> np.ndarray:
         top = floor + rock.height
         run = 0.0 if rock.slope_deg == 90 else rock.height / math.tan(math.radians(rock.slope_deg))
         back = rock.toe_x + run + rock.width
-        below_front = (x - rock.toe_x) * math.tan(math.radians(rock.slope_deg)) > (z - floor) \
-            if rock.slope_deg < 90 else x > rock.toe_x
+        below_front = (
+            (x - rock.toe_x) * math.tan(math.radians(rock.slope_deg)) > (z - floor)
+            if rock.slope_deg < 90
+            else x > rock.toe_x
+        )
         inside |= (z < top) & (x < back) & below_front
     return inside
 
@@ -76,7 +83,7 @@ def random_points(solid, n, seed=0):
 
 @pytest.mark.jit_off
 def test_conformance_and_protocol():
-    comp, outs = check_component(BasinRockTerrain)
+    _comp, outs = check_component(BasinRockTerrain)
     solid = outs["solid"]
     assert isinstance(solid, SolidGeometry)
     assert np.allclose(solid.lo, 0) and np.allclose(solid.hi, (240, 160, 200))
@@ -91,14 +98,14 @@ def test_distances_at_known_points():
     s60, c60 = math.sin(math.radians(60)), math.cos(math.radians(60))
     front_top = 70 + 40 / math.tan(math.radians(60))
     cases = [  # point, distance, normal
-        ((150.0, 80.0, 52.0), 7.0, (0, 0, 1)),                 # above the rock top
-        ((45.0, 30.0, 9.0), 4.0, (0, 0, 1)),                   # above the basin floor
-        ((25.0, 80.0, 60.0), 5.0, (1, 0, 0)),                  # in front of the wall face
-        ((10.0, 80.0, 111.0), 6.0, (0, 0, 1)),                 # above the river bed behind the lip
-        ((26.0, 80.0, 113.0), 10.0, (0.6, 0, 0.8)),            # diagonally off the lip edge
+        ((150.0, 80.0, 52.0), 7.0, (0, 0, 1)),  # above the rock top
+        ((45.0, 30.0, 9.0), 4.0, (0, 0, 1)),  # above the basin floor
+        ((25.0, 80.0, 60.0), 5.0, (1, 0, 0)),  # in front of the wall face
+        ((10.0, 80.0, 111.0), 6.0, (0, 0, 1)),  # above the river bed behind the lip
+        ((26.0, 80.0, 113.0), 10.0, (0.6, 0, 0.8)),  # diagonally off the lip edge
         ((front_top + 3.0, 80.0, 45.0 - 1.0), -1.0, (0, 0, 1)),  # just under the rock top
         ((230.0, 80.0, 40.0), 230.0 - (front_top + 110), (1, 0, 0)),  # behind the back face
-        ((10.0, 80.0, 50.0), -10.0, (1, 0, 0)),                # inside the wall
+        ((10.0, 80.0, 50.0), -10.0, (1, 0, 0)),  # inside the wall
     ]
     # on the sloped face's outward normal (-sin 60, 0, cos 60), 4 m out from its midpoint
     mid = np.array([70 + 20 / math.tan(math.radians(60)), 80.0, 25.0])
@@ -120,14 +127,15 @@ def test_distances_at_known_points():
 
 
 @pytest.mark.jit_off
-@pytest.mark.parametrize("rock", [dict(), dict(height=80.0, slope_deg=30.0, width=40.0, toe_x=60.0),
-                                  dict(slope_deg=90.0), dict(height=0.0)])
+@pytest.mark.parametrize(
+    "rock", [dict(), dict(height=80.0, slope_deg=30.0, width=40.0, toe_x=60.0), dict(slope_deg=90.0), dict(height=0.0)]
+)
 def test_exact_against_the_surface_profile(rock):
     """Outside: exact distance (1e-9 m). Inside: a bound on the depth, exact above the basin floor."""
     params = Params(rock=rock)
     solid = make_solid(rock=rock)
     pts = random_points(solid, 40000, seed=1)
-    d, n = solid.signed_distance(pts)          # large query: the parallel kernel
+    d, n = solid.signed_distance(pts)  # large query: the parallel kernel
     d_small, n_small = solid.signed_distance(pts[:500])  # small query: the one-thread kernel
     assert np.array_equal(d_small, d[:500]) and np.array_equal(n_small, n[:500])
     truth = profile_distance(surface_profile(params), pts[:, 0], pts[:, 2])
@@ -135,9 +143,9 @@ def test_exact_against_the_surface_profile(rock):
     assert np.array_equal(d < 0, inside)
     out = ~inside
     assert np.max(np.abs(d[out] - truth[out])) < 1e-9
-    assert np.all(-d[inside] <= truth[inside] + 1e-9)                    # never deeper than the truth
+    assert np.all(-d[inside] <= truth[inside] + 1e-9)  # never deeper than the truth
     upper = inside & (pts[:, 2] > params.floor_height)
-    assert np.max(np.abs(-d[upper] - truth[upper])) < 1e-9               # exact in the wall and rock
+    assert np.max(np.abs(-d[upper] - truth[upper])) < 1e-9  # exact in the wall and rock
 
 
 @pytest.mark.jit_off
@@ -240,7 +248,7 @@ def test_parameter_validation_names_the_parameter():
     with pytest.raises(pydantic.ValidationError, match="rock.toe_x"):
         Params(rock=dict(toe_x=15.0))
     with pytest.raises(pydantic.ValidationError, match="rock.width"):
-        Params(rock=dict(slope_deg=20.0))      # the sloped front runs past the domain end
+        Params(rock=dict(slope_deg=20.0))  # the sloped front runs past the domain end
     with pytest.raises(pydantic.ValidationError, match="lip_height"):
         Params(lip_height=196.0)
     with pytest.raises(pydantic.ValidationError, match="domain_size"):

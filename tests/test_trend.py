@@ -13,7 +13,6 @@ import csv
 
 import pytest
 import yaml
-
 from kegon.framework import api
 from kegon.framework.sweep import sweep
 
@@ -34,6 +33,6 @@ def test_a_lower_rock_lets_the_cloud_over_its_crest(model, tmp_path):
     with open(out / "measures.csv") as f:
         rows = list(csv.DictReader(f))
     assert [r["status"] for r in rows] == ["completed"] * 2
-    one_voxel = 500.0 * 240 * 160 * 200 / (32 * 22 * 26)     # visible_density x the voxel volume [m3]
+    one_voxel = 500.0 * 240 * 160 * 200 / (32 * 22 * 26)  # visible_density x the voxel volume [m3]
     over = [float(r["measures.crest_transport"]) for r in rows]
     assert over[0] > 10 * one_voxel and over[1] < one_voxel, over

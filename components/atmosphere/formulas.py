@@ -13,10 +13,10 @@ from numba import vectorize
 
 # eq 30 (the paper's ref. [37]): density of dry air at 0 degC and 1013.25 hPa, the Celsius offset,
 # the reference pressure and 1 - M_water / M_dry_air (0.378 = 1 - 0.622).
-DRY_AIR_DENSITY_STP = 1.293     # kg m-3
-CELSIUS_OFFSET = 273.15         # K
-REFERENCE_PRESSURE = 1013.25    # hPa
-VAPOR_COEFFICIENT = 0.378       # 1
+DRY_AIR_DENSITY_STP = 1.293  # kg m-3
+CELSIUS_OFFSET = 273.15  # K
+REFERENCE_PRESSURE = 1013.25  # hPa
+VAPOR_COEFFICIENT = 0.378  # 1
 
 # The specific gas constant that eq 30 implies for dry air: p = rho R T at the reference state,
 # 101325 Pa / (1.293 kg m-3 * 273.15 K) = 286.9 J kg-1 K-1 (the usual value is 287.05). Using this one
@@ -25,9 +25,9 @@ GAS_CONSTANT_EQ30 = REFERENCE_PRESSURE * 100.0 / (DRY_AIR_DENSITY_STP * CELSIUS_
 
 # Magnus formula over liquid water, coefficients of Alduchov and Eskridge (1996, J. Appl. Meteor. 35,
 # 601-609): e_s = 6.1094 exp(17.625 T / (T + 243.04)) hPa, T in degC; within 0.4 % from -40 to +50 degC.
-MAGNUS_A = 6.1094   # hPa
-MAGNUS_B = 17.625   # 1
-MAGNUS_C = 243.04   # degC
+MAGNUS_A = 6.1094  # hPa
+MAGNUS_B = 17.625  # 1
+MAGNUS_C = 243.04  # degC
 
 # numba compiles a vectorize ufunc even with NUMBA_DISABLE_JIT (its target is npyufunc): the plain-Python kernels
 # of the JIT-off tests call the compiled ufunc on scalars, as the compiled kernels do.
@@ -38,8 +38,14 @@ def moist_air_density(t_c, p_hpa, e_hpa):
     """eq 30: rho = 1.293 * 273.15 / (273.15 + T) * p / 1013.25 * (1 - 0.378 e / p)  [kg m-3].
 
     A numpy ufunc (arrays, broadcasting) that numba kernels call on scalars: the one implementation."""
-    return (DRY_AIR_DENSITY_STP * CELSIUS_OFFSET / (CELSIUS_OFFSET + t_c) * p_hpa / REFERENCE_PRESSURE
-            * (1.0 - VAPOR_COEFFICIENT * e_hpa / p_hpa))
+    return (
+        DRY_AIR_DENSITY_STP
+        * CELSIUS_OFFSET
+        / (CELSIUS_OFFSET + t_c)
+        * p_hpa
+        / REFERENCE_PRESSURE
+        * (1.0 - VAPOR_COEFFICIENT * e_hpa / p_hpa)
+    )
 
 
 @vectorize(["float64(float64)"], cache=True)
@@ -53,8 +59,9 @@ def saturation_vapor_pressure(t_c):
     return MAGNUS_A * math.exp(MAGNUS_B * t_c / (t_c + MAGNUS_C))
 
 
-def ambient_column(z, surface_temperature, surface_pressure, surface_vapor_pressure, lapse_rate,
-                   surface_height, gravity):
+def ambient_column(
+    z, surface_temperature, surface_pressure, surface_vapor_pressure, lapse_rate, surface_height, gravity
+):
     """The calm ambient column at heights ``z`` [m]: (T [degC], p [hPa], e [hPa], rho [kg m-3]).
 
     T falls linearly with height at ``lapse_rate`` [K m-1] from its surface value at ``surface_height``.

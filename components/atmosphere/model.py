@@ -6,10 +6,20 @@ import math
 from typing import Literal
 
 import numpy as np
+from kegon.framework.core import (
+    GRAVITY,
+    Component,
+    Grid,
+    Parameters,
+    ScenarioError,
+    SimulationError,
+    geometry,
+    grid_field,
+    param,
+    readonly,
+    scalar,
+)
 from pydantic import model_validator
-
-from kegon.framework.core import (GRAVITY, Component, Grid, Parameters, ScenarioError, SimulationError, geometry,
-                                  grid_field, param, readonly, scalar)
 
 from . import formulas, kernels
 
@@ -21,7 +31,8 @@ class VaporDensityAtmosphere(Component):
 
     Ambient column: T [degC] falls from ``surface_temperature`` at ``surface_height`` with
     ``lapse_rate``; humidity is well mixed (e / p constant, from ``surface_vapor_pressure`` /
-    ``surface_pressure``, or ``surface_relative_humidity`` times the saturation vapour pressure); the pressure is hydrostatic, integrated exactly with eq 30's density
+    ``surface_pressure``, or ``surface_relative_humidity`` times the saturation vapour pressure); the
+    pressure is hydrostatic, integrated exactly with eq 30's density
     (isothermal or constant-lapse-rate barometric formula). eq 30:
     rho = 1.293 * 273.15 / (273.15 + T) * p / 1013.25 * (1 - 0.378 e / p) [kg m-3].
 
@@ -55,31 +66,56 @@ class VaporDensityAtmosphere(Component):
 
     class Parameters(Parameters):
         buoyancy_model: Literal["paper", "balanced"] = param(
-            "balanced", description="'paper': eq 31 between a voxel and the one above (ambient column); "
-                                    "'balanced': cloud-laden air against ambient air at the same height")
-        surface_temperature: float = param(15.0, units="degC", gt=-273.15,
-                                           description="air temperature at surface_height")
+            "balanced",
+            description="'paper': eq 31 between a voxel and the one above (ambient column); "
+            "'balanced': cloud-laden air against ambient air at the same height",
+        )
+        surface_temperature: float = param(
+            15.0, units="degC", gt=-273.15, description="air temperature at surface_height"
+        )
         surface_pressure: float = param(1013.25, units="hPa", gt=0, description="air pressure at surface_height")
-        surface_vapor_pressure: float = param(12.0, units="hPa", ge=0,
-                                              description="water vapour pressure at surface_height, below "
-                                                          "surface_pressure (saturation at 15 degC: 17.0 hPa)")
+        surface_vapor_pressure: float = param(
+            12.0,
+            units="hPa",
+            ge=0,
+            description="water vapour pressure at surface_height, below "
+            "surface_pressure (saturation at 15 degC: 17.0 hPa)",
+        )
         surface_relative_humidity: float | None = param(
-            None, units="1", ge=0, le=1,
+            None,
+            units="1",
+            ge=0,
+            le=1,
             description="if set, the surface vapour pressure is this fraction of saturation (Magnus) at the "
-                        "surface temperature, also when that is driven by an input; replaces "
-                        "surface_vapor_pressure (an input surface_vapor_pressure still overrides it)")
+            "surface temperature, also when that is driven by an input; replaces "
+            "surface_vapor_pressure (an input surface_vapor_pressure still overrides it)",
+        )
         surface_height: float = param(0.0, units="m", description="z at which the surface values hold")
-        lapse_rate: float = param(0.0065, units="K m-1", ge=-0.1, le=0.1,
-                                  description="temperature decrease with height (0.0065: standard atmosphere; "
-                                              "0: isothermal; negative: inversion)")
+        lapse_rate: float = param(
+            0.0065,
+            units="K m-1",
+            ge=-0.1,
+            le=0.1,
+            description="temperature decrease with height (0.0065: standard atmosphere; "
+            "0: isothermal; negative: inversion)",
+        )
         gravity: float = param(float(-GRAVITY[2]), units="m s-2", gt=0, description="magnitude of gravity")
         saturation_cloud_density: float = param(
-            500.0, units="1", gt=0, description="balanced model: cloud density D_c at and above which a voxel's "
-                                                "air is saturated (cloud fraction 1); the paper's beta = 500 "
-                                                "makes that one spray droplet per voxel")
+            500.0,
+            units="1",
+            gt=0,
+            description="balanced model: cloud density D_c at and above which a voxel's "
+            "air is saturated (cloud fraction 1); the paper's beta = 500 "
+            "makes that one spray droplet per voxel",
+        )
         cloud_temperature_offset: float = param(
-            0.0, units="K", ge=-50, le=50, description="balanced model: temperature of saturated cloud air "
-                                                       "minus ambient (scaled by the cloud fraction)")
+            0.0,
+            units="K",
+            ge=-50,
+            le=50,
+            description="balanced model: temperature of saturated cloud air "
+            "minus ambient (scaled by the cloud fraction)",
+        )
 
         @model_validator(mode="after")
         def _check_vapor(self):
@@ -88,16 +124,28 @@ class VaporDensityAtmosphere(Component):
                     raise ValueError("give either surface_vapor_pressure or surface_relative_humidity, not both")
                 return self
             if self.surface_vapor_pressure >= self.surface_pressure:
-                raise ValueError(f"surface_vapor_pressure = {self.surface_vapor_pressure} hPa must be below "
-                                 f"surface_pressure = {self.surface_pressure} hPa (allowed 0 <= e < p)")
+                raise ValueError(
+                    f"surface_vapor_pressure = {self.surface_vapor_pressure} hPa must be below "
+                    f"surface_pressure = {self.surface_pressure} hPa (allowed 0 <= e < p)"
+                )
             return self
 
     inputs = (
         geometry("cloud_grid", description="the cloud's grid: density and buoyancy live on its cells"),
-        grid_field("cloud_density", "1", lag=True, initial=0.0, required=False,
-                   description="spray cloud density D_c = beta n (balanced model only)"),
-        grid_field("liquid_water", "kg m-3", required=False,
-                   description="cloud water per volume not carried by spray droplets (balanced model only)"),
+        grid_field(
+            "cloud_density",
+            "1",
+            lag=True,
+            initial=0.0,
+            required=False,
+            description="spray cloud density D_c = beta n (balanced model only)",
+        ),
+        grid_field(
+            "liquid_water",
+            "kg m-3",
+            required=False,
+            description="cloud water per volume not carried by spray droplets (balanced model only)",
+        ),
         scalar("surface_temperature", "degC", required=False, description="overrides the parameter"),
         scalar("surface_pressure", "hPa", required=False, description="overrides the parameter"),
         scalar("surface_vapor_pressure", "hPa", required=False, description="overrides the parameter"),
@@ -112,9 +160,11 @@ class VaporDensityAtmosphere(Component):
         super().setup(context)
         grid = context.inputs.get("cloud_grid")
         if not isinstance(grid, Grid):
-            raise ScenarioError(f"atmosphere {self.name!r}: the static input 'cloud_grid' must be a "
-                                  f"kegon.framework.core.Grid, got {type(grid).__name__}: connect a cloud "
-                                  f"component's cloud_grid output")
+            raise ScenarioError(
+                f"atmosphere {self.name!r}: the static input 'cloud_grid' must be a "
+                f"kegon.framework.core.Grid, got {type(grid).__name__}: connect a cloud "
+                f"component's cloud_grid output"
+            )
         self.grid = grid
         self.z = grid.centers(2)
         self._column_key = None
@@ -137,8 +187,13 @@ class VaporDensityAtmosphere(Component):
 
     def diagnostics(self):
         t, p, e = self._surface_used
-        return {"surface_temperature": t, "surface_pressure": p, "surface_vapor_pressure": e,
-                "buoyancy_max": float(self.buoyancy.max()), "buoyancy_min": float(self.buoyancy.min())}
+        return {
+            "surface_temperature": t,
+            "surface_pressure": p,
+            "surface_vapor_pressure": e,
+            "buoyancy_max": float(self.buoyancy.max()),
+            "buoyancy_min": float(self.buoyancy.min()),
+        }
 
     # -- the physics -------------------------------------------------------------------------------
     def column(self, z: np.ndarray | None = None):
@@ -149,9 +204,11 @@ class VaporDensityAtmosphere(Component):
         t_top_k = formulas.CELSIUS_OFFSET + t_s - p.lapse_rate * (np.max(z) - p.surface_height)
         t_bottom_k = formulas.CELSIUS_OFFSET + t_s - p.lapse_rate * (np.min(z) - p.surface_height)
         if min(t_top_k, t_bottom_k) <= 0.0:
-            raise SimulationError(f"atmosphere {self.name!r}: lapse_rate = {p.lapse_rate} K m-1 gives a "
-                                  f"temperature at or below absolute zero inside the grid: use a smaller "
-                                  f"|lapse_rate| or a higher surface_temperature")
+            raise SimulationError(
+                f"atmosphere {self.name!r}: lapse_rate = {p.lapse_rate} K m-1 gives a "
+                f"temperature at or below absolute zero inside the grid: use a smaller "
+                f"|lapse_rate| or a higher surface_temperature"
+            )
         return formulas.ambient_column(z, t_s, p_s, e_s, p.lapse_rate, p.surface_height, p.gravity)
 
     def _compute(self) -> None:
@@ -177,9 +234,19 @@ class VaporDensityAtmosphere(Component):
             density = np.empty(shape, dtype=np.float32)
             buoyancy = np.empty(shape, dtype=np.float32)
             # eq 30 in cloud voxels (saturated towards the cloud fraction), buoyancy against the column
-            kernels.balanced_buoyancy(cloud, self._liquid(shape), self.params.saturation_cloud_density,
-                                      self.params.cloud_temperature_offset, t_c, p, e, rho, self.params.gravity,
-                                      density, buoyancy)
+            kernels.balanced_buoyancy(
+                cloud,
+                self._liquid(shape),
+                self.params.saturation_cloud_density,
+                self.params.cloud_temperature_offset,
+                t_c,
+                p,
+                e,
+                rho,
+                self.params.gravity,
+                density,
+                buoyancy,
+            )
         self.air_density = readonly(density, copy=False)
         self.buoyancy = readonly(buoyancy, copy=False)
         self._surface_used = surface
@@ -204,9 +271,12 @@ class VaporDensityAtmosphere(Component):
         elif math.isfinite(p) and p > 0.0 and e >= p:
             problems.append(f"surface_vapor_pressure = {e} hPa must be below surface_pressure = {p} hPa")
         if problems:
-            raise SimulationError(f"atmosphere {self.name!r}: " + "; ".join(problems)
-                                  + ": check the inputs (or parameters) surface_temperature, surface_pressure "
-                                    "and surface_vapor_pressure and what drives them")
+            raise SimulationError(
+                f"atmosphere {self.name!r}: "
+                + "; ".join(problems)
+                + ": check the inputs (or parameters) surface_temperature, surface_pressure "
+                "and surface_vapor_pressure and what drives them"
+            )
         return t, p, e
 
     def _liquid(self, shape) -> np.ndarray:
@@ -215,8 +285,10 @@ class VaporDensityAtmosphere(Component):
             return np.zeros(shape, dtype=np.float32)
         liquid = np.asarray(value, dtype=np.float32)
         if liquid.shape != shape or not np.all(liquid >= 0):
-            raise SimulationError(f"atmosphere {self.name!r}: input liquid_water must be >= 0 on the cloud_grid "
-                                  f"{shape}, got shape {liquid.shape} (min {liquid.min() if liquid.size else 0})")
+            raise SimulationError(
+                f"atmosphere {self.name!r}: input liquid_water must be >= 0 on the cloud_grid "
+                f"{shape}, got shape {liquid.shape} (min {liquid.min() if liquid.size else 0})"
+            )
         return np.ascontiguousarray(liquid)
 
     def _cloud(self, shape) -> np.ndarray:
@@ -227,9 +299,13 @@ class VaporDensityAtmosphere(Component):
         if cloud.ndim == 0:
             return np.full(shape, float(cloud), dtype=np.float32)
         if cloud.shape != shape:
-            raise SimulationError(f"atmosphere {self.name!r}: input cloud_density has shape {cloud.shape}, "
-                                  f"the cloud_grid has {shape}: connect the cloud component whose grid this is")
+            raise SimulationError(
+                f"atmosphere {self.name!r}: input cloud_density has shape {cloud.shape}, "
+                f"the cloud_grid has {shape}: connect the cloud component whose grid this is"
+            )
         if not np.all(np.isfinite(cloud)):
-            raise SimulationError(f"atmosphere {self.name!r}: input cloud_density holds NaN or inf: the cloud "
-                                  f"solver diverged (reduce its time step)")
+            raise SimulationError(
+                f"atmosphere {self.name!r}: input cloud_density holds NaN or inf: the cloud "
+                f"solver diverged (reduce its time step)"
+            )
         return np.ascontiguousarray(cloud)

@@ -75,8 +75,7 @@ def _offset(o, s):
 
 
 @twin(fastmath=set(FAST))
-def advect(q, ox, oy, oz, u, v, w, hx, hy, hz, dt, rk2, outside_zero, mask, out, qmin, qmax,
-           bounds):
+def advect(q, ox, oy, oz, u, v, w, hx, hy, hz, dt, rk2, outside_zero, mask, out, qmin, qmax, bounds):
     """Semi-Lagrangian advection of ``q`` stored at local positions ((i+ox)hx, (j+oy)hy, (k+oz)hz).
 
     out = mask q(departure point) (``mask``: q's shape, 1.0 / 0.0, the open faces or fluid cells: no
@@ -113,8 +112,7 @@ def advect(q, ox, oy, oz, u, v, w, hx, hy, hz, dt, rk2, outside_zero, mask, out,
                 b = _node_sample(v, i, j, k, vx, vy, vz)
                 c = _node_sample(w, i, j, k, wx, wy, wz)
                 if rk2:
-                    a, b, c = _velocity(u, v, w, px - 0.5 * dt * a, py - 0.5 * dt * b, pz - 0.5 * dt * c,
-                                        ihx, ihy, ihz)
+                    a, b, c = _velocity(u, v, w, px - 0.5 * dt * a, py - 0.5 * dt * b, pz - 0.5 * dt * c, ihx, ihy, ihz)
                 dx = px - dt * a
                 dy = py - dt * b
                 dz = pz - dt * c
@@ -142,13 +140,11 @@ def maccormack_correct(forward, original, backward, qmin, qmax, out):
         out[n] = min(max(val, qmin[n]), qmax[n])
 
 
-
 @twin
 def multiply(q, mask):
     """q *= mask, elementwise on flat views (zero the closed faces or solid cells)."""
     for n in prange(q.size):
         q[n] *= mask[n]
-
 
 
 # ------------------------------------------------------------------------------------------------
@@ -162,7 +158,7 @@ def _face_outflow(density, u, v, w, px, py, pz, un, dt, hx, hy, hz, area, hn):
         return 0.0
     ihx, ihy, ihz = 1.0 / hx, 1.0 / hy, 1.0 / hz
     a, b, c = _velocity(u, v, w, px, py, pz, ihx, ihy, ihz)
-    steps = int(math.ceil(un * dt / hn)) * 2 + 1
+    steps = int(math.ceil(un * dt / hn)) * 2 + 1  # noqa: RUF046 (compiled, math.ceil's type is numba's)
     if steps > 256:
         steps = 256
     acc = 0.0
@@ -212,4 +208,3 @@ def boundary_outflow(density, u, v, w, hx, hy, hz, dt):
             out_z += lo_face + hi_face
     out = out_x + out_y + out_z
     return out
-

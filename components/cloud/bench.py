@@ -19,17 +19,17 @@ import os
 # numba starts its OpenMP pool; an explicit setting in the environment wins.
 os.environ.setdefault("OMP_WAIT_POLICY", "passive")
 
-import argparse  # noqa: E402
-import json  # noqa: E402
-import statistics  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
+import argparse
+import json
+import statistics
+import sys
+import time
 
-import numba  # noqa: E402
-import numpy as np  # noqa: E402
-from kegon.framework.core import Context, Grid  # noqa: E402
+import numba
+import numpy as np
+from kegon.framework.core import Context, Grid
 
-from . import StableFluidsCloud  # noqa: E402
+from . import StableFluidsCloud
 
 
 class BenchTerrain:
@@ -72,8 +72,7 @@ def scene_inputs(grid: Grid) -> dict[str, np.ndarray]:
 
 def make(n: int, **params) -> StableFluidsCloud:
     comp = StableFluidsCloud(StableFluidsCloud.Parameters(grid=(n, n, n), **params), "cloud")
-    comp.setup(Context(name="cloud", rng=np.random.default_rng(0), window=0.05,
-                       inputs={"solid": BenchTerrain()}))
+    comp.setup(Context(name="cloud", rng=np.random.default_rng(0), window=0.05, inputs={"solid": BenchTerrain()}))
     return comp
 
 
@@ -94,9 +93,12 @@ def run_steps(n: int, steps: int, warmup: int = 2, dt: float = 0.05, **params) -
             times.append(elapsed)
             diags.append(comp.diagnostics())
     return {
-        "grid": n, "steps": steps, "pressure": comp.params.pressure_solver,
+        "grid": n,
+        "steps": steps,
+        "pressure": comp.params.pressure_solver,
         "advection": comp.params.advection,
-        "median_step_s": statistics.median(times), "min_step_s": min(times),
+        "median_step_s": statistics.median(times),
+        "min_step_s": min(times),
         "median_pressure_iterations": statistics.median(d["pressure_iterations"] for d in diags),
         "max_pressure_residual": max(d["pressure_residual"] for d in diags),
         "max_divergence": max(d["max_divergence"] for d in diags),
@@ -125,9 +127,17 @@ def solver_table(grids, tol: float, caps: dict[str, int], repeats: int) -> list[
                 start = time.perf_counter()
                 result = poisson.solve(method, rhs, x, tol, cap)
                 times.append(time.perf_counter() - start)
-            rows.append({"grid": n, "solver": method, "median_s": statistics.median(times),
-                         "iterations": result.iterations, "residual": result.residual,
-                         "converged": result.converged, "cap": cap})
+            rows.append(
+                {
+                    "grid": n,
+                    "solver": method,
+                    "median_s": statistics.median(times),
+                    "iterations": result.iterations,
+                    "residual": result.residual,
+                    "converged": result.converged,
+                    "cap": cap,
+                }
+            )
     return rows
 
 
@@ -140,8 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tolerance", type=float, default=1e-5, help="relative pressure residual")
     ap.add_argument("--max-iterations", type=int, default=1000, help="pressure iteration cap")
     ap.add_argument("--all-solvers", action="store_true", help="table of every pressure solver")
-    ap.add_argument("--grids", type=int, nargs="+", default=[40, 80, 128],
-                    help="grids of --all-solvers and --scaling")
+    ap.add_argument("--grids", type=int, nargs="+", default=[40, 80, 128], help="grids of --all-solvers and --scaling")
     ap.add_argument("--scaling", action="store_true", help="the step on each of --grids: ns per voxel")
     ap.add_argument("--repeats", type=int, default=3, help="repeats of each solve in --all-solvers")
     ap.add_argument("--threads", type=int, default=None, help="numba threads (default: all)")
@@ -158,39 +167,63 @@ def main(argv: list[str] | None = None) -> int:
         if args.json:
             print(json.dumps({"tolerance": args.tolerance, "threads": threads, "solvers": rows}))
         else:
-            print(f"pressure solvers, relative tolerance {args.tolerance:g}, from φ = 0, {threads} threads "
-                  f"(median of {args.repeats})")
+            print(
+                f"pressure solvers, relative tolerance {args.tolerance:g}, from φ = 0, {threads} threads "
+                f"(median of {args.repeats})"
+            )
             print(f"{'grid':>6} {'solver':>8} {'time [s]':>10} {'iterations':>11} {'residual':>10}  converged")
             for r in rows:
-                print(f"{r['grid']:>5}³ {r['solver']:>8} {r['median_s']:>10.4f} {r['iterations']:>11d} "
-                      f"{r['residual']:>10.2e}  {'yes' if r['converged'] else 'no (cap ' + str(r['cap']) + ')'}")
+                print(
+                    f"{r['grid']:>5}³ {r['solver']:>8} {r['median_s']:>10.4f} {r['iterations']:>11d} "
+                    f"{r['residual']:>10.2e}  {'yes' if r['converged'] else 'no (cap ' + str(r['cap']) + ')'}"
+                )
         return 0
 
     if args.scaling:
-        rows = [run_steps(n, args.steps, pressure_solver=args.pressure, advection=args.advection,
-                          pressure_tolerance=args.tolerance, pressure_max_iterations=args.max_iterations)
-                for n in args.grids]
+        rows = [
+            run_steps(
+                n,
+                args.steps,
+                pressure_solver=args.pressure,
+                advection=args.advection,
+                pressure_tolerance=args.tolerance,
+                pressure_max_iterations=args.max_iterations,
+            )
+            for n in args.grids
+        ]
         if args.json:
             print(json.dumps({"threads": threads, "scaling": rows}))
         else:
             print(f"cloud.stable-fluids, {args.advection}, pressure {args.pressure}, {threads} threads")
             print(f"{'grid':>6} {'median step [s]':>16} {'ns per voxel':>13} {'iterations':>11}")
             for r in rows:
-                print(f"{r['grid']:>5}³ {r['median_step_s']:>16.4f} {r['ns_per_voxel']:>13.1f} "
-                      f"{r['median_pressure_iterations']:>11.0f}")
+                print(
+                    f"{r['grid']:>5}³ {r['median_step_s']:>16.4f} {r['ns_per_voxel']:>13.1f} "
+                    f"{r['median_pressure_iterations']:>11.0f}"
+                )
         return 0
 
-    result = run_steps(args.grid, args.steps, pressure_solver=args.pressure, advection=args.advection,
-                       pressure_tolerance=args.tolerance, pressure_max_iterations=args.max_iterations)
+    result = run_steps(
+        args.grid,
+        args.steps,
+        pressure_solver=args.pressure,
+        advection=args.advection,
+        pressure_tolerance=args.tolerance,
+        pressure_max_iterations=args.max_iterations,
+    )
     result["threads"] = threads
     if args.json:
         print(json.dumps(result))
     else:
-        print(f"cloud.stable-fluids {args.grid}³, {args.advection}, pressure {args.pressure} "
-              f"(tolerance {args.tolerance:g}), {args.steps} steps, {threads} threads")
+        print(
+            f"cloud.stable-fluids {args.grid}³, {args.advection}, pressure {args.pressure} "
+            f"(tolerance {args.tolerance:g}), {args.steps} steps, {threads} threads"
+        )
         print(f"  median step      {result['median_step_s']:.4f} s   (min {result['min_step_s']:.4f} s)")
-        print(f"  pressure         {result['median_pressure_iterations']:.0f} iterations (median), "
-              f"residual ≤ {result['max_pressure_residual']:.2e}")
+        print(
+            f"  pressure         {result['median_pressure_iterations']:.0f} iterations (median), "
+            f"residual ≤ {result['max_pressure_residual']:.2e}"
+        )
         print(f"  max |div u|      {result['max_divergence']:.2e} s-1 after projection")
         print(f"  per voxel        {result['ns_per_voxel']:.1f} ns (median step / voxels)")
         print("  phases (mean s)  " + ", ".join(f"{k} {v:.4f}" for k, v in result["phase_mean_s"].items()))

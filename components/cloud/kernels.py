@@ -234,8 +234,11 @@ def negative_divergence(u, v, w, ihx, ihy, ihz, diag, rhs):
         for j in range(ny):
             for k in range(nz):
                 if diag[i + 1, j + 1, k + 1] > 0.0:
-                    d = ((u[i + 1, j, k] - u[i, j, k]) * ihx + (v[i, j + 1, k] - v[i, j, k]) * ihy
-                         + (w[i, j, k + 1] - w[i, j, k]) * ihz)
+                    d = (
+                        (u[i + 1, j, k] - u[i, j, k]) * ihx
+                        + (v[i, j + 1, k] - v[i, j, k]) * ihy
+                        + (w[i, j, k + 1] - w[i, j, k]) * ihz
+                    )
                     rhs[i + 1, j + 1, k + 1] = -d
                     m = max(m, abs(d))
                 else:
@@ -254,8 +257,11 @@ def max_abs_divergence(u, v, w, ihx, ihy, ihz, fluid):
         for j in range(ny):
             for k in range(nz):
                 if fluid[i, j, k] != 0.0:
-                    d = ((u[i + 1, j, k] - u[i, j, k]) * ihx + (v[i, j + 1, k] - v[i, j, k]) * ihy
-                         + (w[i, j, k + 1] - w[i, j, k]) * ihz)
+                    d = (
+                        (u[i + 1, j, k] - u[i, j, k]) * ihx
+                        + (v[i, j + 1, k] - v[i, j, k]) * ihy
+                        + (w[i, j, k + 1] - w[i, j, k]) * ihz
+                    )
                     m = max(m, abs(d))
         worst[i] = m
     return worst.max()
@@ -358,4 +364,3 @@ def connected_to_boundary(fluid):
                 queue[tail] = (a * ny + b) * nz + c
                 tail += 1
     return seen
-

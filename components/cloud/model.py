@@ -20,8 +20,9 @@ advanced by Stam's six steps (the paper's "Algorithm for spray cloud"):
 The cloud density D_c (eq 20) is then carried by u4, removed at the rate 1/``cloud_lifetime``
 (B4: "remove them after a constant time"; an exponential decay whose e-folding time is the mean
 residence time) and set to zero below ``density_floor`` (the far tail of the advection, which would
-otherwise sink into subnormal floats and slow every step by an order of magnitude), and raised to β n in the voxels holding spray: D <- max(D, β n), which makes eq 20
-hold where the spray is, independently of the time step.
+otherwise sink into subnormal floats and slow every step by an order of magnitude), and raised to β n
+in the voxels holding spray: D <- max(D, β n), which makes eq 20 hold where the spray is, independently
+of the time step.
 
 Grid: MAC (staggered). The discrete divergence and gradient are then exact adjoints, the projection is
 an orthogonal projection (kinetic energy never grows in it), the 7-point Poisson matrix has no
@@ -96,43 +97,63 @@ class StableFluidsCloud(Component):
         grid: tuple[int, int, int] = param((80, 80, 80), description="voxels along x, y, z (paper: 80³)")
         beta: float = param(500.0, gt=0, description="β of eq 20: cloud density per spray droplet in a voxel")
         spray_velocity_rate: float = param(
-            0.0, units="s-1", ge=0, description="step 1, the paper's rule as a rate: faces of voxels with spray "
-                                                "relax towards the spray's mean velocity by 1 - exp(-rate dt) "
-                                                "(0: off; the momentum of spray_drag is the physical push)")
-        air_density: float = param(1.2, units="kg m-3", gt=0,
-                                   description="ρ of the air where the input air_density is not connected")
+            0.0,
+            units="s-1",
+            ge=0,
+            description="step 1, the paper's rule as a rate: faces of voxels with spray "
+            "relax towards the spray's mean velocity by 1 - exp(-rate dt) "
+            "(0: off; the momentum of spray_drag is the physical push)",
+        )
+        air_density: float = param(
+            1.2, units="kg m-3", gt=0, description="ρ of the air where the input air_density is not connected"
+        )
         cloud_lifetime: float | None = param(
-            10.0, units="s", gt=0, description="B4: e-folding time of the cloud's removal (None: never)")
-        density_floor: float = param(1e-6, ge=0, description="D_c below this is set to 0 (and counted as "
-                                     "decay): the far tail of advection, 8 orders below one particle per voxel")
+            10.0, units="s", gt=0, description="B4: e-folding time of the cloud's removal (None: never)"
+        )
+        density_floor: float = param(
+            1e-6,
+            ge=0,
+            description="D_c below this is set to 0 (and counted as "
+            "decay): the far tail of advection, 8 orders below one particle per voxel",
+        )
         viscosity: float = param(1.5e-5, units="m2 s-1", ge=0, description="ν of eq 21 (air: 1.5e-5)")
         viscosity_skip: float = param(1e-4, ge=0, description="step 4 is skipped when ν dt / h² is below this")
         viscosity_tolerance: float = param(1e-6, gt=0, lt=1, description="relative residual of step 4")
         viscosity_max_iterations: int = param(200, ge=1, description="Gauss-Seidel sweeps of step 4 at most")
         advection: Literal["semi-lagrangian", "maccormack"] = param(
-            "semi-lagrangian", description="step 3: the paper's semi-Lagrangian, or MacCormack (about "
-                                           "twice the cost, less numerical diffusion) with a min/max limiter")
+            "semi-lagrangian",
+            description="step 3: the paper's semi-Lagrangian, or MacCormack (about "
+            "twice the cost, less numerical diffusion) with a min/max limiter",
+        )
         backtrace: Literal["euler", "rk2"] = param(
-            "euler", description="departure point: x - u dt (the paper) or the midpoint rule")
+            "euler", description="departure point: x - u dt (the paper) or the midpoint rule"
+        )
         pressure_solver: Literal["jacobi", "sor", "cg", "mgpcg"] = param(
-            "mgpcg", description="step 5: Jacobi sweeps, red-black SOR, conjugate gradients, or "
-                                 "multigrid-preconditioned CG")
+            "mgpcg",
+            description="step 5: Jacobi sweeps, red-black SOR, conjugate gradients, or multigrid-preconditioned CG",
+        )
         pressure_tolerance: float = param(1e-5, gt=0, lt=1, description="relative residual ‖b-Aφ‖/‖b‖")
-        pressure_max_iterations: int = param(
-            1000, ge=1, description="iteration cap (sweeps for jacobi and sor)")
-        sor_omega: float | None = param(None, gt=0, lt=2, description="SOR factor (None: optimal for the "
-                                                                     "box)")
-        multigrid_smoothing: int = param(2, ge=1, le=8, description="red-black sweeps before and after "
-                                                                    "each coarse correction")
+        pressure_max_iterations: int = param(1000, ge=1, description="iteration cap (sweeps for jacobi and sor)")
+        sor_omega: float | None = param(None, gt=0, lt=2, description="SOR factor (None: optimal for the box)")
+        multigrid_smoothing: int = param(
+            2, ge=1, le=8, description="red-black sweeps before and after each coarse correction"
+        )
         warm_start: bool = param(True, description="start the pressure solve from the last step's φ")
         require_convergence: bool = param(
-            False, description="raise when the pressure solve stops at its cap above the tolerance "
-                               "(otherwise the residual is reported in diagnostics)")
-        conserve_mass: bool = param(True, description="rescale the advected cloud so that only the "
-                                                      "outflow changes its mass")
-        threads: int | None = param(None, ge=1, description="numba threads for this component's kernels "
-                                                           "(None: numba's setting); 1 can be faster "
-                                                           "on an oversubscribed machine")
+            False,
+            description="raise when the pressure solve stops at its cap above the tolerance "
+            "(otherwise the residual is reported in diagnostics)",
+        )
+        conserve_mass: bool = param(
+            True, description="rescale the advected cloud so that only the outflow changes its mass"
+        )
+        threads: int | None = param(
+            None,
+            ge=1,
+            description="numba threads for this component's kernels "
+            "(None: numba's setting); 1 can be faster "
+            "on an oversubscribed machine",
+        )
 
         @field_validator("grid")
         @classmethod
@@ -144,37 +165,67 @@ class StableFluidsCloud(Component):
         @model_validator(mode="after")
         def _jacobi_cap(self):
             if self.pressure_solver in ("jacobi", "sor") and self.pressure_max_iterations < 10:
-                raise ValueError("pressure_max_iterations: jacobi and sor check the residual every 10 "
-                                 "sweeps; give at least 10")
+                raise ValueError(
+                    "pressure_max_iterations: jacobi and sor check the residual every 10 sweeps; give at least 10"
+                )
             return self
 
     inputs = (
         geometry("solid", "terrain: the box and the occupied voxels"),
         grid_field("spray_count", "1", required=False, description="droplets per voxel n(x) (eq 20)"),
-        grid_field("spray_velocity", "m s-1", vector=True, required=False,
-                   description="mean droplet velocity per voxel (u0 of step 1)"),
+        grid_field(
+            "spray_velocity",
+            "m s-1",
+            vector=True,
+            required=False,
+            description="mean droplet velocity per voxel (u0 of step 1)",
+        ),
         grid_field("buoyancy", "m s-2", required=False, description="vertical acceleration (eq 31)"),
-        grid_field("spray_drag", "N m-3", vector=True, required=False,
-                   description="force of the spray on the air per volume (eq 18's reaction)"),
-        grid_field("curtain_drag", "N m-3", vector=True, required=False,
-                   description="force of the falling stream on the air per volume (eq 16's reaction)"),
-        grid_field("curtain_drag_rate", "kg m-3 s-1", required=False,
-                   description="sensitivity of curtain_drag to the air velocity (applied implicitly)"),
+        grid_field(
+            "spray_drag",
+            "N m-3",
+            vector=True,
+            required=False,
+            description="force of the spray on the air per volume (eq 18's reaction)",
+        ),
+        grid_field(
+            "curtain_drag",
+            "N m-3",
+            vector=True,
+            required=False,
+            description="force of the falling stream on the air per volume (eq 16's reaction)",
+        ),
+        grid_field(
+            "curtain_drag_rate",
+            "kg m-3 s-1",
+            required=False,
+            description="sensitivity of curtain_drag to the air velocity (applied implicitly)",
+        ),
         grid_field("air_density", "kg m-3", required=False, description="ρ of the air per voxel"),
     )
     outputs = (
         geometry("cloud_grid", "the voxel grid over solid.lo..solid.hi"),
         grid_field("air_velocity", "m s-1", vector=True, description="air velocity at cell centres (u_a of eq 18)"),
-        grid_field("cloud_density", "1", view="volume", long_name="spray cloud density D_c (eq 20)",
-                   display=Display(label="spray cloud", value_range=(500.0, 1e6), log=True)),
+        grid_field(
+            "cloud_density",
+            "1",
+            view="volume",
+            long_name="spray cloud density D_c (eq 20)",
+            display=Display(label="spray cloud", value_range=(500.0, 1e6), log=True),
+        ),
     )
 
     @classmethod
     def ports(cls, params):
         """The cloud drawn from β (one droplet per voxel: visible) to 2000 β, on a log scale."""
-        outputs = tuple(dataclasses.replace(p, display=Display(label="spray cloud", log=True,
-                                                                value_range=(params.beta, 2000 * params.beta)))
-                        if p.name == "cloud_density" else p for p in cls.outputs)
+        outputs = tuple(
+            dataclasses.replace(
+                p, display=Display(label="spray cloud", log=True, value_range=(params.beta, 2000 * params.beta))
+            )
+            if p.name == "cloud_density"
+            else p
+            for p in cls.outputs
+        )
         return tuple(cls.inputs), outputs
 
     # -- lifecycle ---------------------------------------------------------------------------------
@@ -185,8 +236,9 @@ class StableFluidsCloud(Component):
         self.grid = Grid.over_box(solid.lo, solid.hi, p.grid)
         occupied = np.asarray(solid.occupancy(self.grid), bool)
         if occupied.shape != tuple(p.grid):
-            raise SimulationError(f"{self.name}: solid.occupancy returned shape {occupied.shape}, "
-                                  f"expected the grid {tuple(p.grid)}")
+            raise SimulationError(
+                f"{self.name}: solid.occupancy returned shape {occupied.shape}, expected the grid {tuple(p.grid)}"
+            )
         fluid = K.connected_to_boundary(~occupied)
         self.sealed_cells = int((~occupied).sum() - fluid.sum())
         self.mac = MacGrid.from_fluid(fluid, self.grid.spacing)
@@ -200,7 +252,7 @@ class StableFluidsCloud(Component):
         self.spray = np.zeros((*self.mac.shape, 3))
         self.accel = np.zeros(self.mac.shape)
         self.rho = np.full(self.mac.shape, p.air_density)
-        self.forces = {}                                   # spray_drag, curtain_drag: (nx, ny, nz, 3)
+        self.forces = {}  # spray_drag, curtain_drag: (nx, ny, nz, 3)
         self.curtain_rate = np.zeros(self.mac.shape)
         self.dv = np.zeros((*self.mac.shape, 3))
         self.has_spray = False
@@ -210,15 +262,23 @@ class StableFluidsCloud(Component):
         self._reset_window()
 
     def _reset_window(self):
-        self.window_terms = {"source": 0.0, "outflow": 0.0, "decay": 0.0, "correction": 0.0,
-                             "advection_error": 0.0, "mass_start": self.mass()}
+        self.window_terms = {
+            "source": 0.0,
+            "outflow": 0.0,
+            "decay": 0.0,
+            "correction": 0.0,
+            "advection_error": 0.0,
+            "mass_start": self.mass(),
+        }
         self.last = {}
 
     def _field(self, values, name, shape):
         value = np.asarray(values[name], dtype=np.float64)
         if value.shape != shape:
-            raise SimulationError(f"{self.name}: input {name!r} has shape {value.shape}, expected {shape} "
-                                  f"(the cloud_grid of parameter grid={tuple(self.params.grid)})")
+            raise SimulationError(
+                f"{self.name}: input {name!r} has shape {value.shape}, expected {shape} "
+                f"(the cloud_grid of parameter grid={tuple(self.params.grid)})"
+            )
         return np.ascontiguousarray(value)
 
     def set_inputs(self, values):
@@ -229,8 +289,10 @@ class StableFluidsCloud(Component):
             where = np.nonzero(self.count > 0)
             self.has_spray = where[0].size > 0
             if self.has_spray:  # the box of spray voxels, where step 1 has work
-                self.spray_box = (np.array([w.min() for w in where], np.int64),
-                                  np.array([w.max() + 1 for w in where], np.int64))
+                self.spray_box = (
+                    np.array([w.min() for w in where], np.int64),
+                    np.array([w.max() + 1 for w in where], np.int64),
+                )
         if values.get("spray_velocity") is not None:
             self.spray = self._field(values, "spray_velocity", (*shape, 3))
         if values.get("buoyancy") is not None:
@@ -267,15 +329,15 @@ class StableFluidsCloud(Component):
     def _step(self, t, dt):
         """The paper's six steps on the air, then B4–B5 on the cloud, each timed (:meth:`timings`)."""
         timer = self.timer
-        with timer("forces"):      # steps 1–2: the water's push, buoyancy
+        with timer("forces"):  # steps 1–2: the water's push, buoyancy
             self._add_forces(dt)
-        with timer("advect"):      # step 3: self-advection
+        with timer("advect"):  # step 3: self-advection
             self._advect_air(dt)
-        with timer("diffuse"):     # step 4: implicit viscosity
+        with timer("diffuse"):  # step 4: implicit viscosity
             visc = self._diffuse(dt)
-        with timer("project"):     # steps 5–6: pressure solve and projection
+        with timer("project"):  # steps 5–6: pressure solve and projection
             solve, div_before, div_after = self._project(t)
-        with timer("cloud"):       # B4–B5: the cloud carried, removed, raised to β n at the spray
+        with timer("cloud"):  # B4–B5: the cloud carried, removed, raised to β n at the spray
             self._carry_cloud(t, dt)
         h = min(self.grid.spacing)
         speed = self.projector.max_speed  # max |u| over the faces, from the projection's pass
@@ -301,8 +363,9 @@ class StableFluidsCloud(Component):
         if self.has_spray and p.spray_velocity_rate > 0:
             weight = -math.expm1(-p.spray_velocity_rate * dt)
             for axis in range(3):
-                K.blend_spray_velocity(u[axis].size, u[axis], axis, self.count, self.spray, weight, g.open[axis],
-                                       *self.spray_box)
+                K.blend_spray_velocity(
+                    u[axis].size, u[axis], axis, self.count, self.spray, weight, g.open[axis], *self.spray_box
+                )
         if self.has_buoyancy:
             K.add_vertical_force(u[2].size, u[2], self.accel, dt, g.open[2])
 
@@ -316,22 +379,33 @@ class StableFluidsCloud(Component):
     def _diffuse(self, dt):
         """Step 4: (1 - ν dt ∇²) u3 = u2."""
         p = self.params
-        return diffuse(self.mac, self.faces, p.viscosity, dt, skip_below=p.viscosity_skip,
-                       tol=p.viscosity_tolerance, max_iterations=p.viscosity_max_iterations)
+        return diffuse(
+            self.mac,
+            self.faces,
+            p.viscosity,
+            dt,
+            skip_below=p.viscosity_skip,
+            tol=p.viscosity_tolerance,
+            max_iterations=p.viscosity_max_iterations,
+        )
 
     def _project(self, t):
         """Steps 5–6 (eq 28): A φ = -∇·u3, u4 = u3 - ∇φ. Returns the solve and max |∇·u| before and after."""
         p, u = self.params, self.faces
-        solve = self.projector(u, p.pressure_solver, p.pressure_tolerance, p.pressure_max_iterations,
-                               warm_start=p.warm_start)
+        solve = self.projector(
+            u, p.pressure_solver, p.pressure_tolerance, p.pressure_max_iterations, warm_start=p.warm_start
+        )
         if not math.isfinite(solve.residual):
-            raise SimulationError(f"{self.name}: the pressure solve ({p.pressure_solver}) diverged at "
-                                  f"t={t:.4g} s; try pressure_solver='mgpcg' or check the inputs")
+            raise SimulationError(
+                f"{self.name}: the pressure solve ({p.pressure_solver}) diverged at "
+                f"t={t:.4g} s; try pressure_solver='mgpcg' or check the inputs"
+            )
         if p.require_convergence and not solve.converged:
             raise SimulationError(
                 f"{self.name}: pressure_solver={p.pressure_solver!r} stopped after {solve.iterations} "
                 f"iterations at relative residual {solve.residual:.3g} > pressure_tolerance="
-                f"{p.pressure_tolerance:g}; raise pressure_max_iterations or use 'mgpcg'")
+                f"{p.pressure_tolerance:g}; raise pressure_max_iterations or use 'mgpcg'"
+            )
         return solve, self.projector.divergence_before, self.projector.max_divergence(u)
 
     def _carry_cloud(self, t, dt):
@@ -402,8 +476,11 @@ class StableFluidsCloud(Component):
         return out
 
     def get_state(self):
-        return {"faces": [q.copy() for q in self.faces], "density": self.density.copy(),
-                "phi": self.projector.phi.copy()}
+        return {
+            "faces": [q.copy() for q in self.faces],
+            "density": self.density.copy(),
+            "phi": self.projector.phi.copy(),
+        }
 
     def set_state(self, state):
         for q, saved in zip(self.faces, state["faces"]):
@@ -423,8 +500,16 @@ class StableFluidsCloud(Component):
         """One step of a window with every forcing present but zero (so that each branch's kernels
         load, on this grid, hence with the builds the run uses), then the state as it was."""
         saved = self.get_state()
-        held = (self.forces, self.count, self.has_spray, self.spray_box, self.accel, self.has_buoyancy,
-                self.window_terms, self.last)
+        held = (
+            self.forces,
+            self.count,
+            self.has_spray,
+            self.spray_box,
+            self.accel,
+            self.has_buoyancy,
+            self.window_terms,
+            self.last,
+        )
         zero = np.zeros((*self.mac.shape, 3))
         self.forces = {"spray_drag": zero, "curtain_drag": zero}
         self.count, self.has_spray = np.zeros(self.mac.shape), True
@@ -436,7 +521,15 @@ class StableFluidsCloud(Component):
         try:
             self.do_step(self.context.t_start, self.context.window)
         finally:
-            (self.forces, self.count, self.has_spray, self.spray_box, self.accel, self.has_buoyancy,
-             self.window_terms, self.last) = held
+            (
+                self.forces,
+                self.count,
+                self.has_spray,
+                self.spray_box,
+                self.accel,
+                self.has_buoyancy,
+                self.window_terms,
+                self.last,
+            ) = held
             self.set_state(saved)
             self.timer = PhaseTimer()

@@ -14,7 +14,7 @@ from . import advection_kernels as A
 from . import kernels as K
 from .pressure import PoissonProblem, SolveResult
 
-CELL = (0.5, 0.5, 0.5)                                  # storage offsets of a cell-centred field
+CELL = (0.5, 0.5, 0.5)  # storage offsets of a cell-centred field
 FACE = ((0.0, 0.5, 0.5), (0.5, 0.0, 0.5), (0.5, 0.5, 0.0))  # of u, v, w
 
 
@@ -27,7 +27,7 @@ class MacGrid:
 
     shape: tuple[int, int, int]
     spacing: tuple[float, float, float]
-    fluid: np.ndarray                        # float64 (nx, ny, nz)
+    fluid: np.ndarray  # float64 (nx, ny, nz)
     open: tuple[np.ndarray, np.ndarray, np.ndarray]
 
     @classmethod
@@ -43,8 +43,12 @@ class MacGrid:
             lo[axis] = slice(0, -1)
             hi[axis] = slice(1, None)
             faces.append(np.ascontiguousarray(f[tuple(lo)] & f[tuple(hi)], dtype=np.float64))
-        return cls(tuple(fluid.shape), tuple(float(h) for h in spacing),
-                   np.ascontiguousarray(fluid, dtype=np.float64), tuple(faces))
+        return cls(
+            tuple(fluid.shape),
+            tuple(float(h) for h in spacing),
+            np.ascontiguousarray(fluid, dtype=np.float64),
+            tuple(faces),
+        )
 
     def zeros_faces(self) -> list[np.ndarray]:
         return [np.zeros_like(o) for o in self.open]
@@ -76,27 +80,69 @@ class Advector:
             self._work[key] = [np.ones(shape)]
         return self._work[key][0]
 
-    def __call__(self, q: np.ndarray, offsets, velocity, dt: float, out: np.ndarray,
-                 outside_zero: bool = False, mask: np.ndarray | None = None) -> None:
+    def __call__(
+        self,
+        q: np.ndarray,
+        offsets,
+        velocity,
+        dt: float,
+        out: np.ndarray,
+        outside_zero: bool = False,
+        mask: np.ndarray | None = None,
+    ) -> None:
         """out = q advected by ``velocity`` over dt, times ``mask`` (1.0 / 0.0, q's shape) if given."""
         u, v, w = velocity
         hx, hy, hz = self.spacing
         buffers = self._buffers(q.shape)
         qmin, qmax = buffers[0], buffers[1]
         if self.scheme == "semi-lagrangian":
-            A.advect(q.size, q, *offsets, u, v, w, hx, hy, hz, dt, self.rk2, outside_zero,
-                     self._ones(q.shape) if mask is None else mask, out, qmin, qmax, False)
+            A.advect(
+                q.size,
+                q,
+                *offsets,
+                u,
+                v,
+                w,
+                hx,
+                hy,
+                hz,
+                dt,
+                self.rk2,
+                outside_zero,
+                self._ones(q.shape) if mask is None else mask,
+                out,
+                qmin,
+                qmax,
+                False,
+            )
             return
         ones = self._ones(q.shape)
         forward, backward, scratch = buffers[2:]
         # MacCormack: forward step, backward step of the result, half the round-trip error back
-        A.advect(q.size, q, *offsets, u, v, w, hx, hy, hz, dt, self.rk2, outside_zero, ones, forward, qmin,
-                 qmax, True)
+        A.advect(q.size, q, *offsets, u, v, w, hx, hy, hz, dt, self.rk2, outside_zero, ones, forward, qmin, qmax, True)
         # (the backward trace leaves through outflow faces: it extrapolates, never samples clean air)
-        A.advect(q.size, forward, *offsets, u, v, w, hx, hy, hz, -dt, self.rk2, False, ones, backward,
-                 scratch, scratch, False)
-        A.maccormack_correct(q.size, forward.ravel(), q.ravel(), backward.ravel(), qmin.ravel(), qmax.ravel(),
-                             out.ravel())
+        A.advect(
+            q.size,
+            forward,
+            *offsets,
+            u,
+            v,
+            w,
+            hx,
+            hy,
+            hz,
+            -dt,
+            self.rk2,
+            False,
+            ones,
+            backward,
+            scratch,
+            scratch,
+            False,
+        )
+        A.maccormack_correct(
+            q.size, forward.ravel(), q.ravel(), backward.ravel(), qmin.ravel(), qmax.ravel(), out.ravel()
+        )
         if mask is not None:
             A.multiply(q.size, out.ravel(), mask.ravel())
 
@@ -108,8 +154,9 @@ class DiffuseResult:
     residual: float  # max |q0 - (1 - ν dt ∇²) q| / max |q0|
 
 
-def diffuse(grid: MacGrid, faces: list[np.ndarray], nu: float, dt: float, *, skip_below: float,
-            tol: float, max_iterations: int) -> DiffuseResult:
+def diffuse(
+    grid: MacGrid, faces: list[np.ndarray], nu: float, dt: float, *, skip_below: float, tol: float, max_iterations: int
+) -> DiffuseResult:
     """Step 4: (1 - ν dt ∇²) u3 = u2 per face component, red-black Gauss–Seidel in place.
 
     Skipped when ν dt / h² < ``skip_below`` on every axis (then the correction is below that fraction
@@ -140,32 +187,31 @@ def diffuse(grid: MacGrid, faces: list[np.ndarray], nu: float, dt: float, *, ski
 class Projector:
     """Steps 5–6: solve A φ = -∇·u (eq 28, φ = dt p / ρ), then u <- u - ∇φ."""
 
-    def __init__(self, grid: MacGrid, *, coarsest: int = 4, smoothing: int = 2,
-                 omega: float | None = None):
+    def __init__(self, grid: MacGrid, *, coarsest: int = 4, smoothing: int = 2, omega: float | None = None):
         self.grid = grid
-        self.poisson = PoissonProblem(grid.fluid > 0, grid.spacing, coarsest=coarsest,
-                                      smoothing=smoothing, omega=omega)
+        self.poisson = PoissonProblem(grid.fluid > 0, grid.spacing, coarsest=coarsest, smoothing=smoothing, omega=omega)
         self.rhs = np.zeros_like(self.poisson.levels[0].diag)
         self.phi = np.zeros_like(self.rhs)
 
         self.divergence_before = 0.0  # max |∇·u| before the last projection [s-1]
-        self.max_speed = 0.0          # max |face velocity| after it [m s-1]
+        self.max_speed = 0.0  # max |face velocity| after it [m s-1]
 
     def divergence_rhs(self, faces) -> np.ndarray:
-        self.divergence_before = float(K.negative_divergence(self.rhs.size, *faces, *self.grid.inv_spacing,
-                                                             self.poisson.levels[0].diag, self.rhs))
+        self.divergence_before = float(
+            K.negative_divergence(self.rhs.size, *faces, *self.grid.inv_spacing, self.poisson.levels[0].diag, self.rhs)
+        )
         return self.rhs
 
-    def __call__(self, faces, method: str, tol: float, max_iterations: int,
-                 warm_start: bool = True) -> SolveResult:
+    def __call__(self, faces, method: str, tol: float, max_iterations: int, warm_start: bool = True) -> SolveResult:
         """Project ``faces`` in place; ``divergence_before`` then holds max |∇·u| before it and
         ``max_speed`` the largest face velocity component after it."""
         rhs = self.divergence_rhs(faces)
         if not warm_start:
             self.phi[...] = 0.0
         result = self.poisson.solve(method, rhs, self.phi, tol, max_iterations)
-        self.max_speed = float(max(K.subtract_gradient(self.phi.size, *faces, self.phi, *self.grid.inv_spacing,
-                                                       *self.grid.open)))
+        self.max_speed = float(
+            max(K.subtract_gradient(self.phi.size, *faces, self.phi, *self.grid.inv_spacing, *self.grid.open))
+        )
         return result
 
     def max_divergence(self, faces) -> float:

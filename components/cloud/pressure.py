@@ -36,11 +36,11 @@ class Level:
     with its own copies in ``MG_DTYPE`` (``mc``, ``mdiag``, ``minv``, ``x``, ``b``, ``r``).
     """
 
-    diag: np.ndarray      # diagonal of A, 0 on solid cells
+    diag: np.ndarray  # diagonal of A, 0 on solid cells
     inv_diag: np.ndarray  # 1/diag, 0 on solid cells
     c: tuple[float, float, float]  # off-diagonal couplings 1/h² per axis
     factors: tuple[int, int, int]  # coarsening factor per axis to the next level (1 or 2)
-    mc: tuple                      # c as MG_DTYPE scalars (a float64 scalar would widen the kernels)
+    mc: tuple  # c as MG_DTYPE scalars (a float64 scalar would widen the kernels)
     mdiag: np.ndarray
     minv: np.ndarray
     x: np.ndarray
@@ -116,7 +116,7 @@ def _coarsen(fluid: np.ndarray, factors) -> np.ndarray:
     """A coarse cell (``factors`` fine cells per axis, 1 or 2) is fluid when any of its children is."""
     shape = [n + (n % 2 if f == 2 else 0) for n, f in zip(fluid.shape, factors)]
     padded = np.zeros(shape, bool)
-    padded[:fluid.shape[0], :fluid.shape[1], :fluid.shape[2]] = fluid
+    padded[: fluid.shape[0], : fluid.shape[1], : fluid.shape[2]] = fluid
     cx, cy, cz = (s // f for s, f in zip(shape, factors))
     fx, fy, fz = factors
     return padded.reshape(cx, fx, cy, fy, cz, fz).any(axis=(1, 3, 5))
@@ -138,8 +138,16 @@ def coarsening_factors(shape, spacing) -> tuple[int, int, int]:
 class PoissonProblem:
     """A = -∇² on the fluid cells of one grid, with the multigrid hierarchy built once at setup."""
 
-    def __init__(self, fluid: np.ndarray, spacing, *, coarsest: int = 4, smoothing: int = 2,
-                 coarse_sweeps: int = 20, omega: float | None = None):
+    def __init__(
+        self,
+        fluid: np.ndarray,
+        spacing,
+        *,
+        coarsest: int = 4,
+        smoothing: int = 2,
+        coarse_sweeps: int = 20,
+        omega: float | None = None,
+    ):
         self.shape = fluid.shape
         self.smoothing = smoothing
         self.coarse_sweeps = coarse_sweeps
@@ -157,9 +165,20 @@ class PoissonProblem:
             np.divide(1.0, diag, out=inv, where=diag > 0)
             z = np.zeros(diag.shape, MG_DTYPE)
             factors = coarsening_factors(mask.shape, h)
-            self.levels.append(Level(diag, inv, c, factors, tuple(MG_DTYPE(v) for v in c),
-                                     diag.astype(MG_DTYPE), inv.astype(MG_DTYPE), z, z.copy(),
-                                     z.copy()))
+            self.levels.append(
+                Level(
+                    diag,
+                    inv,
+                    c,
+                    factors,
+                    tuple(MG_DTYPE(v) for v in c),
+                    diag.astype(MG_DTYPE),
+                    inv.astype(MG_DTYPE),
+                    z,
+                    z.copy(),
+                    z.copy(),
+                )
+            )
             if min(mask.shape) <= coarsest or min(mask.shape) < 2:
                 break
             coarse = _coarsen(mask, factors)

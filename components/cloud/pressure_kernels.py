@@ -268,8 +268,12 @@ def prolong_add(coarse, fine, fine_diag, fx, fy, fz):
             w10 = coarse.dtype.type(wa1 * wb0)
             w11 = coarse.dtype.type(wa1 * wb1)
             for kk in range(pcz):
-                line[kk] = (w00 * coarse[a0, b0, kk] + w01 * coarse[a0, b1, kk]
-                            + w10 * coarse[a1, b0, kk] + w11 * coarse[a1, b1, kk])
+                line[kk] = (
+                    w00 * coarse[a0, b0, kk]
+                    + w01 * coarse[a0, b1, kk]
+                    + w10 * coarse[a1, b0, kk]
+                    + w11 * coarse[a1, b1, kk]
+                )
             for k in range(nz):
                 if fine_diag[i + 1, j + 1, k + 1] > 0.0:
                     fine[i + 1, j + 1, k + 1] += kw0[k] * line[kc0[k]] + kw1[k] * line[kc1[k]]

@@ -35,7 +35,6 @@ the rock top is the floor.
 from __future__ import annotations
 
 import numpy as np
-
 from kegon.framework.core import Component, Display, Grid, Parameters, geometry, grid_field, param, readonly, scalar
 
 FACES = ("x-", "x+", "y-", "y+", "z-", "z+")
@@ -48,14 +47,22 @@ class CloudMeasures(Component):
     impl = "cloud-measures"
 
     class Parameters(Parameters):
-        visible_density: float = param(500.0, units="1", gt=0,
-                                       description="D_c at and above which a voxel is visible cloud (500: β "
-                                                   "times one spray particle per voxel)")
+        visible_density: float = param(
+            500.0,
+            units="1",
+            gt=0,
+            description="D_c at and above which a voxel is visible cloud (500: β times one spray particle per voxel)",
+        )
         quantile: float = param(0.9, gt=0, lt=1, description="soaring height: share of the visible cloud below it")
-        face_band: float = param(10.0, units="m", gt=0,
-                                 description="soaring height: width of the band in front of the rock face")
-        source_x: float | None = param(None, units="m", description="the source region (curtain, plunge) is "
-                                       "x < source_x (default: halfway between the wall face and the rock's toe)")
+        face_band: float = param(
+            10.0, units="m", gt=0, description="soaring height: width of the band in front of the rock face"
+        )
+        source_x: float | None = param(
+            None,
+            units="m",
+            description="the source region (curtain, plunge) is "
+            "x < source_x (default: halfway between the wall face and the rock's toe)",
+        )
         lee_length: float = param(60.0, units="m", gt=0, description="x extent of the lee box behind the crest")
         lee_height: float = param(40.0, units="m", gt=0, description="z extent of the lee box above the rock top")
 
@@ -66,24 +73,64 @@ class CloudMeasures(Component):
         grid_field("air_velocity", "m s-1", vector=True, required=False),
     )
     outputs = (
-        scalar("cloud_mass", "m3", view="scalar", display=Display(label="cloud amount"),
-               long_name="total cloud amount, sum of D_c dV"),
+        scalar(
+            "cloud_mass",
+            "m3",
+            view="scalar",
+            display=Display(label="cloud amount"),
+            long_name="total cloud amount, sum of D_c dV",
+        ),
         scalar("cloud_centroid", "m", dims=("xyz",), long_name="centroid of the cloud (x, y, z)"),
-        scalar("visible_mass", "m3", view="scalar", display=Display(label="visible cloud"),
-               long_name="visible cloud outside the source region"),
-        scalar("soaring_height", "m", view="scalar", display=Display(label="soaring height"),
-               long_name="height above the basin floor below which the quantile of the visible cloud in front "
-                         "of the rock face lies"),
-        scalar("crest_flux", "m3 s-1", view="scalar", display=Display(label="flux over the crest"),
-               long_name="visible cloud carried over the crest per second"),
-        scalar("crest_transport", "m3", view="scalar", display=Display(label="cloud over the crest"),
-               long_name="visible cloud carried over the crest so far"),
-        scalar("beyond_crest_share", "1", view="scalar", display=Display(label="share beyond the crest"),
-               long_name="share of the visible cloud downstream of the rock crest"),
-        scalar("lee_circulation", "m2 s-1", view="scalar", display=Display(label="lee circulation"),
-               long_name="circulation in the lee box above the rock"),
-        scalar("outflow_share", "1", dims=("face",), labels=FACES,
-               long_name="cumulative outflow by face x-, x+, y-, y+, z-, z+"),
+        scalar(
+            "visible_mass",
+            "m3",
+            view="scalar",
+            display=Display(label="visible cloud"),
+            long_name="visible cloud outside the source region",
+        ),
+        scalar(
+            "soaring_height",
+            "m",
+            view="scalar",
+            display=Display(label="soaring height"),
+            long_name="height above the basin floor below which the quantile of the visible cloud in front "
+            "of the rock face lies",
+        ),
+        scalar(
+            "crest_flux",
+            "m3 s-1",
+            view="scalar",
+            display=Display(label="flux over the crest"),
+            long_name="visible cloud carried over the crest per second",
+        ),
+        scalar(
+            "crest_transport",
+            "m3",
+            view="scalar",
+            display=Display(label="cloud over the crest"),
+            long_name="visible cloud carried over the crest so far",
+        ),
+        scalar(
+            "beyond_crest_share",
+            "1",
+            view="scalar",
+            display=Display(label="share beyond the crest"),
+            long_name="share of the visible cloud downstream of the rock crest",
+        ),
+        scalar(
+            "lee_circulation",
+            "m2 s-1",
+            view="scalar",
+            display=Display(label="lee circulation"),
+            long_name="circulation in the lee box above the rock",
+        ),
+        scalar(
+            "outflow_share",
+            "1",
+            dims=("face",),
+            labels=FACES,
+            long_name="cumulative outflow by face x-, x+, y-, y+, z-, z+",
+        ),
     )
 
     def setup(self, context):
@@ -134,16 +181,19 @@ class CloudMeasures(Component):
         dx, dy, dz = self.grid.spacing
         area = (dy * dz, dy * dz, dx * dz, dx * dz, dx * dy, dx * dy)
         flux = [
-            np.sum(d[0] * np.maximum(-u[0, ..., 0], 0)), np.sum(d[-1] * np.maximum(u[-1, ..., 0], 0)),
-            np.sum(d[:, 0] * np.maximum(-u[:, 0, :, 1], 0)), np.sum(d[:, -1] * np.maximum(u[:, -1, :, 1], 0)),
-            np.sum(d[:, :, 0] * np.maximum(-u[:, :, 0, 2], 0)), np.sum(d[:, :, -1] * np.maximum(u[:, :, -1, 2], 0)),
+            np.sum(d[0] * np.maximum(-u[0, ..., 0], 0)),
+            np.sum(d[-1] * np.maximum(u[-1, ..., 0], 0)),
+            np.sum(d[:, 0] * np.maximum(-u[:, 0, :, 1], 0)),
+            np.sum(d[:, -1] * np.maximum(u[:, -1, :, 1], 0)),
+            np.sum(d[:, :, 0] * np.maximum(-u[:, :, 0, 2], 0)),
+            np.sum(d[:, :, -1] * np.maximum(u[:, :, -1, 2], 0)),
         ]
         return np.array(flux) * np.array(area)
 
     def _crest_flux(self, d, u) -> float:
         """Σ D_c u_x dA of the visible cloud through the plane x = x_crest above the rock top [m3 s-1]."""
         i = self.plane
-        ux = 0.5 * (u[i - 1, :, :, 0] + u[i, :, :, 0])                  # (ny, nz)
+        ux = 0.5 * (u[i - 1, :, :, 0] + u[i, :, :, 0])  # (ny, nz)
         upwind = np.where(ux > 0, d[i - 1], d[i])
         upwind = np.where(upwind >= self.params.visible_density, upwind, 0.0)
         dy, dz = self.grid.spacing[1], self.grid.spacing[2]
@@ -161,14 +211,21 @@ class CloudMeasures(Component):
         by_x = visible.sum(axis=(1, 2)) * dv
         visible_mass = float(by_x[self.outside_source].sum())
         beyond = float(by_x[self.beyond].sum()) / visible_mass if visible_mass > 0 else 0.0
-        in_band = (visible.sum(axis=1) * self.band).sum(axis=0)          # (nz,)
+        in_band = (visible.sum(axis=1) * self.band).sum(axis=0)  # (nz,)
         soaring = self._quantile_height(in_band)
         total = self.outflow.sum()
         share = self.outflow / total if total > 0 else np.zeros(6)
-        return {"cloud_mass": mass, "cloud_centroid": centroid, "visible_mass": visible_mass,
-                "soaring_height": soaring, "crest_flux": flux, "crest_transport": self.transport,
-                "beyond_crest_share": beyond,
-                "lee_circulation": self._lee_circulation(u) if u is not None else 0.0, "outflow_share": share}
+        return {
+            "cloud_mass": mass,
+            "cloud_centroid": centroid,
+            "visible_mass": visible_mass,
+            "soaring_height": soaring,
+            "crest_flux": flux,
+            "crest_transport": self.transport,
+            "beyond_crest_share": beyond,
+            "lee_circulation": self._lee_circulation(u) if u is not None else 0.0,
+            "outflow_share": share,
+        }
 
     def _quantile_height(self, by_z: np.ndarray) -> float:
         """Height above the floor below which the quantile of a vertical distribution lies."""
@@ -199,11 +256,13 @@ class CloudMeasures(Component):
         return {k: readonly(np.asarray(v, np.float64)) for k, v in self.values.items()}
 
     def get_state(self):
-        return {"outflow": self.outflow.copy(), "transport": self.transport,
-                "values": {k: np.copy(v) for k, v in self.values.items()}}
+        return {
+            "outflow": self.outflow.copy(),
+            "transport": self.transport,
+            "values": {k: np.copy(v) for k, v in self.values.items()},
+        }
 
     def set_state(self, state):
         self.outflow = np.array(state["outflow"], copy=True)
         self.transport = float(state["transport"])
         self.values = {k: np.copy(v) for k, v in state["values"].items()}
-

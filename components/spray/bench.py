@@ -58,19 +58,26 @@ def _sources(rng, ids, lo, hi, layout="uniform"):
     else:
         position = rng.uniform(lo + 10.0, hi - 10.0, (n, 3))
     # 8 kg: the paper-scale stream's 0.2 m parcels, so that the droplets' push on the air is of that scale
-    return {"isolated_id": ids, "isolated_position": position, "isolated_velocity": rng.normal(0.0, 5.0, (n, 3)),
-            "isolated_mass": np.full(n, 8.0)}
+    return {
+        "isolated_id": ids,
+        "isolated_position": position,
+        "isolated_velocity": rng.normal(0.0, 5.0, (n, 3)),
+        "isolated_mass": np.full(n, 8.0),
+    }
 
 
-def run(particles: int, steps: int, grid_n: int = 80, dt: float = 0.002, seed: int = 0,
-        layout: str = "uniform") -> dict:
+def run(
+    particles: int, steps: int, grid_n: int = 80, dt: float = 0.002, seed: int = 0, layout: str = "uniform"
+) -> dict:
     grid = Grid.over_box((0.0, 0.0, 0.0), (160.0, 160.0, 160.0), (grid_n,) * 3)
     lo, hi = np.asarray(grid.lo), grid.hi
     k = 8
-    spray = DragParticleSpray(DragParticleSpray.Parameters(droplets_per_particle=k, max_particles=particles,
-                                                           lifetime=1e6), "spray")
-    spray.setup(Context("spray", np.random.default_rng(seed), dt,
-                        inputs={"cloud_grid": grid, "solid": _Floor(lo, hi, 1.0)}))
+    spray = DragParticleSpray(
+        DragParticleSpray.Parameters(droplets_per_particle=k, max_particles=particles, lifetime=1e6), "spray"
+    )
+    spray.setup(
+        Context("spray", np.random.default_rng(seed), dt, inputs={"cloud_grid": grid, "solid": _Floor(lo, hi, 1.0)})
+    )
     rng = np.random.default_rng(seed + 1)
     air = _air(grid)
     next_id = 0
@@ -85,7 +92,7 @@ def run(particles: int, steps: int, grid_n: int = 80, dt: float = 0.002, seed: i
     spray.set_inputs(inputs(math.ceil(particles / k)))
     spray.do_step(0.0, dt)
     spray.get_outputs()
-    first = time.perf_counter() - t0   # includes loading (or compiling) the kernels
+    first = time.perf_counter() - t0  # includes loading (or compiling) the kernels
 
     trickle = max(1, particles // (100 * k))
     step_s, cpu_s, do_s, out_s, present = [], [], [], [], []
@@ -105,13 +112,26 @@ def run(particles: int, steps: int, grid_n: int = 80, dt: float = 0.002, seed: i
         out_s.append(c - b)
         present.append(spray.n)
     d = spray.diagnostics()
-    return {"particles": particles, "steps": steps, "grid": [grid_n] * 3, "dt_s": dt, "sources": layout,
-            "threads": numba.get_num_threads(), "threading_layer": numba.threading_layer(), "first_step_s": first,
-            "median_step_s": float(np.median(step_s)), "min_step_s": float(np.min(step_s)),
-            "max_step_s": float(np.max(step_s)), "median_do_step_s": float(np.median(do_s)),
-            "median_get_outputs_s": float(np.median(out_s)), "median_cpu_step_s": float(np.median(cpu_s)),
-            "load_average_1min": [load_before, os.getloadavg()[0]], "mean_present": float(np.mean(present)),
-            "shed_per_step": trickle * k, "diagnostics": d}
+    return {
+        "particles": particles,
+        "steps": steps,
+        "grid": [grid_n] * 3,
+        "dt_s": dt,
+        "sources": layout,
+        "threads": numba.get_num_threads(),
+        "threading_layer": numba.threading_layer(),
+        "first_step_s": first,
+        "median_step_s": float(np.median(step_s)),
+        "min_step_s": float(np.min(step_s)),
+        "max_step_s": float(np.max(step_s)),
+        "median_do_step_s": float(np.median(do_s)),
+        "median_get_outputs_s": float(np.median(out_s)),
+        "median_cpu_step_s": float(np.median(cpu_s)),
+        "load_average_1min": [load_before, os.getloadavg()[0]],
+        "mean_present": float(np.mean(present)),
+        "shed_per_step": trickle * k,
+        "diagnostics": d,
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -120,10 +140,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=50, help="timed steps")
     parser.add_argument("--grid", type=int, default=80, help="cells per axis of the cloud grid")
     parser.add_argument("--dt", type=float, default=0.002, help="step [s]")
-    parser.add_argument("--sources", choices=["uniform", "sheet"], default="uniform",
-                        help="isolated particles spread over the box (pessimistic) or in a falling sheet")
-    parser.add_argument("--threading-layer", choices=["default", "workqueue", "omp", "tbb"], default="default",
-                        help="numba threading layer for this run (workqueue copes best with a loaded machine)")
+    parser.add_argument(
+        "--sources",
+        choices=["uniform", "sheet"],
+        default="uniform",
+        help="isolated particles spread over the box (pessimistic) or in a falling sheet",
+    )
+    parser.add_argument(
+        "--threading-layer",
+        choices=["default", "workqueue", "omp", "tbb"],
+        default="default",
+        help="numba threading layer for this run (workqueue copes best with a loaded machine)",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args(argv)
     if args.threading_layer != "default":
@@ -132,19 +160,23 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         print(json.dumps(result))
         return 0
-    rows = [("particles", f"{result['particles']:,}"), ("grid", "x".join(map(str, result["grid"]))),
-            ("sources", result["sources"]),
-            ("steps timed", result["steps"]), ("numba threads", result["threads"]),
-            ("threading layer", result["threading_layer"]),
-            ("first step (load/compile) [s]", f"{result['first_step_s']:.3f}"),
-            ("median step [ms]", f"{1e3 * result['median_step_s']:.2f}"),
-            ("  of which do_step [ms]", f"{1e3 * result['median_do_step_s']:.2f}"),
-            ("  of which get_outputs [ms]", f"{1e3 * result['median_get_outputs_s']:.2f}"),
-            ("median CPU time per step, all threads [ms]", f"{1e3 * result['median_cpu_step_s']:.2f}"),
-            ("load average (1 min) before / after", "{:.2f} / {:.2f}".format(*result["load_average_1min"])),
-            ("min / max step [ms]", f"{1e3 * result['min_step_s']:.2f} / {1e3 * result['max_step_s']:.2f}"),
-            ("mean droplets present", f"{result['mean_present']:,.0f}"),
-            ("droplets shed per step", result["shed_per_step"])]
+    rows = [
+        ("particles", f"{result['particles']:,}"),
+        ("grid", "x".join(map(str, result["grid"]))),
+        ("sources", result["sources"]),
+        ("steps timed", result["steps"]),
+        ("numba threads", result["threads"]),
+        ("threading layer", result["threading_layer"]),
+        ("first step (load/compile) [s]", f"{result['first_step_s']:.3f}"),
+        ("median step [ms]", f"{1e3 * result['median_step_s']:.2f}"),
+        ("  of which do_step [ms]", f"{1e3 * result['median_do_step_s']:.2f}"),
+        ("  of which get_outputs [ms]", f"{1e3 * result['median_get_outputs_s']:.2f}"),
+        ("median CPU time per step, all threads [ms]", f"{1e3 * result['median_cpu_step_s']:.2f}"),
+        ("load average (1 min) before / after", "{:.2f} / {:.2f}".format(*result["load_average_1min"])),
+        ("min / max step [ms]", f"{1e3 * result['min_step_s']:.2f} / {1e3 * result['max_step_s']:.2f}"),
+        ("mean droplets present", f"{result['mean_present']:,.0f}"),
+        ("droplets shed per step", result["shed_per_step"]),
+    ]
     width = max(len(r[0]) for r in rows)
     for name, value in rows:
         print(f"{name:<{width}}  {value}")

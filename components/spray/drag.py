@@ -33,8 +33,7 @@ def morrison_factor(re):
     re = np.asarray(re, np.float64)
     a = re / 5.0
     x = re / 2.63e5
-    tail = (2.6 * a / (1.0 + a ** 1.52) + 0.411 * x ** 0.06 / (1.0 + x ** 8.0)
-            + 0.25 * (re / 1.0e6) / (1.0 + re / 1.0e6))
+    tail = 2.6 * a / (1.0 + a**1.52) + 0.411 * x**0.06 / (1.0 + x**8.0) + 0.25 * (re / 1.0e6) / (1.0 + re / 1.0e6)
     return 1.0 + re * tail / 24.0
 
 
@@ -89,4 +88,3 @@ def terminal_speed(diameter, rho_air, mu, rho_p, gravity, law="morrison", cd=0.4
         hi = np.where(heavy, hi, mid)
     out = 0.5 * (lo + hi)
     return out if np.ndim(diameter) else float(out[0])
-

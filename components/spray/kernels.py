@@ -101,8 +101,7 @@ def sample_velocity(field, points, lo, inv_h):
 
 
 @njit(inline="always", error_model="numpy", **JIT)
-def _rate_one(i, pos, vel, diam, cell, air, dair, rho_air, lo, inv_h, mu, rho_p, law, cd, g_eff, dt,
-              ua, lam):
+def _rate_one(i, pos, vel, diam, cell, air, dair, rho_air, lo, inv_h, mu, rho_p, law, cd, g_eff, dt, ua, lam):
     c = cell[i]
     a0, a1, a2 = sample_vector(air, pos[i, 0], pos[i, 1], pos[i, 2], lo, inv_h, True)
     a0 += dair[c, 0]
@@ -142,8 +141,25 @@ def rates(pos, vel, diam, cell, n, air, dair, rho_air, lo, inv_h, mu, rho_p, law
 
 
 @njit(**JIT)
-def exchange(vel, mass, cell, n, ua, lam, g_eff, dt, m_air, implicit, beta_sum, s_sum, delta_cell, dair, seen,
-             touched, window_cells):
+def exchange(
+    vel,
+    mass,
+    cell,
+    n,
+    ua,
+    lam,
+    g_eff,
+    dt,
+    m_air,
+    implicit,
+    beta_sum,
+    s_sum,
+    delta_cell,
+    dair,
+    seen,
+    touched,
+    window_cells,
+):
     """The air's side of the step (module docstring): one serial pass over the droplets, then one over
     the cells they are in.
 
@@ -193,8 +209,28 @@ def clear_cells(touched, m, delta_cell, seen):
 
 
 @njit(inline="always", error_model="numpy", **JIT)
-def _move_one(i, pos, vel, age, kind, ua, lam, delta_cell, sdf, sdf_cells, use_sdf, lo, inv_h, shape, g_eff, dt,
-              lifetimes, pool_level, cell, cause):
+def _move_one(
+    i,
+    pos,
+    vel,
+    age,
+    kind,
+    ua,
+    lam,
+    delta_cell,
+    sdf,
+    sdf_cells,
+    use_sdf,
+    lo,
+    inv_h,
+    shape,
+    g_eff,
+    dt,
+    lifetimes,
+    pool_level,
+    cell,
+    cause,
+):
     l = lam[i]
     x = l * dt
     if x < 1e-4:  # series of ln(1+x) avoids the cancellation
@@ -206,7 +242,7 @@ def _move_one(i, pos, vel, age, kind, ua, lam, delta_cell, sdf, sdf_cells, use_s
     inv = 1.0 / (1.0 + x)
     c = cell[i]
     for a in range(3):
-        air = ua[i, a] + delta_cell[c, a]     # the air of the cell after the step
+        air = ua[i, a] + delta_cell[c, a]  # the air of the cell after the step
         w = vel[i, a] - air
         pos[i, a] += air * dt + w * big_l + g_eff[a] * big_m
         vel[i, a] = air + (w + dt * g_eff[a]) * inv
@@ -228,8 +264,28 @@ def _move_one(i, pos, vel, age, kind, ua, lam, delta_cell, sdf, sdf_cells, use_s
 
 
 @twin(parallel_from=PARALLEL_FROM, error_model="numpy")
-def move(pos, vel, age, kind, n, ua, lam, delta_cell, sdf, sdf_cells, use_sdf, lo, inv_h, shape, g_eff, dt,
-         lifetimes, pool_level, cell, cause):
+def move(
+    pos,
+    vel,
+    age,
+    kind,
+    n,
+    ua,
+    lam,
+    delta_cell,
+    sdf,
+    sdf_cells,
+    use_sdf,
+    lo,
+    inv_h,
+    shape,
+    g_eff,
+    dt,
+    lifetimes,
+    pool_level,
+    cell,
+    cause,
+):
     """Move the first ``n`` droplets over ``dt`` towards the relaxed air ua + delta_cell[cell] and flag
     removals.
 
@@ -238,8 +294,28 @@ def move(pos, vel, age, kind, n, ua, lam, delta_cell, sdf, sdf_cells, use_sdf, l
     Writes cell[i] (the new cell) and cause[i] in KEEP, DOMAIN, TERRAIN, POOL, LIFETIME. Droplets are
     independent here, so serial and parallel loops give the same bits."""
     for i in prange(n):
-        _move_one(i, pos, vel, age, kind, ua, lam, delta_cell, sdf, sdf_cells, use_sdf, lo, inv_h, shape, g_eff, dt,
-                  lifetimes, pool_level, cell, cause)
+        _move_one(
+            i,
+            pos,
+            vel,
+            age,
+            kind,
+            ua,
+            lam,
+            delta_cell,
+            sdf,
+            sdf_cells,
+            use_sdf,
+            lo,
+            inv_h,
+            shape,
+            g_eff,
+            dt,
+            lifetimes,
+            pool_level,
+            cell,
+            cause,
+        )
 
 
 # -- bookkeeping --------------------------------------------------------------------------------------
@@ -273,8 +349,23 @@ def compact(pos, vel, age, diam, mass, kind, cell, n, cause, removed, removed_ma
 
 
 @njit(**JIT)
-def deposit(vel, diam, mass, cell, n, rho_p, inv_unit, count_acc, mass_acc, momentum_acc, seen, touched, count_out,
-            velocity_out, water_out):
+def deposit(
+    vel,
+    diam,
+    mass,
+    cell,
+    n,
+    rho_p,
+    inv_unit,
+    count_acc,
+    mass_acc,
+    momentum_acc,
+    seen,
+    touched,
+    count_out,
+    velocity_out,
+    water_out,
+):
     """Nearest-cell deposit of the first ``n`` droplets onto the cloud grid, serial in droplet order
     (the same bits for any thread count): one pass over the droplets, one over the voxels they are in.
 

@@ -38,8 +38,7 @@ from . import kernels, sources
 from .drag import LAWS
 from .params import SprayParameters
 
-_CAUSES = {kernels.DOMAIN: "domain", kernels.TERRAIN: "terrain", kernels.POOL: "pool",
-           kernels.LIFETIME: "lifetime"}
+_CAUSES = {kernels.DOMAIN: "domain", kernels.TERRAIN: "terrain", kernels.POOL: "pool", kernels.LIFETIME: "lifetime"}
 _KINDS = {sources.SHED: "shed", sources.SPLASH: "splash", sources.MIST: "mist"}
 _ARRAYS = ("pos", "vel", "age", "diam", "mass", "kind_of")  # the live droplets (views into the storage)
 
@@ -59,50 +58,102 @@ class DragParticleSpray(Component):
     Parameters = SprayParameters
 
     inputs = (
-        particles("isolated_id", group="isolated", dtype="int64", description="stable ids of the stream's "
-                                                                              "isolated parcels"),
+        particles(
+            "isolated_id", group="isolated", dtype="int64", description="stable ids of the stream's isolated parcels"
+        ),
         particles("isolated_position", "m", group="isolated", vector=True),
         particles("isolated_velocity", "m s-1", group="isolated", vector=True),
-        particles("isolated_mass", "kg", group="isolated", required=False,
-                  description="water of each isolated parcel (not connected: a shed droplet is one drop)"),
-        particles("impact_position", "m", group="impacts", vector=True, required=False,
-                  description="where stream parcels reached the pool this window"),
+        particles(
+            "isolated_mass",
+            "kg",
+            group="isolated",
+            required=False,
+            description="water of each isolated parcel (not connected: a shed droplet is one drop)",
+        ),
+        particles(
+            "impact_position",
+            "m",
+            group="impacts",
+            vector=True,
+            required=False,
+            description="where stream parcels reached the pool this window",
+        ),
         particles("impact_velocity", "m s-1", group="impacts", vector=True, required=False),
         particles("impact_mass", "kg", group="impacts", required=False),
         geometry("cloud_grid", "the cloud's cell-centred core.Grid: the spray's domain and deposit grid"),
-        grid_field("air_velocity", "m s-1", vector=True, lag=True, initial=0.0, required=False,
-                   description="u_a of eq 18 at the cloud's cell centres (zero when not connected)"),
-        grid_field("air_density", "kg m-3", required=False,
-                   description="ρ_a per voxel: drag and the air's mass (the parameter where not connected)"),
+        grid_field(
+            "air_velocity",
+            "m s-1",
+            vector=True,
+            lag=True,
+            initial=0.0,
+            required=False,
+            description="u_a of eq 18 at the cloud's cell centres (zero when not connected)",
+        ),
+        grid_field(
+            "air_density",
+            "kg m-3",
+            required=False,
+            description="ρ_a per voxel: drag and the air's mass (the parameter where not connected)",
+        ),
         geometry("solid", "terrain (core.SolidGeometry): droplets entering it are removed", required=False),
     )
     outputs = (
-        grid_field("spray_count", "1", long_name="spray particles per voxel n(x) of eq 20",
-                   description="the droplets' cross-section per voxel in units of count_cross_section"),
-        grid_field("spray_velocity", "m s-1", vector=True, long_name="mean spray droplet velocity per voxel",
-                   description="mass-weighted mean velocity of the droplets in each voxel (0 where empty)"),
-        grid_field("spray_drag", "N m-3", vector=True, long_name="force of the spray on the air per volume",
-                   description="the reaction of eq 18 averaged over the window (zero with one-way coupling)"),
+        grid_field(
+            "spray_count",
+            "1",
+            long_name="spray particles per voxel n(x) of eq 20",
+            description="the droplets' cross-section per voxel in units of count_cross_section",
+        ),
+        grid_field(
+            "spray_velocity",
+            "m s-1",
+            vector=True,
+            long_name="mean spray droplet velocity per voxel",
+            description="mass-weighted mean velocity of the droplets in each voxel (0 where empty)",
+        ),
+        grid_field(
+            "spray_drag",
+            "N m-3",
+            vector=True,
+            long_name="force of the spray on the air per volume",
+            description="the reaction of eq 18 averaged over the window (zero with one-way coupling)",
+        ),
         grid_field("droplet_water", "kg m-3", long_name="spray water per volume"),
-        particles("droplet_position", "m", group="droplets", vector=True, dtype="float32", view="points",
-                  color_by="droplet_kind", display=Display(label="spray droplets", color=(232, 244, 255))),
+        particles(
+            "droplet_position",
+            "m",
+            group="droplets",
+            vector=True,
+            dtype="float32",
+            view="points",
+            color_by="droplet_kind",
+            display=Display(label="spray droplets", color=(232, 244, 255)),
+        ),
         particles("droplet_velocity", "m s-1", group="droplets", vector=True, dtype="float32"),
         particles("droplet_age", "s", group="droplets", dtype="float32"),
         particles("droplet_diameter", "m", group="droplets", dtype="float32"),
-        particles("droplet_mass", "kg", group="droplets", dtype="float32",
-                  description="water carried by the super-droplet"),
-        particles("droplet_kind", "1", group="droplets", dtype="int8", description="0 shed, 1 splash, 2 mist",
-                  attrs={"flag_values": tuple(_KINDS), "flag_meanings": " ".join(_KINDS.values())}),
+        particles(
+            "droplet_mass", "kg", group="droplets", dtype="float32", description="water carried by the super-droplet"
+        ),
+        particles(
+            "droplet_kind",
+            "1",
+            group="droplets",
+            dtype="int8",
+            description="0 shed, 1 splash, 2 mist",
+            attrs={"flag_values": tuple(_KINDS), "flag_meanings": " ".join(_KINDS.values())},
+        ),
     )
 
     # live droplets (views into the storage), oldest first
-    pos = property(lambda self: self._pos[self.head:self.head + self.n], doc="positions (n, 3) [m]")
-    vel = property(lambda self: self._vel[self.head:self.head + self.n], doc="velocities (n, 3) [m s-1]")
-    age = property(lambda self: self._age[self.head:self.head + self.n], doc="ages (n,) [s]")
-    diam = property(lambda self: self._diam[self.head:self.head + self.n], doc="diameters D_p (n,) [m]")
-    mass = property(lambda self: self._mass[self.head:self.head + self.n], doc="water per super-droplet [kg]")
-    kind_of = property(lambda self: self._kind[self.head:self.head + self.n], doc="kinds (n,) int8")
-    cell = property(lambda self: self._cell[self.head:self.head + self.n], doc="flat cloud-grid cells (n,)")
+    pos = property(lambda self: self._pos[self.head : self.head + self.n], doc="positions (n, 3) [m]")
+    vel = property(lambda self: self._vel[self.head : self.head + self.n], doc="velocities (n, 3) [m s-1]")
+    age = property(lambda self: self._age[self.head : self.head + self.n], doc="ages (n,) [s]")
+    diam = property(lambda self: self._diam[self.head : self.head + self.n], doc="diameters D_p (n,) [m]")
+    mass = property(lambda self: self._mass[self.head : self.head + self.n], doc="water per super-droplet [kg]")
+    kind_of = property(lambda self: self._kind[self.head : self.head + self.n], doc="kinds (n,) int8")
+    cell = property(lambda self: self._cell[self.head : self.head + self.n], doc="flat cloud-grid cells (n,)")
 
     # -- lifecycle ---------------------------------------------------------------------------------
     def setup(self, context):
@@ -110,8 +161,10 @@ class DragParticleSpray(Component):
         p = self.params
         grid = context.inputs.get("cloud_grid")
         if not isinstance(grid, Grid):
-            raise ScenarioError(f"{self.name}: input 'cloud_grid' must be a core.Grid, got "
-                                f"{type(grid).__name__}; connect the cloud's cloud_grid output")
+            raise ScenarioError(
+                f"{self.name}: input 'cloud_grid' must be a core.Grid, got "
+                f"{type(grid).__name__}; connect the cloud's cloud_grid output"
+            )
         self.grid = grid
         self.shape = np.asarray(grid.shape, np.int64)
         self.lo = np.asarray(grid.lo, float)
@@ -128,17 +181,17 @@ class DragParticleSpray(Component):
         self._pos, self._vel = np.zeros((room, 3)), np.zeros((room, 3))
         self._age, self._diam, self._mass = np.zeros(room), np.zeros(room), np.zeros(room)
         self._kind = np.zeros(room, np.int8)
-        self._cell = np.zeros(room, np.int64)   # each droplet's grid cell (derived: not in the state)
+        self._cell = np.zeros(room, np.int64)  # each droplet's grid cell (derived: not in the state)
         self.cause = np.zeros(cap, np.int8)
         self._ua, self._lam = np.zeros((cap, 3)), np.zeros(cap)
         self.head, self.n = 0, 0
-        self.spent = np.zeros(0, np.int64)      # sorted ids of isolated parcels that have shed
+        self.spent = np.zeros(0, np.int64)  # sorted ids of isolated parcels that have shed
         self.generated = np.zeros(3, np.int64)  # per kind (shed, splash, mist)
         self.generated_mass = np.zeros(3)
         self.removed = np.zeros(kernels.N_CAUSES, np.int64)
         self.removed_mass = np.zeros(kernels.N_CAUSES)
         self.removed_cap, self.removed_cap_mass = 0, 0.0
-        self.splashed = 0.0                     # expected splash water of the impacts so far [kg]
+        self.splashed = 0.0  # expected splash water of the impacts so far [kg]
         cells = int(np.prod(grid.shape))
         self.m_air = np.full(cells, p.air_density * grid.cell_volume)
         self.rho_air = np.full(cells, p.air_density)
@@ -147,7 +200,7 @@ class DragParticleSpray(Component):
         self._beta, self._s, self._dcell = np.zeros(cells), np.zeros((cells, 3)), np.zeros((cells, 3))
         self._count_acc, self._mass_acc, self._mom_acc = np.zeros(cells), np.zeros(cells), np.zeros((cells, 3))
         self._seen, self._touched = np.zeros(cells, np.int8), np.zeros(cells, np.int64)
-        self.dair = np.zeros((cells, 3))        # the window's air velocity change per cell [m s-1]
+        self.dair = np.zeros((cells, 3))  # the window's air velocity change per cell [m s-1]
         self.window_cells = np.zeros(cells, np.int8)  # the cells where dair may be nonzero
         self.window_time = 0.0
         self.pending = False
@@ -166,8 +219,11 @@ class DragParticleSpray(Component):
                 d, _ = self.solid.signed_distance(np.stack([x.ravel(), y.ravel(), z.ravel()], axis=1))
                 self.sdf = np.ascontiguousarray(np.asarray(d, np.float32).reshape(g.shape))
         # cells where the sampled distance may be negative (only there is it interpolated)
-        self.sdf_cells = (kernels.terrain_cells(self.sdf) if self.sdf.shape == tuple(g.shape)
-                          else np.zeros(int(np.prod(g.shape)), np.int8))
+        self.sdf_cells = (
+            kernels.terrain_cells(self.sdf)
+            if self.sdf.shape == tuple(g.shape)
+            else np.zeros(int(np.prod(g.shape)), np.int8)
+        )
 
     def set_inputs(self, values):
         super().set_inputs(values)
@@ -176,11 +232,13 @@ class DragParticleSpray(Component):
         if values.get("air_density") is not None:
             rho = np.asarray(values["air_density"], float)
             if rho.shape != tuple(self.grid.shape):
-                raise SimulationError(f"{self.name}: air_density has shape {rho.shape}, expected "
-                                      f"{tuple(self.grid.shape)} (the cloud_grid's cells)")
+                raise SimulationError(
+                    f"{self.name}: air_density has shape {rho.shape}, expected "
+                    f"{tuple(self.grid.shape)} (the cloud_grid's cells)"
+                )
             self.rho_air = np.ascontiguousarray(rho.ravel())
             self.m_air = self.rho_air * self.grid.cell_volume
-        self.pending = True          # this window's isolated parcels and impacts are still to be used
+        self.pending = True  # this window's isolated parcels and impacts are still to be used
         was = np.flatnonzero(self.window_cells)
         self.dair[was] = 0.0
         self.window_cells[was] = 0
@@ -204,26 +262,91 @@ class DragParticleSpray(Component):
         if n == 0:
             return
         ua, lam = self._ua[:n], self._lam[:n]
-        kernels.rates(n, self.pos, self.vel, self.diam, self.cell, n, self.air, self.dair, self.rho_air, self.lo,
-                      self.inv_h, p.air_viscosity, p.particle_density, self.law, p.drag_coefficient, self.g_eff,
-                      dt, ua, lam)
+        kernels.rates(
+            n,
+            self.pos,
+            self.vel,
+            self.diam,
+            self.cell,
+            n,
+            self.air,
+            self.dair,
+            self.rho_air,
+            self.lo,
+            self.inv_h,
+            p.air_viscosity,
+            p.particle_density,
+            self.law,
+            p.drag_coefficient,
+            self.g_eff,
+            dt,
+            ua,
+            lam,
+        )
         if p.air_coupling == "two-way":
-            touched = kernels.exchange(self.vel, self.mass, self.cell, n, ua, lam, self.g_eff, dt, self.m_air,
-                                       p.exchange == "point-implicit", self._beta, self._s, self._dcell, self.dair,
-                                       self._seen, self._touched, self.window_cells)
+            touched = kernels.exchange(
+                self.vel,
+                self.mass,
+                self.cell,
+                n,
+                ua,
+                lam,
+                self.g_eff,
+                dt,
+                self.m_air,
+                p.exchange == "point-implicit",
+                self._beta,
+                self._s,
+                self._dcell,
+                self.dair,
+                self._seen,
+                self._touched,
+                self.window_cells,
+            )
         else:
             touched = 0
         terrain_on_grid = self.solid is not None and p.terrain_test == "grid"
-        kernels.move(n, self.pos, self.vel, self.age, self.kind_of, n, ua, lam, self._dcell, self.sdf, self.sdf_cells,
-                     terrain_on_grid, self.lo, self.inv_h, self.shape, self.g_eff, dt, self.lifetimes,
-                     self.pool_level, self.cell, self.cause)
+        kernels.move(
+            n,
+            self.pos,
+            self.vel,
+            self.age,
+            self.kind_of,
+            n,
+            ua,
+            lam,
+            self._dcell,
+            self.sdf,
+            self.sdf_cells,
+            terrain_on_grid,
+            self.lo,
+            self.inv_h,
+            self.shape,
+            self.g_eff,
+            dt,
+            self.lifetimes,
+            self.pool_level,
+            self.cell,
+            self.cause,
+        )
         kernels.clear_cells(self._touched, touched, self._dcell, self._seen)
         if self.solid is not None and p.terrain_test == "exact":
             d, _ = self.solid.signed_distance(self.pos)
             hit = (np.asarray(d) < 0.0) & (self.cause[:n] == kernels.KEEP)
             self.cause[:n][hit] = kernels.TERRAIN
-        self.n = kernels.compact(self.pos, self.vel, self.age, self.diam, self.mass, self.kind_of, self.cell, n,
-                                 self.cause, self.removed, self.removed_mass)
+        self.n = kernels.compact(
+            self.pos,
+            self.vel,
+            self.age,
+            self.diam,
+            self.mass,
+            self.kind_of,
+            self.cell,
+            n,
+            self.cause,
+            self.removed,
+            self.removed_mass,
+        )
 
     def get_outputs(self):
         if self._outputs is None:
@@ -232,18 +355,28 @@ class DragParticleSpray(Component):
 
     def get_state(self):
         state = {name: getattr(self, name).copy() for name in _ARRAYS}
-        state.update(spent=self.spent.copy(), generated=self.generated.copy(),
-                     generated_mass=self.generated_mass.copy(), removed=self.removed.copy(),
-                     removed_mass=self.removed_mass.copy(), removed_cap=self.removed_cap,
-                     removed_cap_mass=self.removed_cap_mass, splashed=self.splashed, dair=self.dair.copy(),
-                     window_time=self.window_time, rng=self.rng.bit_generator.state)
+        state.update(
+            spent=self.spent.copy(),
+            generated=self.generated.copy(),
+            generated_mass=self.generated_mass.copy(),
+            removed=self.removed.copy(),
+            removed_mass=self.removed_mass.copy(),
+            removed_cap=self.removed_cap,
+            removed_cap_mass=self.removed_cap_mass,
+            splashed=self.splashed,
+            dair=self.dair.copy(),
+            window_time=self.window_time,
+            rng=self.rng.bit_generator.state,
+        )
         return state
 
     def set_state(self, state):
         n = len(state["age"])
         if n > self.params.max_particles:
-            raise SimulationError(f"{self.name}: state holds {n} droplets, more than max_particles="
-                                  f"{self.params.max_particles}; raise max_particles")
+            raise SimulationError(
+                f"{self.name}: state holds {n} droplets, more than max_particles="
+                f"{self.params.max_particles}; raise max_particles"
+            )
         self.head, self.n = 0, n
         for name in _ARRAYS:
             getattr(self, name)[...] = state[name]
@@ -268,17 +401,81 @@ class DragParticleSpray(Component):
         ua, lam = self._ua[:z], self._lam[:z]
         for b in builds:
             pick = kernels.PARALLEL_FROM if b else 0
-            kernels.rates.pick(pick)(self.pos, self.vel, self.diam, self.cell, z, self.air, self.dair, self.rho_air,
-                                     self.lo, self.inv_h, p.air_viscosity, p.particle_density, self.law,
-                                     p.drag_coefficient, self.g_eff, 0.0, ua, lam)
-            kernels.move.pick(pick)(self.pos, self.vel, self.age, self.kind_of, z, ua, lam, self._dcell, self.sdf,
-                                    self.sdf_cells, False, self.lo, self.inv_h, self.shape, self.g_eff, 0.0,
-                                    self.lifetimes, self.pool_level, self.cell, self.cause)
-        kernels.exchange(self.vel, self.mass, self.cell, z, ua, lam, self.g_eff, 0.0, self.m_air, True, self._beta,
-                         self._s, self._dcell, self.dair, self._seen, self._touched, self.window_cells)
+            kernels.rates.pick(pick)(
+                self.pos,
+                self.vel,
+                self.diam,
+                self.cell,
+                z,
+                self.air,
+                self.dair,
+                self.rho_air,
+                self.lo,
+                self.inv_h,
+                p.air_viscosity,
+                p.particle_density,
+                self.law,
+                p.drag_coefficient,
+                self.g_eff,
+                0.0,
+                ua,
+                lam,
+            )
+            kernels.move.pick(pick)(
+                self.pos,
+                self.vel,
+                self.age,
+                self.kind_of,
+                z,
+                ua,
+                lam,
+                self._dcell,
+                self.sdf,
+                self.sdf_cells,
+                False,
+                self.lo,
+                self.inv_h,
+                self.shape,
+                self.g_eff,
+                0.0,
+                self.lifetimes,
+                self.pool_level,
+                self.cell,
+                self.cause,
+            )
+        kernels.exchange(
+            self.vel,
+            self.mass,
+            self.cell,
+            z,
+            ua,
+            lam,
+            self.g_eff,
+            0.0,
+            self.m_air,
+            True,
+            self._beta,
+            self._s,
+            self._dcell,
+            self.dair,
+            self._seen,
+            self._touched,
+            self.window_cells,
+        )
         kernels.clear_cells(self._touched, 0, self._dcell, self._seen)
-        kernels.compact(self.pos, self.vel, self.age, self.diam, self.mass, self.kind_of, self.cell, z, self.cause,
-                        np.zeros_like(self.removed), np.zeros_like(self.removed_mass))
+        kernels.compact(
+            self.pos,
+            self.vel,
+            self.age,
+            self.diam,
+            self.mass,
+            self.kind_of,
+            self.cell,
+            z,
+            self.cause,
+            np.zeros_like(self.removed),
+            np.zeros_like(self.removed_mass),
+        )
         kernels.cell_index(self.pos, z, self.lo, self.inv_h, *self.grid.shape, self.cell)
         self._deposit_and_publish()
 
@@ -286,10 +483,16 @@ class DragParticleSpray(Component):
         """Cumulative budgets (droplets and kg): generated − Σ removed = present; the window's momentum
         given to the air [kg m s-1]."""
         mass = float(self.mass.sum())
-        out = {"generated": float(self.generated.sum()), "present": float(self.n),
-               "generated_mass": float(self.generated_mass.sum()), "present_mass": mass,
-               "removed_cap": float(self.removed_cap), "removed_cap_mass": float(self.removed_cap_mass),
-               "spent_sources": float(self.spent.size), "splashed_mass": self.splashed}
+        out = {
+            "generated": float(self.generated.sum()),
+            "present": float(self.n),
+            "generated_mass": float(self.generated_mass.sum()),
+            "present_mass": mass,
+            "removed_cap": float(self.removed_cap),
+            "removed_cap_mass": float(self.removed_cap_mass),
+            "spent_sources": float(self.spent.size),
+            "splashed_mass": self.splashed,
+        }
         for code, kind in _KINDS.items():
             out[f"generated_{kind}"] = float(self.generated[code])
             out[f"generated_{kind}_mass"] = float(self.generated_mass[code])
@@ -307,9 +510,13 @@ class DragParticleSpray(Component):
         values = self.input_values
         batches = [self._shed()]
         if values.get("impact_mass") is not None:
-            batch, water = sources.splash(self.params, self.rng, np.asarray(values["impact_position"]).reshape(-1, 3),
-                                          np.asarray(values["impact_velocity"]).reshape(-1, 3),
-                                          np.asarray(values["impact_mass"]).ravel())
+            batch, water = sources.splash(
+                self.params,
+                self.rng,
+                np.asarray(values["impact_position"]).reshape(-1, 3),
+                np.asarray(values["impact_velocity"]).reshape(-1, 3),
+                np.asarray(values["impact_mass"]).ravel(),
+            )
             self.splashed += water
             batches.append(batch)
         self._insert(sources.Batch.concat(batches))
@@ -323,8 +530,10 @@ class DragParticleSpray(Component):
         velocity = np.asarray(values["isolated_velocity"], float).reshape(-1, 3)
         mass = values.get("isolated_mass")
         if not (len(position) == len(velocity) == len(ids)) or (mass is not None and len(mass) != len(ids)):
-            raise SimulationError(f"{self.name}: the isolated group's arrays have {len(ids)}, {len(position)}, "
-                                  f"{len(velocity)} rows (id, position, velocity); they must agree")
+            raise SimulationError(
+                f"{self.name}: the isolated group's arrays have {len(ids)}, {len(position)}, "
+                f"{len(velocity)} rows (id, position, velocity); they must agree"
+            )
         # new sources: ids not spent yet, each once, in id order (independent of the stream's ordering)
         order = np.argsort(ids, kind="stable")
         sorted_ids = ids[order]
@@ -355,14 +564,20 @@ class DragParticleSpray(Component):
             self.removed[kernels.DOMAIN] += int(outside.sum())
             self.removed_mass[kernels.DOMAIN] += float(batch.mass[outside].sum())
         keep = ~outside
-        arrays = [batch.position[keep], batch.velocity[keep], batch.diameter[keep], batch.mass[keep],
-                  batch.kind[keep], cells[keep]]
+        arrays = [
+            batch.position[keep],
+            batch.velocity[keep],
+            batch.diameter[keep],
+            batch.mass[keep],
+            batch.kind[keep],
+            cells[keep],
+        ]
         cap, n, m = self.params.max_particles, self.n, len(arrays[0])
         excess = n + m - cap
         if excess > 0:
             if self.params.cap_policy == "skip-new":
-                self._count_cap(arrays[3][m - excess:])
-                arrays = [a[:m - excess] for a in arrays]
+                self._count_cap(arrays[3][m - excess :])
+                arrays = [a[: m - excess] for a in arrays]
                 m -= excess
             else:  # drop-oldest: the live block is in creation order, the oldest first
                 old = min(excess, n)
@@ -378,12 +593,12 @@ class DragParticleSpray(Component):
         storage = (self._pos, self._vel, self._age, self._diam, self._mass, self._kind, self._cell)
         if self.head + n + m > len(self._age):  # no room behind the block: move it to the front
             for a in storage:
-                a[:n] = a[self.head:self.head + n]  # numpy copies overlapping ranges correctly
+                a[:n] = a[self.head : self.head + n]  # numpy copies overlapping ranges correctly
             self.head = 0
         end = self.head + n
         pos, vel, diam, mass, kind, cell = arrays
         for target, value in zip(storage, (pos, vel, 0.0, diam, mass, kind, cell)):
-            target[end:end + m] = value
+            target[end : end + m] = value
         self.n = n + m
 
     def _count_cap(self, masses):
@@ -397,8 +612,10 @@ class DragParticleSpray(Component):
         if arr.ndim == 0:
             return self.zero_air if float(arr) == 0.0 else np.full(shape, float(arr), np.float32)
         if arr.shape != shape:
-            raise SimulationError(f"{self.name}: air_velocity has shape {arr.shape}, expected {shape} (the "
-                                  f"cloud_grid's cells x 3); connect the cloud's air_velocity on the same grid")
+            raise SimulationError(
+                f"{self.name}: air_velocity has shape {arr.shape}, expected {shape} (the "
+                f"cloud_grid's cells x 3); connect the cloud's air_velocity on the same grid"
+            )
         return np.ascontiguousarray(arr, dtype=np.float32)
 
     # -- outputs for the cloud ---------------------------------------------------------------------
@@ -406,12 +623,28 @@ class DragParticleSpray(Component):
         p, n, shape = self.params, self.n, tuple(self.grid.shape)
         count, water = np.zeros(shape, np.float32), np.zeros(shape, np.float32)
         mean_velocity = np.zeros((*shape, 3), np.float32)
-        inside = kernels.deposit(self.vel, self.diam, self.mass, self.cell, n, p.particle_density,
-                                 1.0 / p.count_cross_section, self._count_acc, self._mass_acc, self._mom_acc,
-                                 self._seen, self._touched, count, mean_velocity, water)
+        inside = kernels.deposit(
+            self.vel,
+            self.diam,
+            self.mass,
+            self.cell,
+            n,
+            p.particle_density,
+            1.0 / p.count_cross_section,
+            self._count_acc,
+            self._mass_acc,
+            self._mom_acc,
+            self._seen,
+            self._touched,
+            count,
+            mean_velocity,
+            water,
+        )
         if inside != n:
-            raise SimulationError(f"{self.name}: {n - inside} of {n} droplets lie outside the cloud grid "
-                                  f"after removal; this is a bug in the domain test")
+            raise SimulationError(
+                f"{self.name}: {n - inside} of {n} droplets lie outside the cloud grid "
+                f"after removal; this is a bug in the domain test"
+            )
         water /= np.float32(self.grid.cell_volume)
         # the mean force over the window: the air's momentum change m_air δ over (window · V)
         per = 1.0 / (max(self.window_time, 1e-300) * self.grid.cell_volume)

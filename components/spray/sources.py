@@ -58,8 +58,7 @@ class Batch:
         batches = [b for b in batches if len(b)]
         if not batches:
             return cls.empty()
-        return cls(*(np.concatenate([getattr(b, f.name) for b in batches])
-                     for f in dataclasses.fields(cls)))
+        return cls(*(np.concatenate([getattr(b, f.name) for b in batches]) for f in dataclasses.fields(cls)))
 
 
 def log_normal(rng, m, median, sigma, lo, hi):
@@ -114,8 +113,10 @@ def _launch(p, rng, impact_position, impact_speed, counts):
     speed = impact_speed[src] * rng.uniform(p.launch_speed_min, p.launch_speed_max, m)
     elevation = np.radians(rng.uniform(p.launch_elevation_min, p.launch_elevation_max, m))
     azimuth = rng.uniform(0.0, 2.0 * math.pi, m)
-    vel = np.stack([np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth),
-                    np.sin(elevation)], axis=1) * speed[:, None]
+    vel = (
+        np.stack([np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth), np.sin(elevation)], axis=1)
+        * speed[:, None]
+    )
     return impact_position[src].astype(float), vel
 
 
@@ -126,8 +127,10 @@ def splash(p, rng, impact_position, impact_velocity, impact_mass) -> tuple[Batch
     speed = np.linalg.norm(np.asarray(impact_velocity, float), axis=1)
     water = splash_mass(p, speed, np.asarray(impact_mass, float))
     batches = []
-    for kind, share, nominal in ((SPLASH, 1.0 - p.mist_mass_fraction, p.splash_droplet_mass),
-                                 (MIST, p.mist_mass_fraction, p.mist_droplet_mass)):
+    for kind, share, nominal in (
+        (SPLASH, 1.0 - p.mist_mass_fraction, p.splash_droplet_mass),
+        (MIST, p.mist_mass_fraction, p.mist_droplet_mass),
+    ):
         counts = _counts(rng, water * share, nominal)
         m = int(counts.sum())
         if m == 0:

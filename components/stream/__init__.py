@@ -5,5 +5,13 @@ from .base import StreamBase
 from .model import BallisticStream, SPHStream
 from .params import ISOLATED, MAIN, SURFACE, SPHParameters, StreamParameters
 
-__all__ = ["ISOLATED", "MAIN", "SURFACE", "BallisticStream", "SPHParameters", "SPHStream", "StreamBase",
-           "StreamParameters"]
+__all__ = [
+    "ISOLATED",
+    "MAIN",
+    "SURFACE",
+    "BallisticStream",
+    "SPHParameters",
+    "SPHStream",
+    "StreamBase",
+    "StreamParameters",
+]

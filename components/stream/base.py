@@ -7,7 +7,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
 from kegon.framework.core import GRAVITY, Component, Grid, PhaseTimer, ScenarioError, SimulationError, readonly
 from kegon.framework.numerics import PARALLEL_FROM
 
@@ -76,8 +75,14 @@ class StreamBase(Component):
         self._reset_window()
         self.next_id = 0
         self.layers_emitted = 0
-        self.counts = {"emitted": 0, "added": 0, "refused": 0,
-                       "removed_basin": 0, "removed_domain": 0, "removed_solid": 0}
+        self.counts = {
+            "emitted": 0,
+            "added": 0,
+            "refused": 0,
+            "removed_basin": 0,
+            "removed_domain": 0,
+            "removed_solid": 0,
+        }
         self.impact_total = 0.0  # kg that reached the pool (cumulative)
         self.vmax = 0.0
         self.amax = 0.0
@@ -88,8 +93,9 @@ class StreamBase(Component):
 
     def _prefill(self):
         g = -float(self.gravity[2])
-        filled = emission.prefill_layers(self.params, self.layer, self.layer_period, self.removal_level, g,
-                                         self.params.max_particles)
+        filled = emission.prefill_layers(
+            self.params, self.layer, self.layer_period, self.removal_level, g, self.params.max_particles
+        )
         if filled is not None:
             self.add_particles(*filled)
 
@@ -109,8 +115,10 @@ class StreamBase(Component):
         """The air the parcels drag (eq 16): the cloud's grid when coupled two-way, else still air."""
         self.coupled = self.params.air_coupling == "two-way"
         if self.coupled and not isinstance(grid, Grid):
-            raise ScenarioError(f"stream '{self.name}': air_coupling 'two-way' needs the static input cloud_grid "
-                                f"(a core.Grid; got {type(grid).__name__}): connect a cloud component's cloud_grid")
+            raise ScenarioError(
+                f"stream '{self.name}': air_coupling 'two-way' needs the static input cloud_grid "
+                f"(a core.Grid; got {type(grid).__name__}): connect a cloud component's cloud_grid"
+            )
         self.air_grid = grid if self.coupled else Grid((1, 1, 1), (0.0, 0.0, 0.0), (1.0, 1.0, 1.0))
         self.air_lo = np.asarray(self.air_grid.lo, np.float64)
         self.air_inv_h = 1.0 / np.asarray(self.air_grid.spacing, np.float64)
@@ -119,8 +127,8 @@ class StreamBase(Component):
     def _reset_window(self):
         """Start the accumulators of a coupling window: the curtain's push on the air and the impacts."""
         shape = tuple(self.air_grid.shape) if self.coupled else (1, 1, 1)
-        self.reaction = np.zeros((*shape, 3))    # Σ over half kicks of −m a_drag dt/2 [kg m s-1]
-        self.reaction_rate = np.zeros(shape)      # Σ m rate dt/2 [kg]
+        self.reaction = np.zeros((*shape, 3))  # Σ over half kicks of −m a_drag dt/2 [kg m s-1]
+        self.reaction_rate = np.zeros(shape)  # Σ m rate dt/2 [kg]
         self.window_time = 0.0
         self.impacts = {"position": np.zeros((0, 3), _F32), "velocity": np.zeros((0, 3), _F32)}
 
@@ -135,21 +143,23 @@ class StreamBase(Component):
             if air.ndim == 0:
                 air = np.full(self.air.shape, float(air), _F32)
             if air.shape != self.air.shape:
-                raise SimulationError(f"stream '{self.name}': air_velocity has shape {air.shape}, expected "
-                                      f"{self.air.shape} (the cloud_grid's cells x 3); connect the cloud's "
-                                      "air_velocity")
+                raise SimulationError(
+                    f"stream '{self.name}': air_velocity has shape {air.shape}, expected "
+                    f"{self.air.shape} (the cloud_grid's cells x 3); connect the cloud's "
+                    "air_velocity"
+                )
             np.copyto(self.air, air, casting="same_kind")
 
     def do_step(self, t, dt):
         self._check_time_step(dt)
         s, n = self.store, self.store.n
         with self.timer("integrate"):
-            self._push_air(0.5 * dt)                 # eq 16's reaction over the half kick ...
+            self._push_air(0.5 * dt)  # eq 16's reaction over the half kick ...
             kernels.kick(s.vel, s.acc, n, 0.5 * dt)  # ... velocity Verlet: u += a(t) dt/2
-            kernels.drift(s.pos, s.vel, n, dt)       # x += u dt
+            kernels.drift(s.pos, s.vel, n, dt)  # x += u dt
         with self.timer("emit"):
-            self._emit_at_lip(t + dt)                # A2: add water parcels at the lip
-        self._update_particles()                     # A2–A5: boundaries, removal, ρ, classes, a(t + dt)
+            self._emit_at_lip(t + dt)  # A2: add water parcels at the lip
+        self._update_particles()  # A2–A5: boundaries, removal, ρ, classes, a(t + dt)
         with self.timer("integrate"):
             n = s.n
             kernels.kick(s.vel, s.acc, n, 0.5 * dt)  # u += a(t + dt) dt/2
@@ -162,30 +172,50 @@ class StreamBase(Component):
         """The reaction of eq 16 over a half kick, onto the cells of the cloud grid."""
         s = self.store
         if self.coupled:
-            kernels.deposit_reaction(s.pos, s.n, s.a_drag, s.drag_rate, self.mass * dt, self.air_lo,
-                                     self.air_inv_h, self.reaction, self.reaction_rate)
+            kernels.deposit_reaction(
+                s.pos,
+                s.n,
+                s.a_drag,
+                s.drag_rate,
+                self.mass * dt,
+                self.air_lo,
+                self.air_inv_h,
+                self.reaction,
+                self.reaction_rate,
+            )
 
     def _update_particles(self):
         """A2–A5 at the new positions: the solid and the basin, the neighbours, eq 11, eqs 1–3, eqs 12–16."""
         timer = self.timer
         with timer("boundaries"):
-            stuck = self._enforce_boundaries()       # the solid: wall distances, no parcel inside
+            stuck = self._enforce_boundaries()  # the solid: wall distances, no parcel inside
         with timer("remove"):
-            self._mark_removals(stuck)               # A2: the basin takes parcels, the domain ends
+            self._mark_removals(stuck)  # A2: the basin takes parcels, the domain ends
         with timer("sort"):
-            self._sort_by_cell()                     # particles by cell, removed ones dropped
+            self._sort_by_cell()  # particles by cell, removed ones dropped
         s, n = self.store, self.store.n
         with timer("search"):
-            self.search.find_candidates(s.pos, n)   # each cell's candidate neighbours, for both passes
-        with timer("density"):                       # eq 11 (+ the wall's share of the kernel)
-            kernels.density(n, s.pos, self.search.lists(), self.mass, self.re, self.c_density,
-                            self.params.rest_density, s.wall_d, s.rho, s.n_neighbours)
-        with timer("classify"):                      # A3, eqs 1–3: main, free surface, isolated
+            self.search.find_candidates(s.pos, n)  # each cell's candidate neighbours, for both passes
+        with timer("density"):  # eq 11 (+ the wall's share of the kernel)
+            kernels.density(
+                n,
+                s.pos,
+                self.search.lists(),
+                self.mass,
+                self.re,
+                self.c_density,
+                self.params.rest_density,
+                s.wall_d,
+                s.rho,
+                s.n_neighbours,
+            )
+        with timer("classify"):  # A3, eqs 1–3: main, free surface, isolated
             kernels.classify(s.rho, n, self.params.rest_density, self.params.alpha_sur, self.params.alpha_iso, s.cls)
-        with timer("forces"):                        # A4: accelerations; eq 16 against the air
+        with timer("forces"):  # A4: accelerations; eq 16 against the air
             self._accelerations(n)
-            kernels.air_drag(n, s.pos, s.vel, n, self.air, self.air_lo, self.air_inv_h, self.drag_k, s.acc,
-                             s.a_drag, s.drag_rate)
+            kernels.air_drag(
+                n, s.pos, s.vel, n, self.air, self.air_lo, self.air_inv_h, self.drag_k, s.acc, s.a_drag, s.drag_rate
+            )
 
     def _accelerations(self, n):
         raise NotImplementedError
@@ -206,7 +236,8 @@ class StreamBase(Component):
                     raise SimulationError(
                         f"stream '{self.name}': max_particles = {p.max_particles} reached at t = {t_end:.4g} s; "
                         "raise max_particles, lower flow_rate or enlarge spacing, or set "
-                        "at_capacity: refuse-emission")
+                        "at_capacity: refuse-emission"
+                    )
                 self.counts["refused"] += n_layer
                 continue
             age = t_end - (self.t_start + k * self.layer_period)
@@ -230,8 +261,10 @@ class StreamBase(Component):
         pos = np.asarray(positions, np.float64).reshape(-1, 3)
         vel = np.zeros_like(pos) if velocities is None else np.asarray(velocities, np.float64).reshape(-1, 3)
         if self.present + len(pos) > self.params.max_particles:
-            raise SimulationError(f"stream '{self.name}': adding {len(pos)} parcels exceeds max_particles = "
-                                  f"{self.params.max_particles}; raise max_particles")
+            raise SimulationError(
+                f"stream '{self.name}': adding {len(pos)} parcels exceeds max_particles = "
+                f"{self.params.max_particles}; raise max_particles"
+            )
         self._append(pos, vel)
         self.counts["added"] += len(pos)
         self._update_particles()
@@ -261,7 +294,7 @@ class StreamBase(Component):
 
     def _exact_distance(self, idx):
         """The terrain's signed distance [m] and normal at the particles ``idx`` (float64)."""
-        points = self.store.points[:idx.size]
+        points = self.store.points[: idx.size]
         kernels.gather_points(self.store.pos, idx, idx.size, points)
         d, normal = self.solid.signed_distance(points)
         return np.asarray(d, np.float64), np.ascontiguousarray(normal, np.float64)
@@ -283,8 +316,8 @@ class StreamBase(Component):
         """Parcels that reached the pool: moved back along their velocity onto the removal level."""
         pos = self.pos[:, idx].T.astype(np.float64)
         vel = self.vel[:, idx].T.astype(np.float64)
-        below = self.removal_level - pos[:, 2]                      # ≥ 0
-        vz = np.minimum(vel[:, 2], -1e-9)                           # they came down
+        below = self.removal_level - pos[:, 2]  # ≥ 0
+        vz = np.minimum(vel[:, 2], -1e-9)  # they came down
         pos -= vel * (below / -vz)[:, None]
         pos[:, 2] = self.removal_level
         for key, value in (("position", pos), ("velocity", vel)):
@@ -337,7 +370,8 @@ class StreamBase(Component):
             raise SimulationError(
                 f"stream '{self.name}': dt = {dt:.4g} s exceeds the stable limit {limit:.4g} s "
                 f"(cfl = {self.params.cfl}, r_e = {self.re:.3g} m, |u|max = {self._speed_now():.3g} m/s); "
-                "take n = ceil(window / max_dt()) substeps, or lower cfl / enlarge spacing")
+                "take n = ceil(window / max_dt()) substeps, or lower cfl / enlarge spacing"
+            )
 
     # -- compilation -------------------------------------------------------------------------------
     def compile(self):
@@ -347,13 +381,42 @@ class StreamBase(Component):
         idx, d, normal = s.band[:0], np.zeros(0), np.zeros((0, 3))
         for work in (0, PARALLEL_FROM) if self.params.max_particles >= PARALLEL_FROM else (0,):
             kernels.wall_distance(work, s.pos, z, self.sdf_grid, self.sdf_lo, self.sdf_inv_h, s.wall_d, s.wall_n)
-            kernels.reorder(work, self.search.order, z, *(getattr(s, f) for f in ("pos", "vel", "ids", "wall_d",
-                            "wall_n", "pos_to", "vel_to", "ids_to", "wall_d_to", "wall_n_to")))
+            kernels.reorder(
+                work,
+                self.search.order,
+                z,
+                *(
+                    getattr(s, f)
+                    for f in (
+                        "pos",
+                        "vel",
+                        "ids",
+                        "wall_d",
+                        "wall_n",
+                        "pos_to",
+                        "vel_to",
+                        "ids_to",
+                        "wall_d_to",
+                        "wall_n_to",
+                    )
+                ),
+            )
             self.search.compile(s.pos, work)
-            kernels.density(work, s.pos, self.search.lists(), self.mass, self.re, self.c_density,
-                            self.params.rest_density, s.wall_d, s.rho, s.n_neighbours)
-            kernels.air_drag(work, s.pos, s.vel, z, self.air, self.air_lo, self.air_inv_h, self.drag_k, s.acc,
-                             s.a_drag, s.drag_rate)
+            kernels.density(
+                work,
+                s.pos,
+                self.search.lists(),
+                self.mass,
+                self.re,
+                self.c_density,
+                self.params.rest_density,
+                s.wall_d,
+                s.rho,
+                s.n_neighbours,
+            )
+            kernels.air_drag(
+                work, s.pos, s.vel, z, self.air, self.air_lo, self.air_inv_h, self.drag_k, s.acc, s.a_drag, s.drag_rate
+            )
             self._compile_accelerations(work)
         kernels.near_wall(s.wall_d, z, 0.0, self.re, s.band)
         kernels.gather_points(s.pos, idx, z, s.points)
@@ -363,8 +426,9 @@ class StreamBase(Component):
         kernels.kick(s.vel, s.acc, z, 0.0)
         kernels.drift(s.pos, s.vel, z, 0.0)
         kernels.max_norms(s.vel, s.acc, z)
-        kernels.deposit_reaction(s.pos, z, s.a_drag, s.drag_rate, 0.0, self.air_lo, self.air_inv_h,
-                                 self.reaction, self.reaction_rate)
+        kernels.deposit_reaction(
+            s.pos, z, s.a_drag, s.drag_rate, 0.0, self.air_lo, self.air_inv_h, self.reaction, self.reaction_rate
+        )
 
     def _compile_accelerations(self, work):
         raise NotImplementedError
@@ -377,8 +441,10 @@ class StreamBase(Component):
             return readonly(np.ascontiguousarray(a.T), copy=False)
 
         return {
-            "water_id": readonly(self.ids), "water_position": rows(self.pos),
-            "water_velocity": rows(self.vel), "water_density": readonly(self.rho),
+            "water_id": readonly(self.ids),
+            "water_position": rows(self.pos),
+            "water_velocity": rows(self.vel),
+            "water_density": readonly(self.rho),
             "water_class": readonly(self.cls),
             "isolated_id": readonly(self.ids[iso], copy=False),
             "isolated_position": rows(self.pos[:, iso]),
@@ -395,16 +461,27 @@ class StreamBase(Component):
         if not self.coupled:
             return {}
         per = 1.0 / (max(self.window_time, 1e-300) * self.air_grid.cell_volume)
-        return {"curtain_drag": readonly((self.reaction * per).astype(_F32), copy=False),
-                "curtain_drag_rate": readonly((self.reaction_rate * per).astype(_F32), copy=False)}
+        return {
+            "curtain_drag": readonly((self.reaction * per).astype(_F32), copy=False),
+            "curtain_drag_rate": readonly((self.reaction_rate * per).astype(_F32), copy=False),
+        }
 
     def get_state(self):
         state = self.store.state()
-        state.update(next_id=self.next_id, layers_emitted=self.layers_emitted, counts=dict(self.counts),
-                     vmax=self.vmax, amax=self.amax, rng=self.context.rng.bit_generator.state,
-                     impact_total=self.impact_total, window_time=self.window_time,
-                     reaction=self.reaction.copy(), reaction_rate=self.reaction_rate.copy(),
-                     impacts={k: v.copy() for k, v in self.impacts.items()}, air=self.air.copy())
+        state.update(
+            next_id=self.next_id,
+            layers_emitted=self.layers_emitted,
+            counts=dict(self.counts),
+            vmax=self.vmax,
+            amax=self.amax,
+            rng=self.context.rng.bit_generator.state,
+            impact_total=self.impact_total,
+            window_time=self.window_time,
+            reaction=self.reaction.copy(),
+            reaction_rate=self.reaction_rate.copy(),
+            impacts={k: v.copy() for k, v in self.impacts.items()},
+            air=self.air.copy(),
+        )
         return state
 
     def set_state(self, state):
@@ -440,19 +517,27 @@ class StreamBase(Component):
         main = self.cls == MAIN
         err = np.abs(self.rho[main].astype(np.float64) / self.params.rest_density - 1.0)
         return {
-            "emitted": float(c["emitted"]), "added": float(c["added"]), "refused": float(c["refused"]),
+            "emitted": float(c["emitted"]),
+            "added": float(c["added"]),
+            "refused": float(c["refused"]),
             "removed": float(c["removed_basin"] + c["removed_domain"] + c["removed_solid"]),
-            "removed_basin": float(c["removed_basin"]), "removed_domain": float(c["removed_domain"]),
+            "removed_basin": float(c["removed_basin"]),
+            "removed_domain": float(c["removed_domain"]),
             "removed_solid": float(c["removed_solid"]),
-            "present": float(self.present), "substeps": float(self.window_substeps),
+            "present": float(self.present),
+            "substeps": float(self.window_substeps),
             "isolated": float(np.count_nonzero(self.cls == ISOLATED)),
-            "surface": float(np.count_nonzero(self.cls == SURFACE)), "main": float(main.sum()),
+            "surface": float(np.count_nonzero(self.cls == SURFACE)),
+            "main": float(main.sum()),
             "density_error_max": float(err.max()) if err.size else 0.0,
             "density_error_mean": float(err.mean()) if err.size else 0.0,
             "compression_max": float(max(self.rho.max() / self.params.rest_density - 1.0, 0.0))
-            if self.present else 0.0,
+            if self.present
+            else 0.0,
             "mean_neighbours": float(self.n_neighbours.mean()) if self.present else 0.0,
-            "max_speed": float(self.vmax), "stable_dt": float(self.stable_dt()),
-            "parcel_mass": float(self.mass), "impact_mass_total": float(self.impact_total),
+            "max_speed": float(self.vmax),
+            "stable_dt": float(self.stable_dt()),
+            "parcel_mass": float(self.mass),
+            "impact_mass_total": float(self.impact_total),
             "impacts": float(len(self.impacts["position"])),
         }

@@ -30,10 +30,16 @@ def _block(n: int, spacing: float):
     return pos, (nx * spacing, ny * spacing, nz * spacing)
 
 
-def run(particles: int, steps: int, impl: str = "sph", threads: int | None = None, warmup: int = 2,
-        scene: str | None = None, max_step: float = 0.005) -> dict:
+def run(
+    particles: int,
+    steps: int,
+    impl: str = "sph",
+    threads: int | None = None,
+    warmup: int = 2,
+    scene: str | None = None,
+    max_step: float = 0.005,
+) -> dict:
     import numba
-
     from kegon.framework.core import Context
 
     from . import BallisticStream, SPHStream
@@ -68,13 +74,21 @@ def run(particles: int, steps: int, impl: str = "sph", threads: int | None = Non
     median = statistics.median(times)
     peak_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return {
-        "impl": impl, "scene": scene, "particles": int(comp.present), "steps": steps, "threads": numba.get_num_threads(),
-        "seconds_per_step_median": median, "seconds_per_step_min": min(times),
+        "impl": impl,
+        "scene": scene,
+        "particles": int(comp.present),
+        "steps": steps,
+        "threads": numba.get_num_threads(),
+        "seconds_per_step_median": median,
+        "seconds_per_step_min": min(times),
         "particle_steps_per_second": comp.present / median,
-        "mean_neighbours": diag["mean_neighbours"], "peak_memory_mb": peak_kib / 1024.0,
+        "mean_neighbours": diag["mean_neighbours"],
+        "peak_memory_mb": peak_kib / 1024.0,
         "density_error_max": diag["density_error_max"],
-        "state_bytes_per_particle": sum(getattr(comp, a).itemsize * (getattr(comp, a).size // max(comp.present, 1))
-                                        for a in ("pos", "vel", "acc", "rho", "cls", "ids")),
+        "state_bytes_per_particle": sum(
+            getattr(comp, a).itemsize * (getattr(comp, a).size // max(comp.present, 1))
+            for a in ("pos", "vel", "acc", "rho", "cls", "ids")
+        ),
     }
 
 
@@ -83,8 +97,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--particles", type=int, default=262_144)
     ap.add_argument("--steps", type=int, default=10)
     ap.add_argument("--impl", choices=("sph", "ballistic"), default="sph")
-    ap.add_argument("--scene", choices=("resting", "falling"), default=None,
-                    help="resting block (default for sph) or falling block (default for ballistic)")
+    ap.add_argument(
+        "--scene",
+        choices=("resting", "falling"),
+        default=None,
+        help="resting block (default for sph) or falling block (default for ballistic)",
+    )
     ap.add_argument("--threads", type=int, default=None, help="numba threads (default: all)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args(argv)

@@ -16,9 +16,9 @@ def kernel_constants(p: StreamParameters) -> tuple[float, float, float, float]:
     """(r_e [m], c_density [m-9], c_grad [m-6], parcel mass [kg]) of eqs 8–10; the mass makes a simple
     cubic lattice of ``spacing`` have density ρ0 under eq 11."""
     re = p.smoothing_ratio * p.spacing
-    c_density = 315.0 / (64.0 * math.pi * re ** 9)
-    c_grad = 45.0 / (math.pi * re ** 6)
-    mass = p.rest_density / (c_density * p.spacing ** 6 * lattice_kernel_sum(p.smoothing_ratio))
+    c_density = 315.0 / (64.0 * math.pi * re**9)
+    c_grad = 45.0 / (math.pi * re**6)
+    mass = p.rest_density / (c_density * p.spacing**6 * lattice_kernel_sum(p.smoothing_ratio))
     return re, c_density, c_grad, mass
 
 
@@ -63,13 +63,19 @@ def scene_problems(p: StreamParameters, solid) -> list[str]:
             f"the lip sheet (lip_width = {p.lip_width:g} m, flow_rate = {p.flow_rate:g} m3/s, entry_velocity = "
             f"{p.entry_velocity:g} m/s) spans {lo.round(3).tolist()} .. {hi.round(3).tolist()} m, outside the "
             f"terrain's domain {d_lo.tolist()} .. {d_hi.tolist()} m; lower lip_width or flow_rate, or enlarge "
-            "the terrain's domain")
+            "the terrain's domain"
+        )
     level = removal_level(p, solid)
     if lo[2] <= level:
-        source = f"removal_level = {p.removal_level:g} m" if p.removal_level is not None else \
-            "removal_level unset: the terrain's pool level"
-        problems.append(f"the lip sheet starts at z = {lo[2]:.3g} m, not above the removal level {level:.3g} m "
-                        f"({source}); set removal_level below the lip")
+        source = (
+            f"removal_level = {p.removal_level:g} m"
+            if p.removal_level is not None
+            else "removal_level unset: the terrain's pool level"
+        )
+        problems.append(
+            f"the lip sheet starts at z = {lo[2]:.3g} m, not above the removal level {level:.3g} m "
+            f"({source}); set removal_level below the lip"
+        )
     return problems
 
 
@@ -89,7 +95,7 @@ def prefill_layers(p: StreamParameters, layer, period: float, level: float, g: f
     tau = np.repeat(ages, n_layer)
     pos = np.tile(layer, (ages.size, 1))
     pos[:, 0] += p.entry_velocity * tau
-    pos[:, 2] -= 0.5 * g * tau ** 2
+    pos[:, 2] -= 0.5 * g * tau**2
     vel = np.zeros_like(pos)
     vel[:, 0] = p.entry_velocity
     vel[:, 2] = -g * tau

@@ -24,9 +24,8 @@ import math
 
 import numba
 import numpy as np
-from numba import njit, prange
-
 from kegon.framework.numerics import FAST, JIT, flat_cell, sample_scalar_gradient, sample_vector, twin
+from numba import njit, prange
 
 PAIR_FLAGS = {"fastmath": set(FAST), "error_model": "numpy"}  # numba takes a set, not numerics' frozenset
 
@@ -107,8 +106,7 @@ def push_out(pos, vel, idx, dist, normal, d_min, restitution, wall_d, wall_n):
 def _poly6_slab(z, a):
     """∫_0^z (a − ζ²)⁴ dζ."""
     z2 = z * z
-    return z * (a ** 4 - 4.0 * a ** 3 * z2 / 3.0 + 6.0 * a * a * z2 * z2 / 5.0
-                - 4.0 * a * z2 ** 3 / 7.0 + z2 ** 4 / 9.0)
+    return z * (a**4 - 4.0 * a**3 * z2 / 3.0 + 6.0 * a * a * z2 * z2 / 5.0 - 4.0 * a * z2**3 / 7.0 + z2**4 / 9.0)
 
 
 @njit(**JIT)
@@ -120,7 +118,7 @@ def wall_density_fraction(d, re):
     if d < 0.0:
         d = 0.0
     a = re * re
-    return 315.0 / (256.0 * re ** 9) * (_poly6_slab(re, a) - _poly6_slab(d, a))
+    return 315.0 / (256.0 * re**9) * (_poly6_slab(re, a) - _poly6_slab(d, a))
 
 
 @njit(**JIT)
@@ -132,7 +130,7 @@ def wall_pressure_integral(d, re):
     if d < 0.0:
         d = 0.0
     q = re - d
-    return 30.0 / re ** 6 * (re * q ** 4 / 4.0 - q ** 5 / 5.0)
+    return 30.0 / re**6 * (re * q**4 / 4.0 - q**5 / 5.0)
 
 
 # -- removal (A2) ------------------------------------------------------------------------------------
@@ -388,7 +386,7 @@ def lattice_kernel_sum(ratio: float) -> float:
     k = np.arange(-n, n + 1, dtype=np.float64)
     r2 = k[:, None, None] ** 2 + k[None, :, None] ** 2 + k[None, None, :] ** 2
     w = np.clip(ratio * ratio - r2, 0.0, None)
-    return float(np.sum(w ** 3))
+    return float(np.sum(w**3))
 
 
 TWINS = (wall_distance, reorder, density, sph_acceleration, air_drag)  # with neighbours.TWINS: what can thread

@@ -87,7 +87,7 @@ class SPHStream(StreamBase):
         # the discrete gradient is ∇p/2: the momentum equation then carries sound at sqrt(k/2). k = 2c²
         # makes c the true sound speed, and the density profile ρ − ρ0 = ρ0 g depth / c².
         # (Set before the base setup: a prefilled stream evaluates its forces there.)
-        self.gas_k = 2.0 * self.params.sound_speed ** 2
+        self.gas_k = 2.0 * self.params.sound_speed**2
         super().setup(context)
 
     def _accelerations(self, n, work=None):
@@ -95,9 +95,22 @@ class SPHStream(StreamBase):
         # eq 14: pressure from density
         kernels.pressure_terms(s.rho, n, self.gas_k, self.params.rest_density, s.inv_rho, s.p_over_rho)
         # eqs 12–15: pressure (averaged), viscosity, gravity, the wall's push
-        kernels.sph_acceleration(n if work is None else work, s.pos, s.vel, s.inv_rho, s.p_over_rho,
-                                 self.search.lists(), self.mass, self.re, self.c_grad, self.params.viscosity,
-                                 self.gravity, s.wall_d, s.wall_n, s.acc)
+        kernels.sph_acceleration(
+            n if work is None else work,
+            s.pos,
+            s.vel,
+            s.inv_rho,
+            s.p_over_rho,
+            self.search.lists(),
+            self.mass,
+            self.re,
+            self.c_grad,
+            self.params.viscosity,
+            self.gravity,
+            s.wall_d,
+            s.wall_n,
+            s.acc,
+        )
 
     def _compile_accelerations(self, work):
         self._accelerations(0, work)
@@ -108,7 +121,7 @@ class SPHStream(StreamBase):
     def _dt_limit(self, speed):
         limit = super()._dt_limit(speed)
         if self.params.viscosity > 0:
-            limit = min(limit, 0.125 * self.re ** 2 / self.params.viscosity)
+            limit = min(limit, 0.125 * self.re**2 / self.params.viscosity)
         return limit
 
     def diagnostics(self):

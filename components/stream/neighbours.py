@@ -26,10 +26,9 @@ from __future__ import annotations
 
 import numba
 import numpy as np
-from numba import njit, prange
-
 from kegon.framework.core import SimulationError
 from kegon.framework.numerics import JIT, twin
+from numba import njit, prange
 
 SCRATCH_ROWS = 8  # float32 rows per candidate in a pass's scratch buffer (the force pass uses all 8)
 
@@ -213,8 +212,10 @@ class CellSearch:
         self.dims[:] = self.c_hi - self.c_lo + 1
         n_cells = int(np.prod(self.dims))
         if n_cells > self.max_cells:
-            raise SimulationError(f"stream '{name}': the particles span {n_cells} cells of r_e = {self.size:.3g} m; "
-                                  "enlarge spacing or shrink the domain")
+            raise SimulationError(
+                f"stream '{name}': the particles span {n_cells} cells of r_e = {self.size:.3g} m; "
+                "enlarge spacing or shrink the domain"
+            )
         self.n_cells = n_cells
         self.box_lo[:] = self.origin + self.c_lo * self.size
         if self.cell_start.shape[0] < n_cells + 3:
@@ -231,21 +232,42 @@ class CellSearch:
             self.cand = np.zeros(room + room // 4, np.int32)
         if self.scratch.shape[2] < widest:
             self.scratch = np.zeros((self.scratch.shape[0], SCRATCH_ROWS, widest + widest // 4), np.float32)
-        find_candidates(n, pos, self.cells, self.n_occ, self.cell_start, self.dims, self.box_lo, self.size,
-                        self.cand_start, self.cand_count, self.cand)
+        find_candidates(
+            n,
+            pos,
+            self.cells,
+            self.n_occ,
+            self.cell_start,
+            self.dims,
+            self.box_lo,
+            self.size,
+            self.cand_start,
+            self.cand_count,
+            self.cand,
+        )
 
     def compile(self, pos, work: int) -> None:
         """Every kernel of :meth:`sort` and :meth:`find_candidates` on no particles (the builds of the twins
         for ``work`` items), with this search's arrays: the argument types of a step."""
         self.reserve(1)
         cell_range(pos, 0, self.keys.astype(np.int8), self.origin, self.inv_cell, self.c_lo, self.c_hi)
-        cell_keys(work, pos, 0, self.keys.astype(np.int8), self.origin, self.inv_cell, self.c_lo, self.dims,
-                  self.keys)
+        cell_keys(work, pos, 0, self.keys.astype(np.int8), self.origin, self.inv_cell, self.c_lo, self.dims, self.keys)
         counting_sort(self.keys, 0, 0, self.order, self.cell_start)
         occupied_cells(self.cell_start, 0, self.cells)
         candidate_room(self.cells, 0, self.cell_start, self.dims, self.cand_start)
-        find_candidates(work, pos, self.cells, 0, self.cell_start, self.dims, self.box_lo, self.size,
-                        self.cand_start, self.cand_count, self.cand)
+        find_candidates(
+            work,
+            pos,
+            self.cells,
+            0,
+            self.cell_start,
+            self.dims,
+            self.box_lo,
+            self.size,
+            self.cand_start,
+            self.cand_count,
+            self.cand,
+        )
 
     def lists(self) -> tuple:
         """(cells, n_occ, cell_start, cand_start, cand_count, cand, scratch): the pair kernels' view."""

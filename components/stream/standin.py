@@ -9,7 +9,6 @@ z = height), lip at (0, 0, height), flow towards +x. ``BoxCavity``: water inside
 from __future__ import annotations
 
 import numpy as np
-
 from kegon.framework.core import Grid
 
 
@@ -56,16 +55,29 @@ class _Analytic:
     def mesh(self):
         lo, hi = self.lo, self.hi
         v = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-        t = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
-                      [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+        t = np.array(
+            [
+                [0, 1, 3],
+                [0, 3, 2],
+                [4, 6, 7],
+                [4, 7, 5],
+                [0, 4, 5],
+                [0, 5, 1],
+                [2, 3, 7],
+                [2, 7, 6],
+                [0, 2, 6],
+                [0, 6, 4],
+                [1, 5, 7],
+                [1, 7, 3],
+            ]
+        )
         return v, t
 
 
 class WallAndFloor(_Analytic):
     """Floor z < 0 and a wall x < 0 up to ``height``; domain [-depth, length] x [-w/2, w/2] x [floor, top]."""
 
-    def __init__(self, height=20.0, length=40.0, width=20.0, depth=5.0, pool_level=1.0, floor=-10.0,
-                 top=None):
+    def __init__(self, height=20.0, length=40.0, width=20.0, depth=5.0, pool_level=1.0, floor=-10.0, top=None):
         self.height = float(height)
         self.lo = np.array([-depth, -width / 2, floor], float)
         self.hi = np.array([length, width / 2, top if top is not None else height + 10.0], float)

@@ -16,12 +16,23 @@ _F32 = np.float32
 
 # name: (dtype, rows); rows 3 is a (3, capacity) vector
 FIELDS = {
-    "pos": (_F32, 3), "vel": (_F32, 3), "acc": (_F32, 3), "rho": (_F32, 1), "cls": (np.int8, 1),
-    "ids": (np.int64, 1), "n_neighbours": (np.int32, 1), "a_drag": (_F32, 3), "drag_rate": (_F32, 1),
+    "pos": (_F32, 3),
+    "vel": (_F32, 3),
+    "acc": (_F32, 3),
+    "rho": (_F32, 1),
+    "cls": (np.int8, 1),
+    "ids": (np.int64, 1),
+    "n_neighbours": (np.int32, 1),
+    "a_drag": (_F32, 3),
+    "drag_rate": (_F32, 1),
 }
 WORK = {
-    "wall_d": (_F32, 1), "wall_n": (_F32, 3), "fate": (np.int8, 1), "inv_rho": (_F32, 1),
-    "p_over_rho": (_F32, 1), "band": (np.int64, 1),
+    "wall_d": (_F32, 1),
+    "wall_n": (_F32, 3),
+    "fate": (np.int8, 1),
+    "inv_rho": (_F32, 1),
+    "p_over_rho": (_F32, 1),
+    "band": (np.int64, 1),
 }
 SORTED = ("pos", "vel", "ids", "wall_d", "wall_n")  # moved by the cell sort (kernels.reorder's order)
 
@@ -34,7 +45,7 @@ class ParcelStore:
     """Arrays of :data:`FIELDS` and :data:`WORK` with ``capacity`` slots; ``n`` live particles."""
 
     def __init__(self, capacity: int, limit: int):
-        self.limit = int(limit)     # the particle cap: capacity never grows beyond max(limit, n)
+        self.limit = int(limit)  # the particle cap: capacity never grows beyond max(limit, n)
         self.n = 0
         self.capacity = 0
         self.points = np.zeros((0, 3))  # float64 rows of the particles queried exactly (terrain input)
@@ -61,7 +72,7 @@ class ParcelStore:
 
     def live(self, name: str) -> np.ndarray:
         """A view of the live particles' entries of ``name``."""
-        return getattr(self, name)[..., :self.n]
+        return getattr(self, name)[..., : self.n]
 
     def append(self, pos, vel, first_id: int, acc, rho) -> None:
         """Add particles at positions (k, 3) [m] with velocities (k, 3) [m s-1], ids first_id.., the
@@ -82,8 +93,9 @@ class ParcelStore:
 
     def reorder(self, order, n_keep: int) -> None:
         """Gather :data:`SORTED` by ``order`` (particle k of the new order is order[k]) and keep n_keep."""
-        kernels.reorder(n_keep, order, n_keep, *(getattr(self, f) for f in SORTED),
-                        *(getattr(self, f + "_to") for f in SORTED))
+        kernels.reorder(
+            n_keep, order, n_keep, *(getattr(self, f) for f in SORTED), *(getattr(self, f + "_to") for f in SORTED)
+        )
         for f in SORTED:
             a, b = getattr(self, f), getattr(self, f + "_to")
             setattr(self, f, b)

@@ -14,7 +14,6 @@ import time
 
 import numba
 import numpy as np
-
 from kegon.framework.core import Context, Grid
 
 from . import BasinRockTerrain
@@ -45,17 +44,23 @@ def main(argv: list[str] | None = None) -> int:
     rng = np.random.default_rng(1)
     uniform = rng.uniform(solid.lo, solid.hi, size=(args.points, 3))
     # a stream-like cloud of points: a sheet along the wall face from the lip to the pool
-    near = np.column_stack([rng.uniform(solid.lip[0], solid.lip[0] + 30.0, args.points),
-                            rng.uniform(0.3 * solid.hi[1], 0.7 * solid.hi[1], args.points),
-                            rng.uniform(solid.pool_level, solid.lip[2], args.points)])
+    near = np.column_stack(
+        [
+            rng.uniform(solid.lip[0], solid.lip[0] + 30.0, args.points),
+            rng.uniform(0.3 * solid.hi[1], 0.7 * solid.hi[1], args.points),
+            rng.uniform(solid.pool_level, solid.lip[2], args.points),
+        ]
+    )
     buffers = (np.empty(args.points), np.empty((args.points, 3)))
     result = {
         "threads": numba.get_num_threads(),
         f"occupancy_{args.grid}^3_ms": _median_ms(lambda: solid.occupancy(grid), args.repeats),
-        f"signed_distance_{args.points}_uniform_ms": _median_ms(lambda: solid.signed_distance(uniform, out=buffers),
-                                                                args.repeats),
-        f"signed_distance_{args.points}_near_fall_ms": _median_ms(lambda: solid.signed_distance(near, out=buffers),
-                                                                  args.repeats),
+        f"signed_distance_{args.points}_uniform_ms": _median_ms(
+            lambda: solid.signed_distance(uniform, out=buffers), args.repeats
+        ),
+        f"signed_distance_{args.points}_near_fall_ms": _median_ms(
+            lambda: solid.signed_distance(near, out=buffers), args.repeats
+        ),
     }
     if args.json:
         print(json.dumps(result))

@@ -24,7 +24,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
 from kegon.framework.core import Grid, Rock
 
 from . import kernels
@@ -65,8 +64,7 @@ def build_pieces(params) -> tuple[list[Piece], list[Piece]]:
         front_top = toe + rock_run(rock)
         back = front_top + rock.width
         # extended down into the floor slab with a vertical drop under the toe (still convex)
-        sdf.append(Piece("rock", [(toe, -pad), (back, -pad), (back, top), (front_top, top), (toe, floor)],
-                         y0, y1))
+        sdf.append(Piece("rock", [(toe, -pad), (back, -pad), (back, top), (front_top, top), (toe, floor)], y0, y1))
         view.append(Piece("rock", [(toe, floor), (back, floor), (back, top), (front_top, top)], 0.0, ly))
     return sdf, view
 
@@ -88,13 +86,18 @@ def _pack(pieces: list[Piece]) -> tuple[np.ndarray, ...]:
         if np.any(length <= 0.0):
             raise ValueError(f"terrain piece {piece.name!r} has a degenerate edge")
         # outward normal of a counter-clockwise polygon in (x, z): (e_z, -e_x) / |e|
-        rows.append(np.column_stack([a[:, 0], a[:, 1], e[:, 0], e[:, 1], 1.0 / length**2,
-                                     e[:, 1] / length, -e[:, 0] / length]))
+        rows.append(
+            np.column_stack([a[:, 0], a[:, 1], e[:, 0], e[:, 1], 1.0 / length**2, e[:, 1] / length, -e[:, 0] / length])
+        )
         first.append(sum(count))
         count.append(len(a))
-    return (np.ascontiguousarray(np.concatenate(rows)), np.array(first, dtype=np.int64),
-            np.array(count, dtype=np.int64), np.array([p.y_lo for p in pieces]),
-            np.array([p.y_hi for p in pieces]))
+    return (
+        np.ascontiguousarray(np.concatenate(rows)),
+        np.array(first, dtype=np.int64),
+        np.array(count, dtype=np.int64),
+        np.array([p.y_lo for p in pieces]),
+        np.array([p.y_hi for p in pieces]),
+    )
 
 
 class BasinRockSolid:
@@ -123,8 +126,13 @@ class BasinRockSolid:
         self.rock_volume = 0.0
         if rock.height > 0.0:
             run = rock_run(rock)
-            self.rock = Rock(toe_x=rock.toe_x, crest_x=rock.toe_x + run, back_x=rock.toe_x + run + rock.width,
-                             top_z=self.floor_level + rock.height, slope_deg=rock.slope_deg)
+            self.rock = Rock(
+                toe_x=rock.toe_x,
+                crest_x=rock.toe_x + run,
+                back_x=rock.toe_x + run + rock.width,
+                top_z=self.floor_level + rock.height,
+                slope_deg=rock.slope_deg,
+            )
             self.rock_volume = rock.height * (rock.width + 0.5 * run) * ly
         # the basin: the pool between the wall face and the rock's toe (or the domain end)
         self.basin_x = (self.wall_face_x, float(rock.toe_x) if rock.height > 0.0 else lx)
@@ -132,8 +140,9 @@ class BasinRockSolid:
         self._pieces = _pack(sdf_pieces)
 
     # -- SolidGeometry ----------------------------------------------------------------------------
-    def signed_distance(self, points: np.ndarray, out: tuple[np.ndarray, np.ndarray] | None = None
-                        ) -> tuple[np.ndarray, np.ndarray]:
+    def signed_distance(
+        self, points: np.ndarray, out: tuple[np.ndarray, np.ndarray] | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(n, 3) points [m] -> signed distances (n,) [m] and outward unit normals (n, 3), float64.
 
         ``out`` optionally gives preallocated float64 arrays (n,) and (n, 3) to fill (no allocation
@@ -144,11 +153,17 @@ class BasinRockSolid:
             dist, normal = np.empty(pts.shape[0]), np.empty((pts.shape[0], 3))
         else:
             dist, normal = out
-            if dist.shape != (pts.shape[0],) or normal.shape != (pts.shape[0], 3) \
-                    or dist.dtype != np.float64 or normal.dtype != np.float64:
-                raise ValueError(f"signed_distance: out arrays must be float64 of shapes ({pts.shape[0]},) "
-                                 f"and ({pts.shape[0]}, 3), got {dist.shape} {dist.dtype}, "
-                                 f"{normal.shape} {normal.dtype}")
+            if (
+                dist.shape != (pts.shape[0],)
+                or normal.shape != (pts.shape[0], 3)
+                or dist.dtype != np.float64
+                or normal.dtype != np.float64
+            ):
+                raise ValueError(
+                    f"signed_distance: out arrays must be float64 of shapes ({pts.shape[0]},) "
+                    f"and ({pts.shape[0]}, 3), got {dist.shape} {dist.dtype}, "
+                    f"{normal.shape} {normal.dtype}"
+                )
         kernels.signed_distance_points(pts.shape[0], pts, *self._pieces, dist, normal)
         return dist, normal
 
@@ -161,8 +176,7 @@ class BasinRockSolid:
     def sdf_on(self, grid: Grid) -> np.ndarray:
         """Signed distance [m] at the cell centres of ``grid``, float64 (nx, ny, nz)."""
         out = np.empty(tuple(grid.shape))
-        kernels.signed_distance_grid(np.asarray(grid.lo, float), np.asarray(grid.spacing, float),
-                                     *self._pieces, out)
+        kernels.signed_distance_grid(np.asarray(grid.lo, float), np.asarray(grid.spacing, float), *self._pieces, out)
         return out
 
     def occupancy(self, grid: Grid) -> np.ndarray:
@@ -180,12 +194,12 @@ class BasinRockSolid:
             front = np.column_stack([poly[:, 0], np.full(m, piece.y_lo), poly[:, 1]])
             back = np.column_stack([poly[:, 0], np.full(m, piece.y_hi), poly[:, 1]])
             vertices += [front, back]
-            f = offset + np.arange(m)          # y = y_lo cap, faces -y: the polygon's own order
-            b = offset + m + np.arange(m)      # y = y_hi cap, faces +y: reversed
+            f = offset + np.arange(m)  # y = y_lo cap, faces -y: the polygon's own order
+            b = offset + m + np.arange(m)  # y = y_hi cap, faces +y: reversed
             for i in range(1, m - 1):
                 triangles.append((f[0], f[i], f[i + 1]))
                 triangles.append((b[0], b[i + 1], b[i]))
-            for i in range(m):                 # side quads, one per polygon edge
+            for i in range(m):  # side quads, one per polygon edge
                 j = (i + 1) % m
                 triangles.append((f[i], b[j], f[j]))
                 triangles.append((f[i], b[i], b[j]))
@@ -198,8 +212,10 @@ class BasinRockSolid:
             _frozen(getattr(self, name))
 
     def __repr__(self) -> str:
-        return (f"BasinRockSolid(lo={self.lo.tolist()}, hi={self.hi.tolist()}, lip={self.lip.tolist()}, "
-                f"pool_level={self.pool_level}, rock={self.rock})")
+        return (
+            f"BasinRockSolid(lo={self.lo.tolist()}, hi={self.hi.tolist()}, lip={self.lip.tolist()}, "
+            f"pool_level={self.pool_level}, rock={self.rock})"
+        )
 
 
 def _frozen(array: np.ndarray) -> np.ndarray:

@@ -18,9 +18,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
-
 from kegon.framework.numerics import JIT, twin
+from numba import njit, prange
 
 
 @njit(inline="always", **JIT)
@@ -120,5 +119,5 @@ def signed_distance_grid(lo, spacing, edges, first, count, y_lo, y_hi, out):
             y = lo[1] + (j + 0.5) * spacing[1]
             for k in range(n2):
                 z = lo[2] + (k + 0.5) * spacing[2]
-                d, gx, gy, gz = _union_sdf(x, y, z, edges, first, count, y_lo, y_hi)
+                d, _gx, _gy, _gz = _union_sdf(x, y, z, edges, first, count, y_lo, y_hi)
                 out[i, j, k] = d

@@ -1,4 +1,5 @@
 """An FMU with Integer, Boolean and String variables: count += step each step; odd = count is odd."""
+
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 
 

@@ -1,4 +1,5 @@
 import math
+
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
 
 

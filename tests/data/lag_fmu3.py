@@ -1,7 +1,8 @@
 """An FMI 3.0 co-simulation FMU for the tests: dy/dt = k (u - y), units K on u and y."""
+
 import math
 
-from pythonfmu3 import Fmi3Causality, Fmi3Slave, Fmi3Variability, Float64, Unit
+from pythonfmu3 import Float64, Fmi3Causality, Fmi3Slave, Fmi3Variability, Unit
 
 
 class Lag3(Fmi3Slave):

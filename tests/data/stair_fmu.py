@@ -1,5 +1,6 @@
 """Like the Reference FMU Stair: an Integer output counting steps, and the FMU ends the simulation
 itself (doStep returns discard) once it has reached ``stop_at``."""
+
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 
 
