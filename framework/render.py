@@ -229,6 +229,21 @@ def _variant_titles(sweep_dir: Path, runs: list[Path]) -> dict[Path, str]:
         return {r: r.name for r in runs}
 
 
+def _difference(ax, delta: np.ndarray, g: Grid, solid, title: str):
+    """One panel of difference.png: a column difference (x, z) on the symmetric log scale."""
+    from matplotlib.colors import SymLogNorm
+
+    extent = (g.lo[0], g.hi[0], g.lo[2], g.hi[2])
+    norm = SymLogNorm(linthresh=1.0, vmin=-COLUMN_RANGE[1], vmax=COLUMN_RANGE[1])
+    image = ax.imshow(delta.T, origin="lower", extent=extent, cmap="RdBu_r", norm=norm, interpolation="nearest")
+    if solid is not None:
+        _terrain(ax, solid, 1, extent, "side")
+    ax.set_title(title, fontsize=8)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("z [m]")
+    return image
+
+
 def contact_sheet(sweep_dir: Path, out: str | Path | None = None) -> Path:
     """Side views of every completed variant of a sweep at its last frame, on one colour scale, and
     (``difference.png`` beside it) each variant's cloud column minus the first variant's."""
@@ -236,7 +251,6 @@ def contact_sheet(sweep_dir: Path, out: str | Path | None = None) -> Path:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.colors import SymLogNorm
 
     runs = _completed(sweep_dir)
     if not runs:
@@ -261,22 +275,8 @@ def contact_sheet(sweep_dir: Path, out: str | Path | None = None) -> Path:
         var, g = next(iter(volumes.values()))
         amount, _ = column(var, g, frame, 1)
         first = amount if first is None else first
-        ax = sheets["difference"][1].flat[k]
-        extent = (g.lo[0], g.hi[0], g.lo[2], g.hi[2])
-        delta_image = ax.imshow(
-            (amount - first).T,
-            origin="lower",
-            extent=extent,
-            cmap="RdBu_r",
-            norm=SymLogNorm(linthresh=1.0, vmin=-COLUMN_RANGE[1], vmax=COLUMN_RANGE[1]),
-            interpolation="nearest",
-            aspect="equal",
-        )
-        if solid is not None:
-            _terrain(ax, solid, 1, extent, "side")
-        ax.set_title(f"{names[run]}\nminus {names[runs[0]]}" if k else f"{names[run]} (the reference)", fontsize=8)
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("z [m]")
+        title = f"{names[run]}\nminus {names[runs[0]]}" if k else f"{names[run]} (the reference)"
+        delta_image = _difference(sheets["difference"][1].flat[k], amount - first, g, solid, title)
     paths = []
     for name, (fig, axes) in sheets.items():
         for ax in list(axes.flat)[len(runs) :]:

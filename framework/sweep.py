@@ -38,8 +38,9 @@ import yaml
 
 from . import api
 from .core import DataKind, KegonError, ScenarioError
+from .overrides import set_dotted
 from .rundir import name_problem
-from .scenario import SweepConfig, set_dotted
+from .scenario import SweepConfig
 from .text import first_paragraph
 
 
@@ -218,15 +219,7 @@ def sweep(
     sources = replayed_sources(setup, swept)
     replay_dir = sweep_dir / "sources"
     if sources:
-        say(
-            f"computed once and replayed in every variant: {', '.join(sources)} "
-            f"(fed by nothing, not changed by the sweep)"
-        )
-        summary = replay_dir / "summary.json"
-        if not (summary.exists() and json.loads(summary.read_text())["status"] == "completed"):
-            api.run(_source_run(setup, sources), out=replay_dir, progress=progress, force=True)
-        else:
-            say(f"  reusing {replay_dir}")
+        _run_sources(setup, sources, replay_dir, progress, say)
     if _sweep_of(setup).seeds == "spawn":
         seeds = [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(setup.scenario.seed).spawn(len(values))]
     else:
@@ -244,21 +237,7 @@ def sweep(
 
     todo = [(n, v, d) for n, v, d in jobs if d is not None]
     results = _run_all(todo, sweep_dir, scheduler, workers, progress, say) if todo else {}
-    rows = []
-    for name, vals, _data in jobs:
-        if name in results:
-            r = results[name]
-        else:
-            r = {"status": "completed", "measures": final_scalars(api.Results(sweep_dir / name))}
-        rows.append(
-            {
-                "variant": name,
-                **vals,
-                "status": r["status"],
-                **r.get("measures", {}),
-                "error": (r.get("error") or "").splitlines()[0] if r.get("error") else "",
-            }
-        )
+    rows = [_row(name, vals, results, sweep_dir) for name, vals, _ in jobs]
     write_table(sweep_dir / "measures.csv", rows)
     plot_measures(sweep_dir, rows, swept, setup)
     failed = [r["variant"] for r in rows if r["status"] != "completed"]
@@ -266,6 +245,26 @@ def sweep(
     if failed:
         say(f"failed: {', '.join(failed)} (see their summary.json; rerun the sweep to retry only these)")
     return sweep_dir
+
+
+def _run_sources(setup, sources: list[str], replay_dir: Path, progress: bool, say) -> None:
+    """The components the sweep does not change, run once into ``replay_dir`` (reused when complete)."""
+    say(f"computed once and replayed in every variant: {', '.join(sources)} (fed by nothing, not changed by the sweep)")
+    summary = replay_dir / "summary.json"
+    if summary.exists() and json.loads(summary.read_text())["status"] == "completed":
+        say(f"  reusing {replay_dir}")
+        return
+    api.run(_source_run(setup, sources), out=replay_dir, progress=progress, force=True)
+
+
+def _row(name: str, vals: dict[str, Any], results: dict, sweep_dir: Path) -> dict[str, Any]:
+    """A variant's line of measures.csv: its swept values, status, final measures and first error line."""
+    if name in results:
+        r = results[name]
+    else:  # complete before this sweep ran
+        r = {"status": "completed", "measures": final_scalars(api.Results(sweep_dir / name))}
+    error = (r.get("error") or "").splitlines()[0] if r.get("error") else ""
+    return {"variant": name, **vals, "status": r["status"], **r.get("measures", {}), "error": error}
 
 
 def _planned(data: dict, fallback: int) -> int:

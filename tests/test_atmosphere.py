@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pydantic
 import pytest
+
 from kegon.components.atmosphere import (
     VaporDensityAtmosphere,
     ambient_column,

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import DATA, _add_units
+
 from kegon.framework import api, registry
 from kegon.framework.core import Component, Grid, geometry
 

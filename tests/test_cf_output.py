@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 from cf_units import Unit
 from conftest import cf_high_priority_failures
+
 from kegon.framework import api, cfnetcdf
 from kegon.framework.core import Context, SimulationError
 from kegon.framework.export_netcdf import flatten_group

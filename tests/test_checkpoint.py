@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import yaml
 from conftest import toy_pair
+
 from kegon.framework import api, cli, registry
 from kegon.framework.core import Component, ScenarioError, SimulationError, readonly, scalar
 

@@ -11,6 +11,7 @@ import math
 import numpy as np
 import pydantic
 import pytest
+
 from kegon.components.cloud import StableFluidsCloud
 from kegon.components.cloud import kernels as K
 from kegon.components.cloud.operators import CELL, Advector, MacGrid, Projector, diffuse

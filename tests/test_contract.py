@@ -3,6 +3,7 @@
 import numpy as np
 import pydantic
 import pytest
+
 from kegon.components.toy import LinearODE, Sink, Source
 from kegon.framework import registry
 from kegon.framework.core import Component, ScenarioError, readonly, scalar

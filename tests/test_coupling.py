@@ -7,6 +7,7 @@ left <--y--   right      dy/dt = -x - 0.5 y     (order [left, right]: the y edge
 import numpy as np
 import pytest
 from conftest import toy_pair
+
 from kegon.framework import api
 from kegon.framework.scheduler import Simulation
 

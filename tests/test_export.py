@@ -12,10 +12,11 @@ import netCDF4
 import numpy as np
 import pytest
 from conftest import cf_high_priority_failures, source_sink
+from vtkmodules.util.numpy_support import vtk_to_numpy
+
 from kegon.framework import api
 from kegon.framework.core import ScenarioError
 from kegon.framework.export import export, select_frames
-from vtkmodules.util.numpy_support import vtk_to_numpy
 
 TIMES = [0.0, 0.04, 0.08, 0.12]
 

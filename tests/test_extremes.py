@@ -10,6 +10,7 @@ import math
 import numpy as np
 import pytest
 from conftest import tiny_falls
+
 from kegon.framework import api
 from kegon.framework.core import Context, ScenarioError
 from kegon.framework.scheduler import Simulation

@@ -3,6 +3,7 @@
 import fmpy
 import numpy as np
 import pytest
+
 from kegon.framework import api
 from kegon.framework.core import ScenarioError, SimulationError
 from kegon.framework.fmu import FMUComponent, fmi_units

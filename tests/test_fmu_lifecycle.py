@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import yaml
 from conftest import build_fmu, rewrite_fmu
+
 from kegon.framework import api
 from kegon.framework.core import ScenarioError, SimulationError
 

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 from conftest import source_sink, toy_pair
+
 from kegon.framework import api, registry
 from kegon.framework.core import Component, Parameters, ScenarioError, param, readonly, scalar
 from kegon.framework.scheduler import Simulation

@@ -12,6 +12,7 @@ import yaml
 from conftest import toy_pair
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
+
 from kegon.framework import api
 from kegon.framework.core import ScenarioError
 

@@ -6,6 +6,7 @@ The stand-in terrain: floor at z = 0, wall face at x = 0, a rock with its toe at
 
 import numpy as np
 import pytest
+
 from kegon.components.measures import CloudMeasures
 from kegon.framework.core import Context, Grid, Rock
 from kegon.framework.testing import check_component

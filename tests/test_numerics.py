@@ -9,6 +9,7 @@ import types
 import numba
 import numpy as np
 import pytest
+
 from kegon.framework import numerics
 
 pytestmark = pytest.mark.jit_off

@@ -31,3 +31,20 @@ def test_entry_points_name_existing_modules():
                     rest = module[len(pkg) :].lstrip(".").split(".") if module != pkg else []
                     base = ROOT / folder / Path(*rest) if rest else ROOT / folder
                     assert base.with_suffix(".py").exists() or (base / "__init__.py").exists(), (name, target)
+
+
+def test_no_module_over_500_lines_and_no_function_over_60():
+    """The size limits the project keeps (framework and components): a module reads in one sitting, a
+    function on one screen."""
+    import ast
+
+    root = Path(__file__).resolve().parents[1]
+    long_modules, long_functions = [], []
+    for path in sorted([*root.glob("framework/*.py"), *root.glob("components/*/*.py")]):
+        text = path.read_text()
+        if text.count("\n") > 500:
+            long_modules.append(f"{path.relative_to(root)}: {text.count(chr(10))} lines")
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.end_lineno - node.lineno >= 60:
+                long_functions.append(f"{path.relative_to(root)}:{node.lineno} {node.name}")
+    assert not long_modules and not long_functions, long_modules + long_functions

@@ -9,9 +9,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 from conftest import tiny_falls
+from matplotlib.text import Text
+
 from kegon.framework import api
 from kegon.framework.plots import _series, param_units, place_labels, spans_decades, variant_title
-from matplotlib.text import Text
 
 
 def test_units_of_swept_parameters_come_from_their_declaration():

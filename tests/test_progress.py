@@ -7,6 +7,7 @@ import numba
 import numpy as np
 import pytest
 from conftest import toy_pair
+
 from kegon.framework import api, registry
 from kegon.framework.core import Component, Parameters, param, readonly, scalar
 from kegon.framework.output import Progress

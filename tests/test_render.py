@@ -2,6 +2,7 @@
 
 import numpy as np
 from conftest import tiny_falls
+
 from kegon.framework import api
 from kegon.framework.render import render
 

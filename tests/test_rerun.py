@@ -6,6 +6,7 @@ import json
 import numpy as np
 import pytest
 from conftest import tiny_falls, toy_pair
+
 from kegon.framework import api
 from kegon.framework.rerun_log import _volume_values, plot_groups, scalar_ports, side_camera
 from kegon.framework.scheduler import Simulation
@@ -92,6 +93,7 @@ def test_a_scene_without_3d_content_records_only_plots(tmp_path):
 
 def test_display_metadata_is_checked_and_survives_the_netcdf_file(tmp_path):
     import netCDF4
+
     from kegon.framework import cfnetcdf as cfnc
     from kegon.framework.core import Display, particles
 

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 import yaml
 from conftest import toy_pair
+
 from kegon.framework import api
 from kegon.framework.core import ScenarioError
 from kegon.framework.scheduler import Observer

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import yaml
 from conftest import source_sink, toy_pair
+
 from kegon.framework import api
 from kegon.framework.core import ScenarioError, SimulationError
 from kegon.framework.export import export

@@ -10,6 +10,7 @@ import time
 import pytest
 import yaml
 from conftest import source_sink, toy_pair
+
 from kegon.framework import api
 from kegon.framework.core import ScenarioError
 

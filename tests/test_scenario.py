@@ -4,6 +4,7 @@ import textwrap
 
 import pytest
 from conftest import toy_pair
+
 from kegon.framework import api, scenario
 from kegon.framework.core import ScenarioError
 

@@ -4,6 +4,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from kegon.framework import api, scenario
 from kegon.framework.scheduler import Simulation
 from kegon.framework.study import load_study

@@ -8,6 +8,7 @@ from pathlib import Path
 import jsonschema
 import pytest
 from conftest import tiny_falls, toy_pair
+
 from kegon.framework.schema import json_schema
 from kegon.framework.yamlload import load_yaml
 

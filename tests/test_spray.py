@@ -12,11 +12,12 @@ import math
 import numba
 import numpy as np
 import pytest
+from pydantic import ValidationError
+
 from kegon.components.spray import DragParticleSpray, kernels, sources
 from kegon.components.spray.drag import terminal_speed
 from kegon.framework.core import Context, Grid, ScenarioError, SimulationError
 from kegon.framework.testing import check_component
-from pydantic import ValidationError
 
 RHO_P, RHO_A, C_R, G = 1000.0, 1.2, 0.47, 9.81
 MU_20C, RHO_20C = 1.81e-5, 1.204  # air at 20 degC and 1013 hPa, the conditions of Gunn and Kinzer (1949)
@@ -619,8 +620,9 @@ def test_sampling_is_exact_for_linear_fields():
 
 @pytest.mark.jit_off
 def test_terrain_cells_flag_every_cell_where_the_interpolated_distance_is_negative():
-    from kegon.framework.numerics import sample_scalar
     from numba import njit
+
+    from kegon.framework.numerics import sample_scalar
 
     @njit
     def sample_all(field, pts):
@@ -804,8 +806,9 @@ def test_the_tabulated_drag_law_is_the_morrison_formula():
     """The kernels interpolate φ = C_r Re / 24 in a table, uniform in ln Re: within 1e-5 of the formula
     from Re = 1e-3 to 1e4 (a 5 mm drop at 30 m/s), 2e-5 up to 1e6 (around the drag crisis, where no
     droplet goes), and Stokes (φ = 1 to 1e-5) below."""
-    from kegon.components.spray.drag import drag_factor, morrison_factor
     from numba import njit
+
+    from kegon.components.spray.drag import drag_factor, morrison_factor
 
     @njit
     def table(re):

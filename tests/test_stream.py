@@ -8,11 +8,12 @@ import math
 import numba
 import numpy as np
 import pytest
+from pydantic import ValidationError
+
 from kegon.components.stream import ISOLATED, MAIN, SURFACE, BallisticStream, SPHStream
 from kegon.components.stream.standin import BoxCavity, WallAndFloor
 from kegon.framework.core import Context, ScenarioError, SimulationError
 from kegon.framework.testing import check_component, step_window
-from pydantic import ValidationError
 
 G = 9.81
 IMPLS = [SPHStream, BallisticStream]

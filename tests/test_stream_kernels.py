@@ -8,6 +8,7 @@ import math
 import numba
 import numpy as np
 import pytest
+
 from kegon.components.stream import kernels, neighbours
 
 RE = 1.0

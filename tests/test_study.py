@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import yaml
 from conftest import toy_pair
+
 from kegon.framework.study import linear_resample_matrix, pareto_front, resample, study
 
 

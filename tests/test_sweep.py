@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import yaml
 from conftest import source_sink, toy_pair
+
 from kegon.framework import api
 from kegon.framework.sweep import sweep
 

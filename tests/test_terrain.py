@@ -13,6 +13,7 @@ import math
 import numpy as np
 import pydantic
 import pytest
+
 from kegon.components.terrain import BasinRockTerrain
 from kegon.framework.core import Context, Grid, SolidGeometry
 from kegon.framework.testing import check_component

@@ -13,6 +13,7 @@ import csv
 
 import pytest
 import yaml
+
 from kegon.framework import api
 from kegon.framework.sweep import sweep
 

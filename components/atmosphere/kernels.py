@@ -7,8 +7,9 @@ formula are the ufuncs of ``formulas`` (one implementation, with its constants a
 
 from __future__ import annotations
 
-from kegon.framework.numerics import JIT
 from numba import njit, prange
+
+from kegon.framework.numerics import JIT
 
 from .formulas import moist_air_density, saturation_vapor_pressure
 

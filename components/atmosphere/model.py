@@ -6,6 +6,8 @@ import math
 from typing import Literal
 
 import numpy as np
+from pydantic import model_validator
+
 from kegon.framework.core import (
     GRAVITY,
     Component,
@@ -19,7 +21,6 @@ from kegon.framework.core import (
     readonly,
     scalar,
 )
-from pydantic import model_validator
 
 from . import formulas, kernels
 

@@ -11,8 +11,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from kegon.framework.numerics import FAST, JIT, sample_index_bounds, twin
 from numba import njit, prange
+
+from kegon.framework.numerics import FAST, JIT, sample_index_bounds, twin
 
 # ------------------------------------------------------------------------------------------------
 # Interpolation helpers (serial, inlined into the kernels)

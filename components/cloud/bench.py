@@ -27,6 +27,7 @@ import time
 
 import numba
 import numpy as np
+
 from kegon.framework.core import Context, Grid
 
 from . import StableFluidsCloud
@@ -141,7 +142,7 @@ def solver_table(grids, tol: float, caps: dict[str, int], repeats: int) -> list[
     return rows
 
 
-def main(argv: list[str] | None = None) -> int:
+def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="kegon bench cloud", description=__doc__.splitlines()[0])
     ap.add_argument("--grid", type=int, default=80, help="voxels per axis (default 80)")
     ap.add_argument("--steps", type=int, default=10, help="timed steps (default 10)")
@@ -155,78 +156,84 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=3, help="repeats of each solve in --all-solvers")
     ap.add_argument("--threads", type=int, default=None, help="numba threads (default: all)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
-    args = ap.parse_args(argv)
-    if args.threads:
-        numba.set_num_threads(args.threads)
-    threads = numba.get_num_threads()
+    return ap
 
-    if args.all_solvers:
-        caps = {"jacobi": 5000, "sor": 2000, "cg": 2000, "mgpcg": 200}
-        make(8).do_step(0.0, 0.05)  # compile outside the timings
-        rows = solver_table(args.grids, args.tolerance, caps, args.repeats)
-        if args.json:
-            print(json.dumps({"tolerance": args.tolerance, "threads": threads, "solvers": rows}))
-        else:
-            print(
-                f"pressure solvers, relative tolerance {args.tolerance:g}, from φ = 0, {threads} threads "
-                f"(median of {args.repeats})"
-            )
-            print(f"{'grid':>6} {'solver':>8} {'time [s]':>10} {'iterations':>11} {'residual':>10}  converged")
-            for r in rows:
-                print(
-                    f"{r['grid']:>5}³ {r['solver']:>8} {r['median_s']:>10.4f} {r['iterations']:>11d} "
-                    f"{r['residual']:>10.2e}  {'yes' if r['converged'] else 'no (cap ' + str(r['cap']) + ')'}"
-                )
-        return 0
 
-    if args.scaling:
-        rows = [
-            run_steps(
-                n,
-                args.steps,
-                pressure_solver=args.pressure,
-                advection=args.advection,
-                pressure_tolerance=args.tolerance,
-                pressure_max_iterations=args.max_iterations,
-            )
-            for n in args.grids
-        ]
-        if args.json:
-            print(json.dumps({"threads": threads, "scaling": rows}))
-        else:
-            print(f"cloud.stable-fluids, {args.advection}, pressure {args.pressure}, {threads} threads")
-            print(f"{'grid':>6} {'median step [s]':>16} {'ns per voxel':>13} {'iterations':>11}")
-            for r in rows:
-                print(
-                    f"{r['grid']:>5}³ {r['median_step_s']:>16.4f} {r['ns_per_voxel']:>13.1f} "
-                    f"{r['median_pressure_iterations']:>11.0f}"
-                )
-        return 0
+def _all_solvers(args, threads: int) -> None:
+    caps = {"jacobi": 5000, "sor": 2000, "cg": 2000, "mgpcg": 200}
+    make(8).do_step(0.0, 0.05)  # compile outside the timings
+    rows = solver_table(args.grids, args.tolerance, caps, args.repeats)
+    if args.json:
+        print(json.dumps({"tolerance": args.tolerance, "threads": threads, "solvers": rows}))
+        return
+    print(
+        f"pressure solvers, relative tolerance {args.tolerance:g}, from φ = 0, {threads} threads "
+        f"(median of {args.repeats})"
+    )
+    print(f"{'grid':>6} {'solver':>8} {'time [s]':>10} {'iterations':>11} {'residual':>10}  converged")
+    for r in rows:
+        print(
+            f"{r['grid']:>5}³ {r['solver']:>8} {r['median_s']:>10.4f} {r['iterations']:>11d} "
+            f"{r['residual']:>10.2e}  {'yes' if r['converged'] else 'no (cap ' + str(r['cap']) + ')'}"
+        )
 
-    result = run_steps(
-        args.grid,
+
+def _steps(args, n: int) -> dict:
+    return run_steps(
+        n,
         args.steps,
         pressure_solver=args.pressure,
         advection=args.advection,
         pressure_tolerance=args.tolerance,
         pressure_max_iterations=args.max_iterations,
     )
+
+
+def _scaling(args, threads: int) -> None:
+    rows = [_steps(args, n) for n in args.grids]
+    if args.json:
+        print(json.dumps({"threads": threads, "scaling": rows}))
+        return
+    print(f"cloud.stable-fluids, {args.advection}, pressure {args.pressure}, {threads} threads")
+    print(f"{'grid':>6} {'median step [s]':>16} {'ns per voxel':>13} {'iterations':>11}")
+    for r in rows:
+        print(
+            f"{r['grid']:>5}³ {r['median_step_s']:>16.4f} {r['ns_per_voxel']:>13.1f} "
+            f"{r['median_pressure_iterations']:>11.0f}"
+        )
+
+
+def _one_grid(args, threads: int) -> None:
+    result = _steps(args, args.grid)
     result["threads"] = threads
     if args.json:
         print(json.dumps(result))
+        return
+    print(
+        f"cloud.stable-fluids {args.grid}³, {args.advection}, pressure {args.pressure} "
+        f"(tolerance {args.tolerance:g}), {args.steps} steps, {threads} threads"
+    )
+    print(f"  median step      {result['median_step_s']:.4f} s   (min {result['min_step_s']:.4f} s)")
+    print(
+        f"  pressure         {result['median_pressure_iterations']:.0f} iterations (median), "
+        f"residual ≤ {result['max_pressure_residual']:.2e}"
+    )
+    print(f"  max |div u|      {result['max_divergence']:.2e} s-1 after projection")
+    print(f"  per voxel        {result['ns_per_voxel']:.1f} ns (median step / voxels)")
+    print("  phases (mean s)  " + ", ".join(f"{k} {v:.4f}" for k, v in result["phase_mean_s"].items()))
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    if args.threads:
+        numba.set_num_threads(args.threads)
+    threads = numba.get_num_threads()
+    if args.all_solvers:
+        _all_solvers(args, threads)
+    elif args.scaling:
+        _scaling(args, threads)
     else:
-        print(
-            f"cloud.stable-fluids {args.grid}³, {args.advection}, pressure {args.pressure} "
-            f"(tolerance {args.tolerance:g}), {args.steps} steps, {threads} threads"
-        )
-        print(f"  median step      {result['median_step_s']:.4f} s   (min {result['min_step_s']:.4f} s)")
-        print(
-            f"  pressure         {result['median_pressure_iterations']:.0f} iterations (median), "
-            f"residual ≤ {result['max_pressure_residual']:.2e}"
-        )
-        print(f"  max |div u|      {result['max_divergence']:.2e} s-1 after projection")
-        print(f"  per voxel        {result['ns_per_voxel']:.1f} ns (median step / voxels)")
-        print("  phases (mean s)  " + ", ".join(f"{k} {v:.4f}" for k, v in result["phase_mean_s"].items()))
+        _one_grid(args, threads)
     return 0
 
 

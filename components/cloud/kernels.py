@@ -10,8 +10,9 @@ Layout (a MAC grid, see ``model``): cell arrays ``(nx, ny, nz)``; face arrays ``
 from __future__ import annotations
 
 import numpy as np
-from kegon.framework.numerics import FAST, JIT, twin
 from numba import njit, prange
+
+from kegon.framework.numerics import FAST, JIT, twin
 
 # ------------------------------------------------------------------------------------------------
 # Masks, sources and forces (steps 1 and 2, B4)

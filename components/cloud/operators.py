@@ -91,60 +91,30 @@ class Advector:
         mask: np.ndarray | None = None,
     ) -> None:
         """out = q advected by ``velocity`` over dt, times ``mask`` (1.0 / 0.0, q's shape) if given."""
-        u, v, w = velocity
-        hx, hy, hz = self.spacing
         buffers = self._buffers(q.shape)
         qmin, qmax = buffers[0], buffers[1]
         if self.scheme == "semi-lagrangian":
-            A.advect(
-                q.size,
-                q,
-                *offsets,
-                u,
-                v,
-                w,
-                hx,
-                hy,
-                hz,
-                dt,
-                self.rk2,
-                outside_zero,
-                self._ones(q.shape) if mask is None else mask,
-                out,
-                qmin,
-                qmax,
-                False,
-            )
+            keep = self._ones(q.shape) if mask is None else mask
+            self._trace(q, offsets, velocity, dt, outside_zero, keep, out, qmin, qmax, False)
             return
         ones = self._ones(q.shape)
         forward, backward, scratch = buffers[2:]
         # MacCormack: forward step, backward step of the result, half the round-trip error back
-        A.advect(q.size, q, *offsets, u, v, w, hx, hy, hz, dt, self.rk2, outside_zero, ones, forward, qmin, qmax, True)
+        self._trace(q, offsets, velocity, dt, outside_zero, ones, forward, qmin, qmax, True)
         # (the backward trace leaves through outflow faces: it extrapolates, never samples clean air)
-        A.advect(
-            q.size,
-            forward,
-            *offsets,
-            u,
-            v,
-            w,
-            hx,
-            hy,
-            hz,
-            -dt,
-            self.rk2,
-            False,
-            ones,
-            backward,
-            scratch,
-            scratch,
-            False,
-        )
+        self._trace(forward, offsets, velocity, -dt, False, ones, backward, scratch, scratch, False)
         A.maccormack_correct(
             q.size, forward.ravel(), q.ravel(), backward.ravel(), qmin.ravel(), qmax.ravel(), out.ravel()
         )
         if mask is not None:
             A.multiply(q.size, out.ravel(), mask.ravel())
+
+    def _trace(self, q, offsets, velocity, dt, outside_zero, mask, out, qmin, qmax, bounds) -> None:
+        """One semi-Lagrangian pass: out = q at the departure points, times ``mask``; with ``bounds`` the
+        min and max of the samples each value blends go into qmin, qmax."""
+        A.advect(
+            q.size, q, *offsets, *velocity, *self.spacing, dt, self.rk2, outside_zero, mask, out, qmin, qmax, bounds
+        )
 
 
 @dataclasses.dataclass(frozen=True)

@@ -12,8 +12,9 @@ Every loop kernel is a :func:`~kegon.framework.numerics.twin`, called with its n
 from __future__ import annotations
 
 import numpy as np
-from kegon.framework.numerics import FAST, JIT, poisson7, stencil7, twin
 from numba import njit, prange
+
+from kegon.framework.numerics import FAST, JIT, poisson7, stencil7, twin
 
 # cells of a padded level from which the multigrid kernels run on threads: the coarse levels are small,
 # and there a thread launch costs more than the sweep

@@ -35,6 +35,7 @@ the rock top is the floor.
 from __future__ import annotations
 
 import numpy as np
+
 from kegon.framework.core import Component, Display, Grid, Parameters, geometry, grid_field, param, readonly, scalar
 
 FACES = ("x-", "x+", "y-", "y+", "z-", "z+")

@@ -23,6 +23,7 @@ import time
 
 import numba
 import numpy as np
+
 from kegon.framework.core import Context, Grid
 
 from . import DragParticleSpray
@@ -66,18 +67,23 @@ def _sources(rng, ids, lo, hi, layout="uniform"):
     }
 
 
-def run(
-    particles: int, steps: int, grid_n: int = 80, dt: float = 0.002, seed: int = 0, layout: str = "uniform"
-) -> dict:
+def _make(particles: int, k: int, grid_n: int, dt: float, seed: int) -> tuple[DragParticleSpray, Grid]:
+    """The spray over a 160 m box of grid_n³ voxels with a floor, k droplets per shed parcel."""
     grid = Grid.over_box((0.0, 0.0, 0.0), (160.0, 160.0, 160.0), (grid_n,) * 3)
-    lo, hi = np.asarray(grid.lo), grid.hi
-    k = 8
     spray = DragParticleSpray(
         DragParticleSpray.Parameters(droplets_per_particle=k, max_particles=particles, lifetime=1e6), "spray"
     )
-    spray.setup(
-        Context("spray", np.random.default_rng(seed), dt, inputs={"cloud_grid": grid, "solid": _Floor(lo, hi, 1.0)})
-    )
+    solid = _Floor(np.asarray(grid.lo), grid.hi, 1.0)
+    spray.setup(Context("spray", np.random.default_rng(seed), dt, inputs={"cloud_grid": grid, "solid": solid}))
+    return spray, grid
+
+
+def run(
+    particles: int, steps: int, grid_n: int = 80, dt: float = 0.002, seed: int = 0, layout: str = "uniform"
+) -> dict:
+    k = 8
+    spray, grid = _make(particles, k, grid_n, dt, seed)
+    lo, hi = np.asarray(grid.lo), grid.hi
     rng = np.random.default_rng(seed + 1)
     air = _air(grid)
     next_id = 0

@@ -20,8 +20,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from kegon.framework.numerics import JIT
 from numba import njit
+
+from kegon.framework.numerics import JIT
 
 MORRISON = 0
 CONSTANT = 1

@@ -37,8 +37,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from kegon.framework.numerics import JIT, flat_cell, sample_scalar, sample_vector, twin
 from numba import njit, prange
+
+from kegon.framework.numerics import JIT, flat_cell, sample_scalar, sample_vector, twin
 
 from .drag import relaxation_rate
 

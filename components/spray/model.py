@@ -22,24 +22,21 @@ and momentum kept:
 from __future__ import annotations
 
 import numpy as np
+
 from kegon.framework.core import (
     Component,
-    Display,
     Grid,
     ScenarioError,
     SimulationError,
-    geometry,
-    grid_field,
-    particles,
     readonly,
 )
 
-from . import kernels, sources
+from . import kernels, ports, sources
 from .drag import LAWS
 from .params import SprayParameters
 
 _CAUSES = {kernels.DOMAIN: "domain", kernels.TERRAIN: "terrain", kernels.POOL: "pool", kernels.LIFETIME: "lifetime"}
-_KINDS = {sources.SHED: "shed", sources.SPLASH: "splash", sources.MIST: "mist"}
+_KINDS = ports.KINDS
 _ARRAYS = ("pos", "vel", "age", "diam", "mass", "kind_of")  # the live droplets (views into the storage)
 
 
@@ -57,94 +54,7 @@ class DragParticleSpray(Component):
     impl = "drag-particles"
     Parameters = SprayParameters
 
-    inputs = (
-        particles(
-            "isolated_id", group="isolated", dtype="int64", description="stable ids of the stream's isolated parcels"
-        ),
-        particles("isolated_position", "m", group="isolated", vector=True),
-        particles("isolated_velocity", "m s-1", group="isolated", vector=True),
-        particles(
-            "isolated_mass",
-            "kg",
-            group="isolated",
-            required=False,
-            description="water of each isolated parcel (not connected: a shed droplet is one drop)",
-        ),
-        particles(
-            "impact_position",
-            "m",
-            group="impacts",
-            vector=True,
-            required=False,
-            description="where stream parcels reached the pool this window",
-        ),
-        particles("impact_velocity", "m s-1", group="impacts", vector=True, required=False),
-        particles("impact_mass", "kg", group="impacts", required=False),
-        geometry("cloud_grid", "the cloud's cell-centred core.Grid: the spray's domain and deposit grid"),
-        grid_field(
-            "air_velocity",
-            "m s-1",
-            vector=True,
-            lag=True,
-            initial=0.0,
-            required=False,
-            description="u_a of eq 18 at the cloud's cell centres (zero when not connected)",
-        ),
-        grid_field(
-            "air_density",
-            "kg m-3",
-            required=False,
-            description="ρ_a per voxel: drag and the air's mass (the parameter where not connected)",
-        ),
-        geometry("solid", "terrain (core.SolidGeometry): droplets entering it are removed", required=False),
-    )
-    outputs = (
-        grid_field(
-            "spray_count",
-            "1",
-            long_name="spray particles per voxel n(x) of eq 20",
-            description="the droplets' cross-section per voxel in units of count_cross_section",
-        ),
-        grid_field(
-            "spray_velocity",
-            "m s-1",
-            vector=True,
-            long_name="mean spray droplet velocity per voxel",
-            description="mass-weighted mean velocity of the droplets in each voxel (0 where empty)",
-        ),
-        grid_field(
-            "spray_drag",
-            "N m-3",
-            vector=True,
-            long_name="force of the spray on the air per volume",
-            description="the reaction of eq 18 averaged over the window (zero with one-way coupling)",
-        ),
-        grid_field("droplet_water", "kg m-3", long_name="spray water per volume"),
-        particles(
-            "droplet_position",
-            "m",
-            group="droplets",
-            vector=True,
-            dtype="float32",
-            view="points",
-            color_by="droplet_kind",
-            display=Display(label="spray droplets", color=(232, 244, 255)),
-        ),
-        particles("droplet_velocity", "m s-1", group="droplets", vector=True, dtype="float32"),
-        particles("droplet_age", "s", group="droplets", dtype="float32"),
-        particles("droplet_diameter", "m", group="droplets", dtype="float32"),
-        particles(
-            "droplet_mass", "kg", group="droplets", dtype="float32", description="water carried by the super-droplet"
-        ),
-        particles(
-            "droplet_kind",
-            "1",
-            group="droplets",
-            dtype="int8",
-            description="0 shed, 1 splash, 2 mist",
-            attrs={"flag_values": tuple(_KINDS), "flag_meanings": " ".join(_KINDS.values())},
-        ),
-    )
+    inputs, outputs = ports.INPUTS, ports.OUTPUTS
 
     # live droplets (views into the storage), oldest first
     pos = property(lambda self: self._pos[self.head : self.head + self.n], doc="positions (n, 3) [m]")
@@ -258,12 +168,24 @@ class DragParticleSpray(Component):
         self._outputs = None
 
     def _step_droplets(self, dt):
+        """B3: drag rates against the air, the exchange with it, the move, then the removals."""
         p, n = self.params, self.n
         if n == 0:
             return
-        ua, lam = self._ua[:n], self._lam[:n]
-        kernels.rates(
-            n,
+        self._rates(n, dt, work=n)
+        touched = self._exchange(n, dt, p.exchange == "point-implicit") if p.air_coupling == "two-way" else 0
+        self._move(n, dt, self.solid is not None and p.terrain_test == "grid", work=n)
+        kernels.clear_cells(self._touched, touched, self._dcell, self._seen)
+        if self.solid is not None and p.terrain_test == "exact":
+            d, _ = self.solid.signed_distance(self.pos)
+            hit = (np.asarray(d) < 0.0) & (self.cause[:n] == kernels.KEEP)
+            self.cause[:n][hit] = kernels.TERRAIN
+        self.n = self._compact(n, self.removed, self.removed_mass)
+
+    def _rates(self, n, dt, work):
+        """Eqs 17–19: each droplet's air velocity u_a and relaxation rate λ (into _ua, _lam)."""
+        p = self.params
+        kernels.rates.pick(work)(
             self.pos,
             self.vel,
             self.diam,
@@ -280,41 +202,42 @@ class DragParticleSpray(Component):
             p.drag_coefficient,
             self.g_eff,
             dt,
-            ua,
-            lam,
+            self._ua[:n],
+            self._lam[:n],
         )
-        if p.air_coupling == "two-way":
-            touched = kernels.exchange(
-                self.vel,
-                self.mass,
-                self.cell,
-                n,
-                ua,
-                lam,
-                self.g_eff,
-                dt,
-                self.m_air,
-                p.exchange == "point-implicit",
-                self._beta,
-                self._s,
-                self._dcell,
-                self.dair,
-                self._seen,
-                self._touched,
-                self.window_cells,
-            )
-        else:
-            touched = 0
-        terrain_on_grid = self.solid is not None and p.terrain_test == "grid"
-        kernels.move(
+
+    def _exchange(self, n, dt, implicit):
+        """The droplets and the air of each voxel advanced together; returns the number of voxels touched."""
+        return kernels.exchange(
+            self.vel,
+            self.mass,
+            self.cell,
             n,
+            self._ua[:n],
+            self._lam[:n],
+            self.g_eff,
+            dt,
+            self.m_air,
+            implicit,
+            self._beta,
+            self._s,
+            self._dcell,
+            self.dair,
+            self._seen,
+            self._touched,
+            self.window_cells,
+        )
+
+    def _move(self, n, dt, terrain_on_grid, work):
+        """The droplets moved with the air's change of their voxel; aged; each removal cause marked."""
+        kernels.move.pick(work)(
             self.pos,
             self.vel,
             self.age,
             self.kind_of,
             n,
-            ua,
-            lam,
+            self._ua[:n],
+            self._lam[:n],
             self._dcell,
             self.sdf,
             self.sdf_cells,
@@ -329,12 +252,10 @@ class DragParticleSpray(Component):
             self.cell,
             self.cause,
         )
-        kernels.clear_cells(self._touched, touched, self._dcell, self._seen)
-        if self.solid is not None and p.terrain_test == "exact":
-            d, _ = self.solid.signed_distance(self.pos)
-            hit = (np.asarray(d) < 0.0) & (self.cause[:n] == kernels.KEEP)
-            self.cause[:n][hit] = kernels.TERRAIN
-        self.n = kernels.compact(
+
+    def _compact(self, n, removed, removed_mass):
+        """The kept droplets moved to the front, the removed counted by cause; returns how many are kept."""
+        return kernels.compact(
             self.pos,
             self.vel,
             self.age,
@@ -344,8 +265,8 @@ class DragParticleSpray(Component):
             self.cell,
             n,
             self.cause,
-            self.removed,
-            self.removed_mass,
+            removed,
+            removed_mass,
         )
 
     def get_outputs(self):
@@ -396,87 +317,14 @@ class DragParticleSpray(Component):
     def compile(self):
         """Every kernel a step calls, on no droplets (n = 0) but the component's own arrays, so with the
         real argument types; both builds of the twins only if the run can hold enough droplets."""
-        p, z = self.params, 0
-        builds = (0, 1) if p.max_particles >= kernels.PARALLEL_FROM else (0,)
-        ua, lam = self._ua[:z], self._lam[:z]
-        for b in builds:
-            pick = kernels.PARALLEL_FROM if b else 0
-            kernels.rates.pick(pick)(
-                self.pos,
-                self.vel,
-                self.diam,
-                self.cell,
-                z,
-                self.air,
-                self.dair,
-                self.rho_air,
-                self.lo,
-                self.inv_h,
-                p.air_viscosity,
-                p.particle_density,
-                self.law,
-                p.drag_coefficient,
-                self.g_eff,
-                0.0,
-                ua,
-                lam,
-            )
-            kernels.move.pick(pick)(
-                self.pos,
-                self.vel,
-                self.age,
-                self.kind_of,
-                z,
-                ua,
-                lam,
-                self._dcell,
-                self.sdf,
-                self.sdf_cells,
-                False,
-                self.lo,
-                self.inv_h,
-                self.shape,
-                self.g_eff,
-                0.0,
-                self.lifetimes,
-                self.pool_level,
-                self.cell,
-                self.cause,
-            )
-        kernels.exchange(
-            self.vel,
-            self.mass,
-            self.cell,
-            z,
-            ua,
-            lam,
-            self.g_eff,
-            0.0,
-            self.m_air,
-            True,
-            self._beta,
-            self._s,
-            self._dcell,
-            self.dair,
-            self._seen,
-            self._touched,
-            self.window_cells,
-        )
+        works = (0, kernels.PARALLEL_FROM) if self.params.max_particles >= kernels.PARALLEL_FROM else (0,)
+        for work in works:
+            self._rates(0, 0.0, work)
+            self._move(0, 0.0, False, work)
+        self._exchange(0, 0.0, True)
         kernels.clear_cells(self._touched, 0, self._dcell, self._seen)
-        kernels.compact(
-            self.pos,
-            self.vel,
-            self.age,
-            self.diam,
-            self.mass,
-            self.kind_of,
-            self.cell,
-            z,
-            self.cause,
-            np.zeros_like(self.removed),
-            np.zeros_like(self.removed_mass),
-        )
-        kernels.cell_index(self.pos, z, self.lo, self.inv_h, *self.grid.shape, self.cell)
+        self._compact(0, np.zeros_like(self.removed), np.zeros_like(self.removed_mass))
+        kernels.cell_index(self.pos, 0, self.lo, self.inv_h, *self.grid.shape, self.cell)
         self._deposit_and_publish()
 
     def diagnostics(self):
@@ -534,16 +382,7 @@ class DragParticleSpray(Component):
                 f"{self.name}: the isolated group's arrays have {len(ids)}, {len(position)}, "
                 f"{len(velocity)} rows (id, position, velocity); they must agree"
             )
-        # new sources: ids not spent yet, each once, in id order (independent of the stream's ordering)
-        order = np.argsort(ids, kind="stable")
-        sorted_ids = ids[order]
-        first_of_id = np.ones(ids.size, bool)
-        first_of_id[1:] = sorted_ids[1:] != sorted_ids[:-1]
-        new_ids, first = sorted_ids[first_of_id], order[first_of_id]
-        at = np.searchsorted(self.spent, new_ids)
-        seen = at < self.spent.size
-        seen[seen] = self.spent[at[seen]] == new_ids[seen]
-        new_ids, first, at = new_ids[~seen], first[~seen], at[~seen]
+        new_ids, first, at = sources.new_sources(ids, self.spent)
         if new_ids.size == 0:
             return sources.Batch.empty()
         self.spent = np.insert(self.spent, at, new_ids)  # stays sorted
@@ -564,14 +403,7 @@ class DragParticleSpray(Component):
             self.removed[kernels.DOMAIN] += int(outside.sum())
             self.removed_mass[kernels.DOMAIN] += float(batch.mass[outside].sum())
         keep = ~outside
-        arrays = [
-            batch.position[keep],
-            batch.velocity[keep],
-            batch.diameter[keep],
-            batch.mass[keep],
-            batch.kind[keep],
-            cells[keep],
-        ]
+        arrays = [a[keep] for a in (batch.position, batch.velocity, batch.diameter, batch.mass, batch.kind, cells)]
         cap, n, m = self.params.max_particles, self.n, len(arrays[0])
         excess = n + m - cap
         if excess > 0:

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from typing import Literal
 
-from kegon.framework.core import GRAVITY, Parameters, param
 from pydantic import model_validator
+
+from kegon.framework.core import GRAVITY, Parameters, param
 
 
 class SprayParameters(Parameters):

@@ -148,3 +148,18 @@ def splash(p, rng, impact_position, impact_velocity, impact_mass) -> tuple[Batch
             diam = log_normal(rng, m, p.mist_diameter, p.mist_diameter_sigma, p.diameter_min, p.diameter_max)
         batches.append(Batch(pos, vel, diam, np.full(m, nominal), np.full(m, kind, np.int8)))
     return Batch.concat(batches), float(water.sum())
+
+
+def new_sources(ids, spent):
+    """The isolated parcels that shed now: ids not in ``spent`` (sorted), each once, in id order (so
+    independent of the stream's ordering). Returns (new ids, the index of each one's first row in
+    ``ids``, where each goes into ``spent`` to keep it sorted)."""
+    order = np.argsort(ids, kind="stable")
+    sorted_ids = ids[order]
+    first_of_id = np.ones(ids.size, bool)
+    first_of_id[1:] = sorted_ids[1:] != sorted_ids[:-1]
+    new_ids, first = sorted_ids[first_of_id], order[first_of_id]
+    at = np.searchsorted(spent, new_ids)
+    seen = at < spent.size
+    seen[seen] = spent[at[seen]] == new_ids[seen]
+    return new_ids[~seen], first[~seen], at[~seen]

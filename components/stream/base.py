@@ -7,7 +7,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from kegon.framework.core import GRAVITY, Component, Grid, PhaseTimer, ScenarioError, SimulationError, readonly
+
+from kegon.framework.core import GRAVITY, Component, Grid, PhaseTimer, ScenarioError, SimulationError
 from kegon.framework.numerics import PARALLEL_FROM
 
 from . import emission, kernels, ports
@@ -381,26 +382,7 @@ class StreamBase(Component):
         idx, d, normal = s.band[:0], np.zeros(0), np.zeros((0, 3))
         for work in (0, PARALLEL_FROM) if self.params.max_particles >= PARALLEL_FROM else (0,):
             kernels.wall_distance(work, s.pos, z, self.sdf_grid, self.sdf_lo, self.sdf_inv_h, s.wall_d, s.wall_n)
-            kernels.reorder(
-                work,
-                self.search.order,
-                z,
-                *(
-                    getattr(s, f)
-                    for f in (
-                        "pos",
-                        "vel",
-                        "ids",
-                        "wall_d",
-                        "wall_n",
-                        "pos_to",
-                        "vel_to",
-                        "ids_to",
-                        "wall_d_to",
-                        "wall_n_to",
-                    )
-                ),
-            )
+            kernels.reorder(work, self.search.order, z, *s.sort_buffers())
             self.search.compile(s.pos, work)
             kernels.density(
                 work,
@@ -435,36 +417,7 @@ class StreamBase(Component):
 
     # -- outputs, state, diagnostics ---------------------------------------------------------------
     def get_outputs(self):
-        iso = self.cls == ISOLATED
-
-        def rows(a):  # (3, n) -> a fresh (n, 3)
-            return readonly(np.ascontiguousarray(a.T), copy=False)
-
-        return {
-            "water_id": readonly(self.ids),
-            "water_position": rows(self.pos),
-            "water_velocity": rows(self.vel),
-            "water_density": readonly(self.rho),
-            "water_class": readonly(self.cls),
-            "isolated_id": readonly(self.ids[iso], copy=False),
-            "isolated_position": rows(self.pos[:, iso]),
-            "isolated_velocity": rows(self.vel[:, iso]),
-            "isolated_mass": readonly(np.full(int(iso.sum()), self.mass, _F32), copy=False),
-            "impact_position": readonly(self.impacts["position"]),
-            "impact_velocity": readonly(self.impacts["velocity"]),
-            "impact_mass": readonly(np.full(len(self.impacts["position"]), self.mass, _F32), copy=False),
-            **self._air_outputs(),
-        }
-
-    def _air_outputs(self):
-        """curtain_drag [N m-3] and curtain_drag_rate [kg m-3 s-1]: the window's means per cell volume."""
-        if not self.coupled:
-            return {}
-        per = 1.0 / (max(self.window_time, 1e-300) * self.air_grid.cell_volume)
-        return {
-            "curtain_drag": readonly((self.reaction * per).astype(_F32), copy=False),
-            "curtain_drag_rate": readonly((self.reaction_rate * per).astype(_F32), copy=False),
-        }
+        return ports.values(self)
 
     def get_state(self):
         state = self.store.state()

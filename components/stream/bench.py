@@ -30,6 +30,18 @@ def _block(n: int, spacing: float):
     return pos, (nx * spacing, ny * spacing, nz * spacing)
 
 
+def _scene(particles: int, spacing: float, scene: str):
+    """(positions, terrain): a block of parcels resting in a tank, or falling in one from two block heights."""
+    from .standin import BoxCavity
+
+    pos, size = _block(particles, spacing)
+    if scene == "resting":
+        return pos, BoxCavity(size=(size[0], size[1], 2 * size[2]))
+    margin = 5.0  # the block 5 m from the side walls of the tank
+    solid = BoxCavity(size=(size[0] + 2 * margin, size[1] + 2 * margin, 4 * size[2]))
+    return pos + np.array([margin, margin, 2 * size[2]]), solid
+
+
 def run(
     particles: int,
     steps: int,
@@ -40,29 +52,25 @@ def run(
     max_step: float = 0.005,
 ) -> dict:
     import numba
+
     from kegon.framework.core import Context
 
     from . import BallisticStream, SPHStream
-    from .standin import BoxCavity
 
     if threads:
         numba.set_num_threads(threads)
     cls = SPHStream if impl == "sph" else BallisticStream
     scene = scene or ("resting" if impl == "sph" else "falling")
     params = cls.Parameters(flow_rate=0.0, max_particles=max(particles, 1))
-    pos, size = _block(particles, params.spacing)
-    if scene == "resting":
-        solid = BoxCavity(size=(size[0], size[1], 2 * size[2]))
-    else:  # the block 5 m from the side walls of a tank, two block heights up
-        margin = 5.0
-        solid = BoxCavity(size=(size[0] + 2 * margin, size[1] + 2 * margin, 4 * size[2]))
-        pos = pos + np.array([margin, margin, 2 * size[2]])
+    pos, solid = _scene(particles, params.spacing, scene)
     comp = cls(params, "bench")
     comp.setup(Context("bench", np.random.default_rng(0), window=0.01, inputs={"solid": solid}))
     comp.add_particles(pos)
     times = []
     t = 0.0
     for k in range(warmup + steps):
+        if k == warmup:
+            phases0 = comp.timings()
         dt = min(comp.max_dt() or max_step, max_step)
         start = time.perf_counter()
         comp.do_step(t, dt)
@@ -83,6 +91,9 @@ def run(
         "seconds_per_step_min": min(times),
         "particle_steps_per_second": comp.present / median,
         "mean_neighbours": diag["mean_neighbours"],
+        "us_per_particle_step": 1e6 * median / max(comp.present, 1),
+        "ns_per_pair": 1e9 * median / max(comp.present * diag["mean_neighbours"], 1.0),
+        "phase_mean_s": {k: (v - phases0.get(k, 0.0)) / steps for k, v in comp.timings().items()},
         "peak_memory_mb": peak_kib / 1024.0,
         "density_error_max": diag["density_error_max"],
         "state_bytes_per_particle": sum(

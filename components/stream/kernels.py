@@ -24,8 +24,9 @@ import math
 
 import numba
 import numpy as np
-from kegon.framework.numerics import FAST, JIT, flat_cell, sample_scalar_gradient, sample_vector, twin
 from numba import njit, prange
+
+from kegon.framework.numerics import FAST, JIT, flat_cell, sample_scalar_gradient, sample_vector, twin
 
 PAIR_FLAGS = {"fastmath": set(FAST), "error_model": "numpy"}  # numba takes a set, not numerics' frozenset
 

@@ -26,9 +26,10 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from numba import njit, prange
+
 from kegon.framework.core import SimulationError
 from kegon.framework.numerics import JIT, twin
-from numba import njit, prange
 
 SCRATCH_ROWS = 8  # float32 rows per candidate in a pass's scratch buffer (the force pass uses all 8)
 

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from typing import Literal
 
-from kegon.framework.core import Parameters, param
 from pydantic import model_validator
+
+from kegon.framework.core import Parameters, param
 
 MAIN, SURFACE, ISOLATED = 0, 1, 2  # water_class values (eqs 1–3)
 

@@ -3,9 +3,13 @@
 
 from __future__ import annotations
 
-from kegon.framework.core import Display, geometry, grid_field, particles
+import numpy as np
+
+from kegon.framework.core import Display, geometry, grid_field, particles, readonly
 
 from .params import ISOLATED, MAIN, SURFACE
+
+_F32 = np.float32
 
 INPUTS = (geometry("solid", "terrain: signed distance, lip, pool level"),)
 OUTPUTS = (
@@ -89,3 +93,38 @@ COUPLING_OUTPUTS = (
         description="Σ m 2 k_d |u − u_a| / V: the cloud applies curtain_drag implicitly with it",
     ),
 )
+
+
+def values(stream) -> dict:
+    """The output ports' values from a stream's state: fresh read-only arrays."""
+    iso = stream.cls == ISOLATED
+
+    def rows(a):  # (3, n) -> a fresh (n, 3)
+        return readonly(np.ascontiguousarray(a.T), copy=False)
+
+    return {
+        "water_id": readonly(stream.ids),
+        "water_position": rows(stream.pos),
+        "water_velocity": rows(stream.vel),
+        "water_density": readonly(stream.rho),
+        "water_class": readonly(stream.cls),
+        "isolated_id": readonly(stream.ids[iso], copy=False),
+        "isolated_position": rows(stream.pos[:, iso]),
+        "isolated_velocity": rows(stream.vel[:, iso]),
+        "isolated_mass": readonly(np.full(int(iso.sum()), stream.mass, _F32), copy=False),
+        "impact_position": readonly(stream.impacts["position"]),
+        "impact_velocity": readonly(stream.impacts["velocity"]),
+        "impact_mass": readonly(np.full(len(stream.impacts["position"]), stream.mass, _F32), copy=False),
+        **_air_values(stream),
+    }
+
+
+def _air_values(stream) -> dict:
+    """curtain_drag [N m-3] and curtain_drag_rate [kg m-3 s-1]: the window's means per cell volume."""
+    if not stream.coupled:
+        return {}
+    per = 1.0 / (max(stream.window_time, 1e-300) * stream.air_grid.cell_volume)
+    return {
+        "curtain_drag": readonly((stream.reaction * per).astype(_F32), copy=False),
+        "curtain_drag_rate": readonly((stream.reaction_rate * per).astype(_F32), copy=False),
+    }

@@ -9,6 +9,7 @@ z = height), lip at (0, 0, height), flow towards +x. ``BoxCavity``: water inside
 from __future__ import annotations
 
 import numpy as np
+
 from kegon.framework.core import Grid
 
 

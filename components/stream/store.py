@@ -91,11 +91,13 @@ class ParcelStore:
         self.drag_rate[s] = 0.0
         self.n += k
 
+    def sort_buffers(self) -> tuple[np.ndarray, ...]:
+        """The arrays of :data:`SORTED`, then their targets: kernels.reorder's arguments after the order."""
+        return (*(getattr(self, f) for f in SORTED), *(getattr(self, f + "_to") for f in SORTED))
+
     def reorder(self, order, n_keep: int) -> None:
         """Gather :data:`SORTED` by ``order`` (particle k of the new order is order[k]) and keep n_keep."""
-        kernels.reorder(
-            n_keep, order, n_keep, *(getattr(self, f) for f in SORTED), *(getattr(self, f + "_to") for f in SORTED)
-        )
+        kernels.reorder(n_keep, order, n_keep, *self.sort_buffers())
         for f in SORTED:
             a, b = getattr(self, f), getattr(self, f + "_to")
             setattr(self, f, b)

@@ -14,6 +14,7 @@ import time
 
 import numba
 import numpy as np
+
 from kegon.framework.core import Context, Grid
 
 from . import BasinRockTerrain

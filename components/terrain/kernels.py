@@ -18,8 +18,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from kegon.framework.numerics import JIT, twin
 from numba import njit, prange
+
+from kegon.framework.numerics import JIT, twin
 
 
 @njit(inline="always", **JIT)

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from kegon.framework.core import Component, Parameters, geometry, param
 from pydantic import Field, model_validator
+
+from kegon.framework.core import Component, Parameters, geometry, param
 
 from .geometry import BasinRockSolid, rock_run
 

@@ -14,6 +14,7 @@ import time
 from typing import Literal
 
 import numpy as np
+
 from kegon.framework.core import Component, Parameters, param, readonly, scalar
 
 
