@@ -11,6 +11,7 @@ reference:
   name: 48x32x40-mgpcg-1e-8-maccormack
   set: [components.cloud.params.pressure_tolerance=1e-8, components.cloud.params.advection=maccormack]
 settings:
+  - {name: 48x32x40-mgpcg-1e-8-maccormack-seed1, set: [components.cloud.params.pressure_tolerance=1e-8, components.cloud.params.advection=maccormack, seed=1]}  # the reference with another seed: the noise floor
   - {name: 32x22x26-mgpcg-1e-5, set: ["components.cloud.params.grid=[32,22,26]"]}
   - {name: 48x32x40-mgpcg-1e-5, set: []}
   - {name: 48x32x40-mgpcg-1e-3, set: [components.cloud.params.pressure_tolerance=1e-3]}

@@ -7,6 +7,7 @@ reference:
   name: gauss-seidel-5ms
   set: [time.window=0.005]
 settings:
+  - {name: gauss-seidel-5ms-seed1, set: [time.window=0.005, seed=1]}  # the reference with another seed: the noise floor
   - {name: gauss-seidel-10ms, set: [time.window=0.01]}
   - {name: gauss-seidel-20ms, set: [time.window=0.02]}
   - {name: gauss-seidel-40ms, set: [time.window=0.04]}

@@ -11,6 +11,7 @@ reference:
   name: splash-0.1kg-mist-4g
   set: [components.spray.params.splash_droplet_mass=0.1, components.spray.params.mist_droplet_mass=0.004]
 settings:
+  - {name: splash-0.1kg-mist-4g-seed1, set: [components.spray.params.splash_droplet_mass=0.1, components.spray.params.mist_droplet_mass=0.004, seed=1]}  # the reference with another seed: the noise floor
   - {name: splash-0.5kg-mist-20g, set: []}
   - {name: splash-2kg-mist-80g, set: [components.spray.params.splash_droplet_mass=2.0,
                                       components.spray.params.mist_droplet_mass=0.08]}

@@ -8,6 +8,7 @@ reference:
   name: sph-0.3m-cfl0.2
   set: [components.stream.params.spacing=0.3, components.stream.params.cfl=0.2]
 settings:
+  - {name: sph-0.3m-cfl0.2-seed1, set: [components.stream.params.spacing=0.3, components.stream.params.cfl=0.2, seed=1]}  # the reference with another seed: the noise floor
   - {name: sph-1.0m, set: [components.stream.params.spacing=1.0]}
   - {name: sph-0.7m, set: [components.stream.params.spacing=0.7]}
   - {name: sph-0.5m, set: []}
