@@ -111,3 +111,38 @@ def test_resume_says_where_it_continues(tmp_path, monkeypatch, capsys):
     api.resume(run_dir, progress=True)
     err = capsys.readouterr().err
     assert "resuming at window 12 of 40 (t = 0.6 s of 2 s)" in err
+
+
+def test_after_compile_a_whole_run_loads_no_kernel():
+    """Every component's compile() covers what its steps call with the inputs the scheduler hands it
+    (read-only arrays of the declared dtypes): stepping the whole waterfall after compile_kernels()
+    loads no kernel, from numba's cache or by compiling. In a fresh process, so that kernels other
+    tests loaded cannot hide one that a compile() misses."""
+    import json
+    import subprocess
+    import sys
+    import textwrap
+
+    from conftest import tiny_falls
+
+    script = textwrap.dedent("""
+        import importlib, json, sys
+        from kegon.framework import api, numerics
+        from kegon.framework.scheduler import Simulation
+        from kegon.framework.testing import loaded_kernels
+        names = ["cloud.kernels", "cloud.advection_kernels", "cloud.pressure_kernels", "stream.kernels",
+                 "stream.neighbours", "spray.kernels", "spray.drag", "terrain.kernels", "atmosphere.kernels"]
+        modules = [importlib.import_module("kegon.components." + n) for n in names] + [numerics]
+        setup = api.load(json.loads(sys.argv[1]))
+        sim = Simulation(setup.scenario, setup.plan)
+        sim.setup()
+        sim.compile_kernels()
+        before = loaded_kernels(*modules)
+        while sim.k < sim.n_windows:
+            sim.step_window()
+        after = loaded_kernels(*modules)
+        assert after == before, {k: (before.get(k), v) for k, v in after.items() if before.get(k) != v}
+    """)
+    scene = json.dumps(tiny_falls(end=0.4, window=0.04))
+    out = subprocess.run([sys.executable, "-c", script, scene], capture_output=True, text=True, timeout=900)
+    assert out.returncode == 0, out.stderr[-3000:]

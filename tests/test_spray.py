@@ -16,7 +16,7 @@ from pydantic import ValidationError
 
 from kegon.components.spray import DragParticleSpray, kernels, sources
 from kegon.components.spray.drag import terminal_speed
-from kegon.framework.core import Context, Grid, ScenarioError, SimulationError
+from kegon.framework.core import Context, Grid, ScenarioError, SimulationError, readonly
 from kegon.framework.testing import check_component
 
 RHO_P, RHO_A, C_R, G = 1000.0, 1.2, 0.47, 9.81
@@ -793,8 +793,10 @@ def test_compile_loads_every_kernel_a_step_calls():
             **isolated(np.arange(1000 * k, 1000 * k + count), (50, 50, 50), (1, 0, 0), mass=5.0),
             **impacts(3, (50.0, 50.0, 2.0), (0.0, 0.0, -20.0), 10.0),
             "air_velocity": uniform_air(grid, (1, 0, 0)),
+            "air_density": np.full(grid.shape, 1.2, np.float32),
         }
-        comp.set_inputs(values)
+        # read-only, as the scheduler hands them (to numba a read-only array is another type)
+        comp.set_inputs({name: readonly(value) for name, value in values.items()})
         run(comp, 0.01, 2)
         comp.get_outputs()
     assert comp.n > kernels.PARALLEL_FROM

@@ -290,7 +290,7 @@ class VaporDensityAtmosphere(Component):
                 f"atmosphere {self.name!r}: input liquid_water must be >= 0 on the cloud_grid "
                 f"{shape}, got shape {liquid.shape} (min {liquid.min() if liquid.size else 0})"
             )
-        return np.ascontiguousarray(liquid)
+        return np.require(liquid, np.float32, ["C", "W"])  # writeable: the type the kernel compiled for
 
     def _cloud(self, shape) -> np.ndarray:
         value = self.input_values.get("cloud_density")
@@ -309,4 +309,4 @@ class VaporDensityAtmosphere(Component):
                 f"atmosphere {self.name!r}: input cloud_density holds NaN or inf: the cloud "
                 f"solver diverged (reduce its time step)"
             )
-        return np.ascontiguousarray(cloud)
+        return np.require(cloud, np.float32, ["C", "W"])  # writeable: the type the kernel compiled for

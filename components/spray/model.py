@@ -146,8 +146,8 @@ class DragParticleSpray(Component):
                     f"{self.name}: air_density has shape {rho.shape}, expected "
                     f"{tuple(self.grid.shape)} (the cloud_grid's cells)"
                 )
-            self.rho_air = np.ascontiguousarray(rho.ravel())
-            self.m_air = self.rho_air * self.grid.cell_volume
+            self.rho_air[:] = rho.ravel()  # into the component's own array: the kernels' types stay
+            np.multiply(self.rho_air, self.grid.cell_volume, out=self.m_air)
         self.pending = True  # this window's isolated parcels and impacts are still to be used
         was = np.flatnonzero(self.window_cells)
         self.dair[was] = 0.0
@@ -448,7 +448,8 @@ class DragParticleSpray(Component):
                 f"{self.name}: air_velocity has shape {arr.shape}, expected {shape} (the "
                 f"cloud_grid's cells x 3); connect the cloud's air_velocity on the same grid"
             )
-        return np.ascontiguousarray(arr, dtype=np.float32)
+        # writeable, as compile() saw it: a read-only array is another type to numba (another compile)
+        return np.require(arr, np.float32, ["C", "W"])
 
     # -- outputs for the cloud ---------------------------------------------------------------------
     def _deposit_and_publish(self):
