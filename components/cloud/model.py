@@ -420,8 +420,9 @@ class StableFluidsCloud(Component):
         return dict(self.timer.seconds)
 
     def compile(self):
-        """One step of a window with every forcing present but zero (so that each branch's kernels
-        load, on this grid, hence with the builds the run uses), then the state as it was."""
+        """One step of a window with every input present (zero pushes and spray, a small checkerboard
+        buoyancy so that the pressure solve iterates, a unit cloud to carry), so that each branch's
+        kernels load on this grid, hence in the builds the run uses; then the state as it was."""
         saved = self.get_state()
         held = (
             self.forces,
