@@ -3,8 +3,8 @@ buoyancy models, with the spread of a second seed and a second window length as 
 
     python docs/fig4_measures.py runs/fig4 docs/img/fig4-measures.png
 
-reads the sweep directories that the README's commands write under runs/fig4 (``s60-<model>``,
-``s60-<model>-seed1``, ``s60-<model>-10ms``, ``w110-<model>``, ``w110-<model>-seed1``) and prints the
+reads the sweep directories that the README's commands write under runs/fig4 (``<sweep>-<model>``,
+``<sweep>-<model>-seed1`` and ``<sweep>-<model>-10ms`` for the sweeps s60 and w110) and prints the
 table the README shows.
 """
 
