@@ -1,7 +1,7 @@
 """Tests of cloud.stable-fluids: projection, solids, stability, advection order, budget, solvers.
 
-The terrain is a stand-in written here (a floor slab plus a box obstacle); spray and buoyancy arrays
-are fed directly. Sizes are small so that the default run stays well under a minute.
+The terrain is a stand-in (a floor slab plus a box obstacle, built on the stream's analytic solids);
+spray and buoyancy arrays are fed directly. Sizes are small so that the default run stays well under a minute.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from kegon.components.cloud import StableFluidsCloud
 from kegon.components.cloud import kernels as K
 from kegon.components.cloud.operators import CELL, Advector, MacGrid, Projector, diffuse
 from kegon.components.cloud.pressure import PoissonProblem
+from kegon.components.stream.standin import AnalyticSolid, box_mesh, box_sdf
 from kegon.framework.core import Context, Grid
 from kegon.framework.testing import check_component
 
@@ -23,16 +24,7 @@ from kegon.framework.testing import check_component
 # stand-in terrain
 
 
-def _box_sdf(points, lo, hi):
-    c = 0.5 * (lo + hi)
-    half = 0.5 * (hi - lo)
-    q = np.abs(points - c) - half
-    outside = np.linalg.norm(np.maximum(q, 0.0), axis=1)
-    inside = np.minimum(q.max(axis=1), 0.0)
-    return outside + inside
-
-
-class SlabAndBox:
+class SlabAndBox(AnalyticSolid):
     """A floor slab (z < floor) and a box obstacle standing on it, in the box lo..hi [m]."""
 
     def __init__(
@@ -44,56 +36,13 @@ class SlabAndBox:
         self.box = (np.asarray(box[0], float), np.asarray(box[1], float))
         self.lip = np.array([1.0, 0.5 * (self.lo[1] + self.hi[1]), self.hi[2] - 2.0])
         self.pool_level = floor
+        self.slab = (self.lo - 10.0, np.array([self.hi[0] + 10, self.hi[1] + 10, self.floor]))
 
-    def _solids(self):
-        slab = (self.lo - 10.0, np.array([self.hi[0] + 10, self.hi[1] + 10, self.floor]))
-        return [slab, self.box]
-
-    def signed_distance(self, points):
-        points = np.asarray(points, float)
-        d = np.min([_box_sdf(points, lo, hi) for lo, hi in self._solids()], axis=0)
-        eps = 1e-4
-        normal = np.zeros_like(points)
-        for a in range(3):
-            shift = np.zeros(3)
-            shift[a] = eps
-            dp = np.min([_box_sdf(points + shift, lo, hi) for lo, hi in self._solids()], axis=0)
-            dm = np.min([_box_sdf(points - shift, lo, hi) for lo, hi in self._solids()], axis=0)
-            normal[:, a] = (dp - dm) / (2 * eps)
-        normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-12)
-        return d, normal
-
-    def _centres(self, grid):
-        x, y, z = np.meshgrid(*(grid.centers(a) for a in range(3)), indexing="ij")
-        return np.stack([x.ravel(), y.ravel(), z.ravel()], axis=1)
-
-    def sdf_on(self, grid):
-        d, _ = self.signed_distance(self._centres(grid))
-        return d.reshape(grid.shape)
-
-    def occupancy(self, grid):
-        return self.sdf_on(grid) < 0.0
+    def _sdf(self, p):
+        return np.minimum(box_sdf(p, *self.slab), box_sdf(p, *self.box))
 
     def mesh(self):
-        lo, hi = self.box
-        v = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-        t = np.array(
-            [
-                [0, 1, 3],
-                [0, 3, 2],
-                [4, 6, 7],
-                [4, 7, 5],
-                [0, 4, 5],
-                [0, 5, 1],
-                [2, 3, 7],
-                [2, 7, 6],
-                [0, 2, 6],
-                [0, 6, 4],
-                [1, 5, 7],
-                [1, 7, 3],
-            ]
-        )
-        return v, t
+        return box_mesh(*self.box)
 
 
 SHAPE = (20, 10, 10)  # 2 m voxels over 40 x 20 x 20 m

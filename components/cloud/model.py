@@ -84,6 +84,10 @@ from .params import CloudParameters
 
 __all__ = ["StableFluidsCloud"]
 
+# what set_inputs derives from a window's inputs, and the window's bookkeeping: compile() sets them for
+# its trial step and puts them back
+_WINDOW_INPUTS = ("forces", "count", "has_spray", "spray_box", "accel", "has_buoyancy", "window_terms", "last")
+
 
 class StableFluidsCloud(Component):
     """Spray cloud: Stable Fluids air flow on a voxel grid carrying the cloud density D_c = β n."""
@@ -424,16 +428,7 @@ class StableFluidsCloud(Component):
         buoyancy so that the pressure solve iterates, a unit cloud to carry), so that each branch's
         kernels load on this grid, hence in the builds the run uses; then the state as it was."""
         saved = self.get_state()
-        held = (
-            self.forces,
-            self.count,
-            self.has_spray,
-            self.spray_box,
-            self.accel,
-            self.has_buoyancy,
-            self.window_terms,
-            self.last,
-        )
+        held = {name: getattr(self, name) for name in _WINDOW_INPUTS}
         zero = np.zeros((*self.mac.shape, 3))
         self.forces = {"spray_drag": zero, "curtain_drag": zero}
         self.count, self.has_spray = np.zeros(self.mac.shape), True
@@ -445,15 +440,7 @@ class StableFluidsCloud(Component):
         try:
             self.do_step(self.context.t_start, self.context.window)
         finally:
-            (
-                self.forces,
-                self.count,
-                self.has_spray,
-                self.spray_box,
-                self.accel,
-                self.has_buoyancy,
-                self.window_terms,
-                self.last,
-            ) = held
+            for name, value in held.items():
+                setattr(self, name, value)
             self.set_state(saved)
             self.timer = PhaseTimer()

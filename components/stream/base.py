@@ -198,28 +198,38 @@ class StreamBase(Component):
         with timer("search"):
             self.search.find_candidates(s.pos, n)  # each cell's candidate neighbours, for both passes
         with timer("density"):  # eq 11 (+ the wall's share of the kernel)
-            kernels.density(
-                n,
-                s.pos,
-                self.search.lists(),
-                self.mass,
-                self.re,
-                self.c_density,
-                self.params.rest_density,
-                s.wall_d,
-                s.rho,
-                s.n_neighbours,
-            )
+            self._density(work=n)
         with timer("classify"):  # A3, eqs 1–3: main, free surface, isolated
             kernels.classify(s.rho, n, self.params.rest_density, self.params.alpha_sur, self.params.alpha_iso, s.cls)
         with timer("forces"):  # A4: accelerations; eq 16 against the air
             self._accelerations(n)
-            kernels.air_drag(
-                n, s.pos, s.vel, n, self.air, self.air_lo, self.air_inv_h, self.drag_k, s.acc, s.a_drag, s.drag_rate
-            )
+            self._air_drag(n, work=n)
 
     def _accelerations(self, n):
         raise NotImplementedError
+
+    def _density(self, work):
+        """Eq 11 (and the neighbour counts) over the search's cells, in the twin build for ``work`` parcels."""
+        s = self.store
+        kernels.density(
+            work,
+            s.pos,
+            self.search.lists(),
+            self.mass,
+            self.re,
+            self.c_density,
+            self.params.rest_density,
+            s.wall_d,
+            s.rho,
+            s.n_neighbours,
+        )
+
+    def _air_drag(self, n, work):
+        """Eq 16 against the air for the first n parcels: added to acc, kept in a_drag with its rate."""
+        s = self.store
+        kernels.air_drag(
+            work, s.pos, s.vel, n, self.air, self.air_lo, self.air_inv_h, self.drag_k, s.acc, s.a_drag, s.drag_rate
+        )
 
     # -- emission ----------------------------------------------------------------------------------
     def _emit_at_lip(self, t_end):
@@ -384,21 +394,8 @@ class StreamBase(Component):
             kernels.wall_distance(work, s.pos, z, self.sdf_grid, self.sdf_lo, self.sdf_inv_h, s.wall_d, s.wall_n)
             kernels.reorder(work, self.search.order, z, *s.sort_buffers())
             self.search.compile(s.pos, work)
-            kernels.density(
-                work,
-                s.pos,
-                self.search.lists(),
-                self.mass,
-                self.re,
-                self.c_density,
-                self.params.rest_density,
-                s.wall_d,
-                s.rho,
-                s.n_neighbours,
-            )
-            kernels.air_drag(
-                work, s.pos, s.vel, z, self.air, self.air_lo, self.air_inv_h, self.drag_k, s.acc, s.a_drag, s.drag_rate
-            )
+            self._density(work)
+            self._air_drag(z, work)
             self._compile_accelerations(work)
         kernels.near_wall(s.wall_d, z, 0.0, self.re, s.band)
         kernels.gather_points(s.pos, idx, z, s.points)

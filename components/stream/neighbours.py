@@ -233,19 +233,11 @@ class CellSearch:
             self.cand = np.zeros(room + room // 4, np.int32)
         if self.scratch.shape[2] < widest:
             self.scratch = np.zeros((self.scratch.shape[0], SCRATCH_ROWS, widest + widest // 4), np.float32)
-        find_candidates(
-            n,
-            pos,
-            self.cells,
-            self.n_occ,
-            self.cell_start,
-            self.dims,
-            self.box_lo,
-            self.size,
-            self.cand_start,
-            self.cand_count,
-            self.cand,
-        )
+        self._find_candidates(n, pos, self.n_occ)
+
+    def _find_candidates(self, work, pos, n_occ):
+        args = (self.cell_start, self.dims, self.box_lo, self.size, self.cand_start, self.cand_count, self.cand)
+        find_candidates(work, pos, self.cells, n_occ, *args)
 
     def compile(self, pos, work: int) -> None:
         """Every kernel of :meth:`sort` and :meth:`find_candidates` on no particles (the builds of the twins
@@ -256,19 +248,7 @@ class CellSearch:
         counting_sort(self.keys, 0, 0, self.order, self.cell_start)
         occupied_cells(self.cell_start, 0, self.cells)
         candidate_room(self.cells, 0, self.cell_start, self.dims, self.cand_start)
-        find_candidates(
-            work,
-            pos,
-            self.cells,
-            0,
-            self.cell_start,
-            self.dims,
-            self.box_lo,
-            self.size,
-            self.cand_start,
-            self.cand_count,
-            self.cand,
-        )
+        self._find_candidates(work, pos, 0)
 
     def lists(self) -> tuple:
         """(cells, n_occ, cell_start, cand_start, cand_count, cand, scratch): the pair kernels' view."""

@@ -13,7 +13,7 @@ import numpy as np
 from kegon.framework.core import Grid
 
 
-def _box_sdf(p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+def box_sdf(p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """Signed distance to an axis-aligned box, negative inside it."""
     c = 0.5 * (lo + hi)
     half = 0.5 * (hi - lo)
@@ -23,8 +23,17 @@ def _box_sdf(p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return outside + inside
 
 
-class _Analytic:
-    """Shared helpers: normals by central differences, grids, a box mesh."""
+def box_mesh(lo, hi) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices (8, 3), triangles (12, 3)) of the axis-aligned box lo..hi, outward-facing."""
+    v = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    t = [[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1]]
+    t += [[2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]]
+    return v, np.array(t)
+
+
+class AnalyticSolid:
+    """A solid given by its signed distance ``_sdf`` (subclasses): normals by central differences, the
+    distance on grids, occupancy, the domain box as its mesh."""
 
     lo: np.ndarray
     hi: np.ndarray
@@ -54,28 +63,10 @@ class _Analytic:
         return self.sdf_on(grid) < 0
 
     def mesh(self):
-        lo, hi = self.lo, self.hi
-        v = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-        t = np.array(
-            [
-                [0, 1, 3],
-                [0, 3, 2],
-                [4, 6, 7],
-                [4, 7, 5],
-                [0, 4, 5],
-                [0, 5, 1],
-                [2, 3, 7],
-                [2, 7, 6],
-                [0, 2, 6],
-                [0, 6, 4],
-                [1, 5, 7],
-                [1, 7, 3],
-            ]
-        )
-        return v, t
+        return box_mesh(self.lo, self.hi)
 
 
-class WallAndFloor(_Analytic):
+class WallAndFloor(AnalyticSolid):
     """Floor z < 0 and a wall x < 0 up to ``height``; domain [-depth, length] x [-w/2, w/2] x [floor, top]."""
 
     def __init__(self, height=20.0, length=40.0, width=20.0, depth=5.0, pool_level=1.0, floor=-10.0, top=None):
@@ -90,11 +81,11 @@ class WallAndFloor(_Analytic):
 
     def _sdf(self, p):
         d_floor = p[:, 2]
-        d_wall = _box_sdf(p, self._wall_lo, self._wall_hi)
+        d_wall = box_sdf(p, self._wall_lo, self._wall_hi)
         return np.minimum(d_floor, d_wall)
 
 
-class BoxCavity(_Analytic):
+class BoxCavity(AnalyticSolid):
     """Solid everywhere outside the box [0, size] (open far above): a tank for resting columns."""
 
     def __init__(self, size=(1.0, 1.0, 2.0), pool_level=-1.0, margin=0.5):
@@ -107,4 +98,4 @@ class BoxCavity(_Analytic):
         self._cav_hi = self.size + np.array([0.0, 0.0, 100.0 * self.size[2]])
 
     def _sdf(self, p):
-        return -_box_sdf(p, np.zeros(3), self._cav_hi)
+        return -box_sdf(p, np.zeros(3), self._cav_hi)
