@@ -85,6 +85,16 @@ def serial_twin(kernel, **options):
     return njit(**JIT, **options)(_renamed(getattr(kernel, "py_func", kernel), "_serial"))
 
 
+def as_input(array, dtype) -> np.ndarray:
+    """``array`` as kernels take an input: C-contiguous, of ``dtype``, read-only (a view, so the caller's
+    array keeps its flags). The scheduler hands components read-only arrays, and to numba a read-only
+    array is another type than a writeable one; a component that passes inputs, or its own stand-ins
+    for them, to kernels in this form compiles one signature, in compile() as in the run."""
+    out = np.ascontiguousarray(array, dtype=dtype).view()
+    out.flags.writeable = False
+    return out
+
+
 @njit(inline="always", **JIT)
 def axis_weights(s, n, clamp):
     """Lower index, upper index and weight of the upper one along an axis of ``n`` centres.

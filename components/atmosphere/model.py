@@ -21,6 +21,7 @@ from kegon.framework.core import (
     readonly,
     scalar,
 )
+from kegon.framework.numerics import as_input
 
 from . import formulas, kernels
 
@@ -283,22 +284,22 @@ class VaporDensityAtmosphere(Component):
     def _liquid(self, shape) -> np.ndarray:
         value = self.input_values.get("liquid_water")
         if value is None:
-            return np.zeros(shape, dtype=np.float32)
+            return as_input(np.zeros(shape), np.float32)
         liquid = np.asarray(value, dtype=np.float32)
         if liquid.shape != shape or not np.all(liquid >= 0):
             raise SimulationError(
                 f"atmosphere {self.name!r}: input liquid_water must be >= 0 on the cloud_grid "
                 f"{shape}, got shape {liquid.shape} (min {liquid.min() if liquid.size else 0})"
             )
-        return np.require(liquid, np.float32, ["C", "W"])  # writeable: the type the kernel compiled for
+        return as_input(liquid, np.float32)
 
     def _cloud(self, shape) -> np.ndarray:
         value = self.input_values.get("cloud_density")
         if value is None:
-            return np.zeros(shape, dtype=np.float32)
+            return as_input(np.zeros(shape), np.float32)
         cloud = np.asarray(value, dtype=np.float32)
         if cloud.ndim == 0:
-            return np.full(shape, float(cloud), dtype=np.float32)
+            return as_input(np.full(shape, float(cloud)), np.float32)
         if cloud.shape != shape:
             raise SimulationError(
                 f"atmosphere {self.name!r}: input cloud_density has shape {cloud.shape}, "
@@ -309,4 +310,4 @@ class VaporDensityAtmosphere(Component):
                 f"atmosphere {self.name!r}: input cloud_density holds NaN or inf: the cloud "
                 f"solver diverged (reduce its time step)"
             )
-        return np.require(cloud, np.float32, ["C", "W"])  # writeable: the type the kernel compiled for
+        return as_input(cloud, np.float32)

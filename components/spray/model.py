@@ -30,6 +30,7 @@ from kegon.framework.core import (
     SimulationError,
     readonly,
 )
+from kegon.framework.numerics import as_input
 
 from . import kernels, ports, sources
 from .drag import LAWS
@@ -105,7 +106,7 @@ class DragParticleSpray(Component):
         cells = int(np.prod(grid.shape))
         self.m_air = np.full(cells, p.air_density * grid.cell_volume)
         self.rho_air = np.full(cells, p.air_density)
-        self.zero_air = np.zeros((*grid.shape, 3), np.float32)
+        self.zero_air = as_input(np.zeros((*grid.shape, 3)), np.float32)
         self.air = self.zero_air
         self._beta, self._s, self._dcell = np.zeros(cells), np.zeros((cells, 3)), np.zeros((cells, 3))
         self._count_acc, self._mass_acc, self._mom_acc = np.zeros(cells), np.zeros(cells), np.zeros((cells, 3))
@@ -442,14 +443,13 @@ class DragParticleSpray(Component):
         shape = (*self.grid.shape, 3)
         arr = np.asarray(value)
         if arr.ndim == 0:
-            return self.zero_air if float(arr) == 0.0 else np.full(shape, float(arr), np.float32)
+            return self.zero_air if float(arr) == 0.0 else as_input(np.full(shape, float(arr)), np.float32)
         if arr.shape != shape:
             raise SimulationError(
                 f"{self.name}: air_velocity has shape {arr.shape}, expected {shape} (the "
                 f"cloud_grid's cells x 3); connect the cloud's air_velocity on the same grid"
             )
-        # writeable, as compile() saw it: a read-only array is another type to numba (another compile)
-        return np.require(arr, np.float32, ["C", "W"])
+        return as_input(arr, np.float32)
 
     # -- outputs for the cloud ---------------------------------------------------------------------
     def _deposit_and_publish(self):
