@@ -24,7 +24,7 @@ numbers, strings, bytes), since checkpoints hold no pickled objects.
 Layout of a component package (``components/<kind>/``): ``model.py`` holds the component class and its
 algorithm, reading like the paper; ``params.py`` and ``ports.py`` hold its parameters and ports where they
 are long; ``kernels.py`` (and ``*_kernels.py``) hold the numba kernels: pure functions of arrays and
-scalars, every constant an argument, built with :mod:`kegon.framework.numerics`' flags and twins; ``bench.py``
+scalars, every constant an argument, built with :mod:`kegon.framework.numerics`' flags and ``threaded``; ``bench.py``
 is its ``kegon bench`` entry. ``__init__.py`` only re-exports the public names.
 
 Inputs: the base :meth:`Component.set_inputs` keeps the latest value of every port in ``input_values``

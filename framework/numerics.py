@@ -5,15 +5,21 @@ One way to write a kernel:
 - ``JIT`` holds the flags every kernel compiles with (numba's on-disk cache), ``FAST`` the one set of
   fastmath flags (reassociation and contraction, so that sums vectorise; no flag that assumes finite
   values, so NaN and inf still reach the run's guards);
-- a kernel whose loop may run on threads is written once, with ``prange``, and decorated with
-  :func:`twin`: it is built serial and parallel, and called with the size of its work first, which picks
-  the build (``PARALLEL_FROM`` items, the one threshold: below it a thread launch costs more than it
-  saves on a loaded 2-core machine). Both builds compute the same bits: a twin's loop iterations are
-  independent, or reduce in a fixed order;
+- a kernel whose loop may run on threads is written over a range of its outer index, ``for i in
+  range(lo, hi)``, and decorated with :func:`threaded`: it is compiled once (serial, releasing the GIL)
+  and called with the size of its work first, ``kernel(work, *args)``; from ``PARALLEL_FROM`` items (the
+  one threshold: below it a thread launch costs more than it saves on a loaded 2-core machine) the
+  range is split into one equal chunk per thread (``numba.get_num_threads()``) and the chunks run on a
+  pool of Python threads. Chunks write disjoint rows; a kernel that returns a value returns its chunk's
+  part, and the parts are combined in chunk order by the decorator's ``reduce`` (``SUM``, ``MAX``), so a
+  result depends on the thread count only through that order. One build per kernel, and no parallel
+  build: numba's parallel passes cost seconds of compilation per loop, and numba's ``inline="always"``
+  helpers are inlined once per call site (keep them flat: a helper that inlines helpers multiplies);
 - shared operators (trilinear sampling, cells of a point) are ``inline`` helpers here.
 
-With ``NUMBA_DISABLE_JIT=1`` every kernel is the plain Python function (prange is range; a twin's two
-builds are that one function): the logic can be tested and debugged without compiling (``pytest -m jit_off``).
+With ``NUMBA_DISABLE_JIT=1`` every kernel is the plain Python function (a threaded kernel
+is the Python function, run in one chunk): the logic can be tested and debugged without compiling
+(``pytest -m jit_off``).
 
 Cell-centred grids: a field of shape (nx, ny, nz[, 3]) has its samples at the cell centres of a
 :class:`kegon.framework.core.Grid` with corner ``lo`` [m] and inverse spacing ``inv_h`` [m-1]. A flat cell
@@ -22,11 +28,12 @@ index is C order, ``(i * ny + j) * nz + k``; -1 means outside the grid.
 
 from __future__ import annotations
 
-import types
+import os
+from concurrent.futures import ThreadPoolExecutor, wait
 from typing import TypedDict
 
 import numpy as np
-from numba import config, njit
+from numba import config, get_num_threads, njit
 
 
 class _JitFlags(TypedDict):
@@ -40,49 +47,73 @@ FAST = frozenset({"nsz", "reassoc", "contract"})
 PARALLEL_FROM = 16_384
 
 
-def _renamed(f, suffix):
-    """A copy of function ``f`` under another name: numba's on-disk cache keys builds by the function's
-    qualified name, so the two builds of one source must not share it (``njit(kernel.py_func)`` did:
-    it silently loaded whichever build was cached first, 'serial' sweeps that launched threads)."""
-    g = types.FunctionType(f.__code__, f.__globals__, f.__name__ + suffix, f.__defaults__, f.__closure__)
-    g.__qualname__ = f.__qualname__ + suffix
-    g.__doc__, g.__module__ = f.__doc__, f.__module__
-    return g
+class Threaded:
+    """A kernel ``fn(lo, hi, *args)`` over the rows [lo, hi) of its outer index (module docstring).
 
+    ``rows(*args)`` gives the outer extent from the arguments; ``reduce`` combines the chunks' returns
+    (None: the kernel returns nothing). ``threaded(work, *args)`` runs it; ``.build`` is the compiled
+    function (the Python function with the JIT off)."""
 
-class Twin:
-    """A kernel built serial and parallel from one source; ``twin(n, *args)`` runs the build for n items."""
-
-    def __init__(self, fn, parallel_from: int = PARALLEL_FROM, **flags):
-        # with the JIT off both builds are the Python function: one logic to test and debug
-        if config.DISABLE_JIT:  # type: ignore[attr-defined]  # numba sets its config at run time
-            self.serial = self.parallel = fn
-        else:
-            self.serial = njit(**JIT, **flags)(_renamed(fn, "_serial"))
-            self.parallel = njit(**JIT, parallel=True, **flags)(fn)
-        self.parallel_from = parallel_from
-        self.__doc__, self.__name__ = fn.__doc__, fn.__name__
-
-    def pick(self, work: int):
-        return self.parallel if work >= self.parallel_from else self.serial
+    def __init__(self, fn, rows, reduce=None, parallel_from: int = PARALLEL_FROM, **flags):
+        self.build = fn if config.DISABLE_JIT else njit(**JIT, nogil=True, **flags)(fn)  # type: ignore[attr-defined]
+        self.rows, self.reduce, self.parallel_from = rows, reduce, parallel_from
+        self.__doc__, self.__name__, self.__wrapped__ = fn.__doc__, fn.__name__, fn
 
     def __call__(self, work: int, *args):
-        return self.pick(work)(*args)
+        n = self.rows(*args)
+        threads = 1 if work < self.parallel_from or config.DISABLE_JIT else min(get_num_threads(), n)  # type: ignore[attr-defined]
+        if threads <= 1:
+            return self.build(0, n, *args)
+        cuts = [n * c // threads for c in range(threads + 1)]
+        pool = _pool(threads - 1)
+        rest = [pool.submit(self.build, cuts[c], cuts[c + 1], *args) for c in range(1, threads)]
+        try:
+            first = self.build(cuts[0], cuts[1], *args)
+        finally:  # every chunk ends before this returns or raises: none writes into arrays afterwards
+            wait(rest)
+        parts = [first, *(f.result() for f in rest)]  # result() raises a chunk's exception
+        return self.reduce(parts) if self.reduce is not None else None
 
 
-def twin(fn=None, *, parallel_from: int = PARALLEL_FROM, **flags):
-    """Decorator: ``@twin`` or ``@twin(parallel_from=4096, fastmath=FAST)``; see the module docstring."""
+def threaded(fn=None, *, rows, reduce=None, parallel_from: int = PARALLEL_FROM, **flags):
+    """Decorator: ``@threaded(rows=lambda q, *_: q.shape[0])``, with ``reduce=SUM`` or ``MAX`` for a
+    kernel that returns a number or a tuple of numbers, ``fastmath=FAST`` etc.; see the module docstring."""
     if fn is None:
-        return lambda f: Twin(f, parallel_from, **flags)
-    return Twin(fn, parallel_from, **flags)
+        return lambda f: Threaded(f, rows, reduce, parallel_from, **flags)
+    return Threaded(fn, rows, reduce, parallel_from, **flags)
 
 
-def serial_twin(kernel, **options):
-    """A serial build of an existing ``parallel=True`` kernel under its own cache key (see ``_renamed``);
-    with the JIT off, the Python function itself."""
-    if config.DISABLE_JIT:
-        return getattr(kernel, "py_func", kernel)
-    return njit(**JIT, **options)(_renamed(getattr(kernel, "py_func", kernel), "_serial"))
+def _combine(parts, op):
+    if isinstance(parts[0], tuple):
+        return tuple(_combine([p[a] for p in parts], op) for a in range(len(parts[0])))
+    out = parts[0]
+    for p in parts[1:]:
+        out = op(out, p)
+    return out
+
+
+def SUM(parts):
+    """The chunks' returns added in chunk order (tuples element by element)."""
+    return _combine(parts, lambda a, b: a + b)
+
+
+def MAX(parts):
+    """The largest of the chunks' returns (tuples element by element)."""
+    return _combine(parts, max)
+
+
+_POOL: list = [None, 0]
+if hasattr(os, "register_at_fork"):  # a forked child has none of the parent's threads
+    os.register_at_fork(after_in_child=lambda: _POOL.__setitem__(slice(None), [None, 0]))
+
+
+def _pool(workers: int) -> ThreadPoolExecutor:
+    """The process's worker threads (the calling thread runs the first chunk), grown on demand."""
+    if _POOL[1] < workers:
+        if _POOL[0] is not None:
+            _POOL[0].shutdown(wait=True)
+        _POOL[0], _POOL[1] = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="kegon-kernel"), workers
+    return _POOL[0]
 
 
 def as_input(array, dtype) -> np.ndarray:

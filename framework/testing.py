@@ -175,15 +175,12 @@ def check_component(
 
 def loaded_kernels(*modules) -> dict[str, int]:
     """{kernel name: compiled or cache-loaded signatures in this process} for the numba dispatchers
-    (and twins) of ``modules``: a component's ``compile()`` covers its run when stepping adds none.
+    (and threaded kernels) of ``modules``: a component's ``compile()`` covers its run when stepping adds none.
     Empty with ``NUMBA_DISABLE_JIT``: the kernels are plain functions."""
     out: dict[str, int] = {}
     for module in modules:
         for name, obj in vars(module).items():
-            builds = [(name, obj)]
-            if hasattr(obj, "serial") and hasattr(obj, "parallel"):  # a numerics.Twin
-                builds = [(f"{name}.serial", obj.serial), (f"{name}.parallel", obj.parallel)]
-            for label, disp in builds:
-                if hasattr(disp, "overloads"):
-                    out[f"{module.__name__}.{label}"] = len(disp.overloads)
+            disp = getattr(obj, "build", obj)  # a numerics.Threaded holds its compiled function
+            if hasattr(disp, "overloads"):
+                out[f"{module.__name__}.{name}"] = len(disp.overloads)
     return out

@@ -1,10 +1,10 @@
-"""framework.numerics: twins pick their build by the work, and are the Python function with the JIT off;
+"""framework.numerics: threaded kernels split their rows over threads by the work, and are the Python
+function with the JIT off;
 the cell and axis helpers at the grid's edges."""
 
 from __future__ import annotations
 
 import math
-import types
 
 import numba
 import numpy as np
@@ -15,24 +15,54 @@ from kegon.framework import numerics
 pytestmark = pytest.mark.jit_off
 
 
-@numerics.twin(parallel_from=100)
-def _scaled_sum(a, f):
+@numerics.threaded(rows=lambda a, f: a.shape[0], reduce=numerics.SUM, parallel_from=100)
+def _scaled_sum(r0, r1, a, f):
     s = 0.0
-    for i in numba.prange(a.shape[0]):
+    for i in range(r0, r1):
         s += a[i] * f
     return s
 
 
-def test_a_twin_picks_its_build_by_the_work():
-    a = np.arange(10.0)
-    assert _scaled_sum.pick(99) is _scaled_sum.serial and _scaled_sum.pick(100) is _scaled_sum.parallel
-    assert _scaled_sum(0, a, 2.0) == _scaled_sum(10**6, a, 2.0) == 90.0
+@numerics.threaded(rows=lambda a, out: a.shape[0], reduce=numerics.MAX, parallel_from=100)
+def _double_and_max(r0, r1, a, out):
+    m = -np.inf
+    for i in range(r0, r1):
+        out[i] = 2.0 * a[i]
+        m = max(m, a[i])
+    return m, -a[r0]  # the MAX of the second: the first chunk's, -a[0]
+
+
+def test_a_threaded_kernel_gives_one_result_on_one_chunk_and_on_threads(monkeypatch):
+    a = np.arange(1000.0)
+    assert _scaled_sum(0, a, 2.0) == _scaled_sum(10**6, a, 2.0) == 999_000.0
     assert _scaled_sum.__name__ == "_scaled_sum"
-    if numba.config.DISABLE_JIT:  # one Python function for both builds, and for serial_twin
-        assert _scaled_sum.serial is _scaled_sum.parallel and isinstance(_scaled_sum.serial, types.FunctionType)
-        assert numerics.serial_twin(_scaled_sum.parallel) is _scaled_sum.parallel
+    out = np.zeros_like(a)
+    assert _double_and_max(10**6, a, out) == (999.0, 0.0)  # MAX elementwise over the chunks' tuples
+    np.testing.assert_array_equal(out, 2.0 * a)  # every row written by exactly one chunk
+    # more threads than rows: one chunk per row at most, none empty
+    monkeypatch.setattr(numerics, "get_num_threads", lambda: 8)
+    small = np.arange(3.0)
+    assert _scaled_sum(10**6, small, 1.0) == 3.0
+    if numba.config.DISABLE_JIT:  # the Python function itself, run in one chunk
+        assert _scaled_sum.build is _scaled_sum.__wrapped__
     else:
-        assert _scaled_sum.serial is not _scaled_sum.parallel
+        assert _scaled_sum.build.signatures
+
+
+@numerics.threaded(rows=lambda a: a.shape[0], parallel_from=1)
+def _fails_on_the_last_row(r0, r1, a):
+    for i in range(r0, r1):
+        if i == a.shape[0] - 1:
+            raise ValueError("last row")
+        a[i] = 1.0
+
+
+@pytest.mark.skipif(numba.config.DISABLE_JIT, reason="with the JIT off a kernel runs in one chunk")
+def test_a_chunk_that_raises_raises_in_the_caller_after_every_chunk_ended():
+    a = np.zeros(1000)
+    with pytest.raises(ValueError, match="last row"):
+        _fails_on_the_last_row(10**6, a)
+    assert a[: a.size // 2].all()  # the caller's chunk ran to its end
 
 
 def test_flat_cell_and_axis_weights_at_the_edges():

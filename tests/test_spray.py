@@ -658,7 +658,7 @@ def test_outputs_right_after_set_state_match_the_original():
         assert np.array_equal(value, b.get_outputs()[key]), key
 
 
-@pytest.mark.skipif(numba.config.DISABLE_JIT, reason="JIT off: no parallel build, no threads")
+@pytest.mark.skipif(numba.config.DISABLE_JIT, reason="JIT off: a kernel runs in one chunk, no threads")
 def test_motion_is_bit_identical_for_any_thread_count():
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("needs 2 numba threads")
@@ -668,7 +668,7 @@ def test_motion_is_bit_identical_for_any_thread_count():
     for threads in (1, 2):
         numba.set_num_threads(threads)
         try:
-            comp = make(grid, seed=5, droplets_per_particle=64)  # 12,800 droplets: the parallel loops
+            comp = make(grid, seed=5, droplets_per_particle=64)  # 12,800 droplets: the kernels on threads
             comp.set_inputs({**isolated(np.arange(200), (5, 5, 5), (2, 1, 0), mass=30.0), "air_velocity": air})
             run(comp, 0.01, 10)
             results.append(comp.get_outputs())
@@ -678,8 +678,8 @@ def test_motion_is_bit_identical_for_any_thread_count():
         assert np.array_equal(results[0][key], results[1][key]), key
 
 
-@pytest.mark.skipif(numba.config.DISABLE_JIT, reason="JIT off: both builds are the one Python function")
-def test_serial_and_parallel_loops_agree_bit_for_bit():
+@pytest.mark.skipif(numba.config.DISABLE_JIT, reason="JIT off: a kernel runs in one chunk, no threads")
+def test_one_chunk_and_threads_agree_bit_for_bit():
     grid = Grid.over_box((0, 0, 0), (10, 10, 10), (6, 6, 6))
     rng = np.random.default_rng(4)
     air = rng.normal(0, 3, (*grid.shape, 3)).astype(np.float32)
@@ -690,12 +690,15 @@ def test_serial_and_parallel_loops_agree_bit_for_bit():
     diam, kind = rng.uniform(1e-6, 1e-3, n), rng.integers(0, 3, n).astype(np.int8)
     delta0 = rng.normal(0, 1, (cells, 3))
     out = []
-    for rates, move in ((kernels.rates.serial, kernels.move.serial), (kernels.rates.parallel, kernels.move.parallel)):
+    if numba.get_num_threads() < 2:
+        pytest.skip("needs 2 numba threads")
+    for work in (0, kernels.PARALLEL_FROM):  # one chunk, then one chunk per thread
         pos, vel, age = pos0.copy(), vel0.copy(), np.full(n, 0.3)
         cell = np.zeros(n, np.int64)
         kernels.cell_index(pos, n, lo, inv_h, *shape, cell)
         ua, lam, delta = np.zeros((n, 3)), np.zeros(n), delta0.copy()  # the air's change per cell
-        rates(
+        kernels.rates(
+            work,
             pos,
             vel,
             diam,
@@ -716,7 +719,8 @@ def test_serial_and_parallel_loops_agree_bit_for_bit():
             lam,
         )
         cause = np.zeros(n, np.int8)
-        move(
+        kernels.move(
+            work,
             pos,
             vel,
             age,
@@ -778,7 +782,7 @@ def test_air_velocity_on_another_grid_is_an_error():
 
 @pytest.mark.skipif(numba.config.DISABLE_JIT, reason="JIT off: no kernel is compiled or loaded")
 def test_compile_loads_every_kernel_a_step_calls():
-    """After compile(), steps with few droplets and with many (both builds of the twins), with splash
+    """After compile(), steps with few droplets and with many (the kernels on threads), with splash
     and two-way exchange, load no further kernel: nothing compiles mid-run."""
     from kegon.components.spray import drag
     from kegon.framework import numerics

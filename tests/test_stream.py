@@ -272,9 +272,9 @@ def test_check_component(cls):
     assert len(outs["water_id"]) > 0
 
 
-@pytest.mark.skipif(numba.config.DISABLE_JIT, reason="JIT off: no parallel build, no threads")
+@pytest.mark.skipif(numba.config.DISABLE_JIT, reason="JIT off: a kernel runs in one chunk, no threads")
 def test_results_do_not_depend_on_the_thread_count(monkeypatch):
-    """Neighbour sums are gathers in a fixed order: the parallel kernels on 1 and 2 threads give the
+    """Neighbour sums are gathers in a fixed order: the threaded kernels in 1 and 2 chunks give the
     same bits."""
     from kegon.components.stream import kernels, neighbours
 
@@ -286,8 +286,8 @@ def test_results_do_not_depend_on_the_thread_count(monkeypatch):
     try:
         for threads in (1, 2):
             numba.set_num_threads(threads)
-            for build in kernels.TWINS + neighbours.TWINS:  # the parallel builds even for this small scene
-                monkeypatch.setattr(build, "parallel_from", 0)
+            for kernel in kernels.THREADED + neighbours.THREADED:  # threads even for this small scene
+                monkeypatch.setattr(kernel, "parallel_from", 0)
             comp = make(SPHStream, solid)
             run(comp, 60)
             outs.append(comp.get_outputs())
@@ -443,8 +443,8 @@ def test_validation_reports_the_lip_sheet_before_any_compute():
 
 @pytest.mark.skipif(numba.config.DISABLE_JIT, reason="JIT off: no kernel is compiled or loaded")
 def test_compile_loads_every_kernel_a_step_calls():
-    """After compile(), steps with few parcels and with more than PARALLEL_FROM (both builds of every
-    twin), near the wall and coupled to the air, load no further kernel: nothing compiles mid-run.
+    """After compile(), steps with few parcels and with more than PARALLEL_FROM (the threaded kernels on
+    threads), near the wall and coupled to the air, load no further kernel: nothing compiles mid-run.
     compile() leaves the outputs as they were. Run in a fresh process, so that kernels which other
     tests loaded cannot hide one that compile() misses."""
     import subprocess
@@ -472,7 +472,7 @@ def test_compile_loads_every_kernel_a_step_calls():
             before = loaded_kernels(kernels, neighbours, numerics)
             wind = np.ones((*grid.shape, 3), np.float32)
             for k in range(4):
-                if k == 2:  # a block of parcels: the parallel builds
+                if k == 2:  # a block of parcels: the kernels on threads
                     idx = np.stack(np.meshgrid(*(np.arange(28),) * 3, indexing="ij"), -1).reshape(-1, 3)
                     comp.add_particles(np.array([20.0, -7.0, 0.2]) + 0.5 * idx)  # its lowest layers below the pool
                 comp.set_inputs({"air_velocity": wind})

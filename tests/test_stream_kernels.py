@@ -180,16 +180,16 @@ def test_lattice_mass_calibration():
 
 @pytest.mark.jit_off
 @pytest.mark.parametrize(
-    "parallel",
+    "threads",
     [
         False,
         pytest.param(
             True,
-            marks=pytest.mark.skipif(numba.config.DISABLE_JIT, reason="JIT off: the parallel build is the serial one"),
+            marks=pytest.mark.skipif(numba.config.DISABLE_JIT, reason="JIT off: a kernel runs in one chunk"),
         ),
     ],
 )
-def test_cell_list_sums_equal_brute_force_float64(parallel, monkeypatch):
+def test_cell_list_sums_equal_brute_force_float64(threads, monkeypatch):
     """Density (eq 11) and acceleration (eqs 12–16) of the component, with its cell list, sorting and
     wall terms, against a float64 brute-force evaluation over all pairs (rel. 1e-4 of the scale)."""
     from kegon.components.stream import SPHStream
@@ -200,8 +200,8 @@ def test_cell_list_sums_equal_brute_force_float64(parallel, monkeypatch):
     solid = BoxCavity(size=(4.0, 3.0, 6.0))
     comp = SPHStream(SPHStream.Parameters(spacing=0.25, flow_rate=0.0, viscosity=0.3, sound_speed=20.0), "s")
     comp.setup(Context("s", np.random.default_rng(0), 0.01, inputs={"solid": solid}))
-    for build in kernels.TWINS + neighbours.TWINS:  # every twin takes the build under test
-        monkeypatch.setattr(build, "parallel_from", 0 if parallel else 10**9)
+    for kernel in kernels.THREADED + neighbours.THREADED:  # every threaded kernel in one chunk, or on threads
+        monkeypatch.setattr(kernel, "parallel_from", 0 if threads else 10**9)
     idx = np.stack(np.meshgrid(np.arange(16), np.arange(12), np.arange(12), indexing="ij"), -1).reshape(-1, 3)
     pos = (idx + 0.5) * 0.25 * 0.97 + rng.normal(0.0, 0.02, size=idx.shape)  # compressed, jittered
     comp.add_particles(pos, rng.normal(0.0, 0.5, size=pos.shape))

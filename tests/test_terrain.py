@@ -136,8 +136,8 @@ def test_exact_against_the_surface_profile(rock):
     params = Params(rock=rock)
     solid = make_solid(rock=rock)
     pts = random_points(solid, 40000, seed=1)
-    d, n = solid.signed_distance(pts)  # large query: the parallel kernel
-    d_small, n_small = solid.signed_distance(pts[:500])  # small query: the one-thread kernel
+    d, n = solid.signed_distance(pts)  # large query: the kernel on threads
+    d_small, n_small = solid.signed_distance(pts[:500])  # small query: one chunk
     assert np.array_equal(d_small, d[:500]) and np.array_equal(n_small, n[:500])
     truth = profile_distance(surface_profile(params), pts[:, 0], pts[:, 2])
     inside = inside_reference(params, pts[:, 0], pts[:, 2])

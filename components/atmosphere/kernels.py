@@ -7,25 +7,24 @@ formula are the ufuncs of ``formulas`` (one implementation, with its constants a
 
 from __future__ import annotations
 
-from numba import njit, prange
-
-from kegon.framework.numerics import JIT
+from kegon.framework.numerics import threaded
 
 from .formulas import moist_air_density, saturation_vapor_pressure
 
 
-@njit(parallel=True, **JIT)
-def balanced_buoyancy(cloud, liquid, saturation_cloud, dt_cloud, t_c, p, e, rho_ambient, g, rho_out, b_out):
+@threaded(rows=lambda cloud, *_: cloud.shape[0])
+def balanced_buoyancy(r0, r1, cloud, liquid, saturation_cloud, dt_cloud, t_c, p, e, rho_ambient, g, rho_out, b_out):
     """Cloud-laden air against the ambient air at the same height.
 
     Cloud fraction f = clip(D_c / saturation_cloud, 0, 1). The voxel's air has temperature
     T + f dt_cloud and vapour pressure e + f (e_s(T + f dt_cloud) - e) (never below e: the cloud does
     not dry the air), at the ambient pressure; its density is eq 30, plus the liquid water ``liquid``
     [kg m-3] it carries. Buoyancy (positive up) is g (rho_ambient - rho) / rho. Where f = 0 and there
-    is no liquid the voxel is the ambient air: rho = rho_ambient, b = 0.
+    is no liquid the voxel is the ambient air: rho = rho_ambient, b = 0. Rows are x slices; called
+    ``balanced_buoyancy(voxels, cloud, ...)``: threads from ``PARALLEL_FROM`` voxels.
     """
-    nx, ny, nz = cloud.shape
-    for i in prange(nx):
+    _, ny, nz = cloud.shape
+    for i in range(r0, r1):
         for j in range(ny):
             for k in range(nz):
                 f = cloud[i, j, k] / saturation_cloud

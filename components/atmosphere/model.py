@@ -237,6 +237,7 @@ class VaporDensityAtmosphere(Component):
             buoyancy = np.empty(shape, dtype=np.float32)
             # eq 30 in cloud voxels (saturated towards the cloud fraction), buoyancy against the column
             kernels.balanced_buoyancy(
+                cloud.size,
                 cloud,
                 self._liquid(shape),
                 self.params.saturation_cloud_density,

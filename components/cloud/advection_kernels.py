@@ -3,17 +3,17 @@ the open box faces. Arrays and scalars in, results into preallocated arrays.
 
 Layout (a MAC grid, see ``model``): cell arrays ``(nx, ny, nz)``; face arrays ``u (nx+1, ny, nz)``,
 ``v (nx, ny+1, nz)``, ``w (nx, ny, nz+1)``. Positions are local: 0 at the grid corner ``lo``.
-Every loop kernel is a :func:`~kegon.framework.numerics.twin`, called with its number of items first.
+Every loop kernel is a :func:`~kegon.framework.numerics.threaded` kernel over the rows [r0, r1) of its
+outer index, called with its number of items first.
 """
 
 from __future__ import annotations
 
 import math
 
-import numpy as np
-from numba import njit, prange
+from numba import njit
 
-from kegon.framework.numerics import FAST, JIT, sample_index_bounds, twin
+from kegon.framework.numerics import FAST, JIT, SUM, sample_index_bounds, threaded
 
 # ------------------------------------------------------------------------------------------------
 # Interpolation helpers (serial, inlined into the kernels)
@@ -29,38 +29,27 @@ def _velocity(u, v, w, px, py, pz, ihx, ihy, ihz):
 
 
 @njit(inline="always", **JIT)
-def _pair(i, d, n):
-    """Indices averaged along one axis for a node offset d: 0 exact, +1 (i, i+1), -1 (i-1, i); clamped."""
-    if d == 0:
-        return i, i
-    if d > 0:
-        return i, min(i + 1, n - 1)
-    return max(i - 1, 0), min(i, n - 1)
-
-
-@njit(inline="always", **JIT)
-def _row_mean(q, i0, i1, j, k, dx):
-    return q[i0, j, k] if dx == 0 else 0.5 * (q[i0, j, k] + q[i1, j, k])
-
-
-@njit(inline="always", **JIT)
-def _plane_mean(q, i0, i1, j0, j1, k, dx, dy):
-    a = _row_mean(q, i0, i1, j0, k, dx)
-    return a if dy == 0 else 0.5 * (a + _row_mean(q, i0, i1, j1, k, dx))
-
-
-@njit(inline="always", **JIT)
 def _node_sample(q, i, j, k, dx, dy, dz):
-    """q averaged onto a grid node of another staggering (offsets dx, dy, dz as in :func:`_pair`).
-
-    Separably, axis by axis, reading only the distinct samples (1, 2 or 4 on a MAC grid instead of
-    8 with repeats; ``kegon bench cloud`` times the advection phase)."""
+    """q averaged onto a grid node of another staggering: along each axis, offset 0 reads the node's own
+    sample, +1 the mean of samples (i, i+1), -1 of (i-1, i), clamped to the array (the 8 corners of that
+    box, repeated where an axis has offset 0)."""
     nx, ny, nz = q.shape
-    i0, i1 = _pair(np.int64(i), dx, nx)
-    j0, j1 = _pair(np.int64(j), dy, ny)
-    k0, k1 = _pair(np.int64(k), dz, nz)
-    a = _plane_mean(q, i0, i1, j0, j1, k0, dx, dy)
-    return a if dz == 0 else 0.5 * (a + _plane_mean(q, i0, i1, j0, j1, k1, dx, dy))
+    i0 = max(i - 1, 0) if dx < 0 else i
+    i1 = min(i + 1, nx - 1) if dx > 0 else min(i, nx - 1)
+    j0 = max(j - 1, 0) if dy < 0 else j
+    j1 = min(j + 1, ny - 1) if dy > 0 else min(j, ny - 1)
+    k0 = max(k - 1, 0) if dz < 0 else k
+    k1 = min(k + 1, nz - 1) if dz > 0 else min(k, nz - 1)
+    return 0.125 * (
+        q[i0, j0, k0]
+        + q[i1, j0, k0]
+        + q[i0, j1, k0]
+        + q[i1, j1, k0]
+        + q[i0, j0, k1]
+        + q[i1, j0, k1]
+        + q[i0, j1, k1]
+        + q[i1, j1, k1]
+    )
 
 
 @njit(inline="always", **JIT)
@@ -75,8 +64,8 @@ def _offset(o, s):
 # Advection (step 3) and the MacCormack correction
 
 
-@twin(fastmath=set(FAST))
-def advect(q, ox, oy, oz, u, v, w, hx, hy, hz, dt, rk2, outside_zero, mask, out, qmin, qmax, bounds):
+@threaded(rows=lambda q, *_: q.shape[0], fastmath=set(FAST))
+def advect(r0, r1, q, ox, oy, oz, u, v, w, hx, hy, hz, dt, rk2, outside_zero, mask, out, qmin, qmax, bounds):
     """Semi-Lagrangian advection of ``q`` stored at local positions ((i+ox)hx, (j+oy)hy, (k+oz)hz).
 
     out = mask q(departure point) (``mask``: q's shape, 1.0 / 0.0, the open faces or fluid cells: no
@@ -96,7 +85,7 @@ def advect(q, ox, oy, oz, u, v, w, hx, hy, hz, dt, rk2, outside_zero, mask, out,
     ux, uy, uz = _offset(ox, 0.0), _offset(oy, 0.5), _offset(oz, 0.5)
     vx, vy, vz = _offset(ox, 0.5), _offset(oy, 0.0), _offset(oz, 0.5)
     wx, wy, wz = _offset(ox, 0.5), _offset(oy, 0.5), _offset(oz, 0.0)
-    for i in prange(nx):
+    for i in range(r0, r1):
         for j in range(ny):
             for k in range(nz):
                 if mask[i, j, k] == 0.0:  # a closed face or solid cell: 0, nothing to trace
@@ -130,21 +119,21 @@ def advect(q, ox, oy, oz, u, v, w, hx, hy, hz, dt, rk2, outside_zero, mask, out,
                     qmax[i, j, k] = hi
 
 
-@twin
-def maccormack_correct(forward, original, backward, qmin, qmax, out):
+@threaded(rows=lambda forward, *_: forward.size)
+def maccormack_correct(r0, r1, forward, original, backward, qmin, qmax, out):
     """out = forward + (original - backward)/2, clamped to the forward stencil bounds (the limiter).
 
     Flat (1-d) views of equally shaped arrays.
     """
-    for n in prange(forward.size):
+    for n in range(r0, r1):
         val = forward[n] + 0.5 * (original[n] - backward[n])
         out[n] = min(max(val, qmin[n]), qmax[n])
 
 
-@twin
-def multiply(q, mask):
+@threaded(rows=lambda q, mask: q.size)
+def multiply(r0, r1, q, mask):
     """q *= mask, elementwise on flat views (zero the closed faces or solid cells)."""
-    for n in prange(q.size):
+    for n in range(r0, r1):
         q[n] *= mask[n]
 
 
@@ -173,18 +162,19 @@ def _face_outflow(density, u, v, w, px, py, pz, un, dt, hx, hy, hz, area, hn):
     return acc / steps * un * dt * area
 
 
-@twin
-def boundary_outflow(density, u, v, w, hx, hy, hz, dt):
+@threaded(rows=lambda density, *_: max(density.shape[0], density.shape[1]), reduce=SUM)
+def boundary_outflow(r0, r1, density, u, v, w, hx, hy, hz, dt):
     """Cloud (sum of D times cell volume) leaving through the six open box faces during dt.
 
     Each face integrates D along the straight characteristic through it (the density sampled
-    upstream), so the estimate holds for time steps far above the CFL limit too.
+    upstream), so the estimate holds for time steps far above the CFL limit too. Rows: j of the x faces,
+    i of the y and z faces.
     """
     nx, ny, nz = density.shape
     lx, ly, lz = nx * hx, ny * hy, nz * hz
     ax, ay, az = hy * hz, hx * hz, hx * hy
     out_x = 0.0
-    for j in prange(ny):
+    for j in range(r0, min(r1, ny)):
         for k in range(nz):
             py = (j + 0.5) * hy
             pz = (k + 0.5) * hz
@@ -192,7 +182,7 @@ def boundary_outflow(density, u, v, w, hx, hy, hz, dt):
             hi_face = _face_outflow(density, u, v, w, lx, py, pz, u[nx, j, k], dt, hx, hy, hz, ax, hx)
             out_x += lo_face + hi_face
     out_y = 0.0
-    for i in prange(nx):
+    for i in range(r0, min(r1, nx)):
         for k in range(nz):
             px = (i + 0.5) * hx
             pz = (k + 0.5) * hz
@@ -200,7 +190,7 @@ def boundary_outflow(density, u, v, w, hx, hy, hz, dt):
             hi_face = _face_outflow(density, u, v, w, px, ly, pz, v[i, ny, k], dt, hx, hy, hz, ay, hy)
             out_y += lo_face + hi_face
     out_z = 0.0
-    for i in prange(nx):
+    for i in range(r0, min(r1, nx)):
         for j in range(ny):
             px = (i + 0.5) * hx
             py = (j + 0.5) * hy

@@ -4,15 +4,16 @@ density (B4–B5) and setup. Arrays and scalars in, results into preallocated ar
 Layout (a MAC grid, see ``model``): cell arrays ``(nx, ny, nz)``; face arrays ``u (nx+1, ny, nz)``,
 ``v (nx, ny+1, nz)``, ``w (nx, ny, nz+1)``. The projection's φ is a *padded* cell array
 ``(nx+2, ny+2, nz+2)`` (see ``pressure_kernels``). Every loop kernel is a
-:func:`~kegon.framework.numerics.twin`, called with its number of items first.
+:func:`~kegon.framework.numerics.threaded` kernel over the rows [r0, r1) of its outer index, called with
+its number of items first.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
-from kegon.framework.numerics import FAST, JIT, twin
+from kegon.framework.numerics import FAST, JIT, MAX, SUM, threaded
 
 # ------------------------------------------------------------------------------------------------
 # Masks, sources and forces (steps 1 and 2, B4)
@@ -32,20 +33,23 @@ def _cell_before(i, j, k, axis):
     return il, jl, kl
 
 
-@twin
-def blend_spray_velocity(q, axis, count, spray, weight, open_face, lo, hi):
+def _blend_rows(q, axis, count, spray, weight, open_face, lo, hi):
+    return max(min(hi[0] + 1, q.shape[0]) - lo[0], 0)
+
+
+@threaded(rows=_blend_rows)
+def blend_spray_velocity(r0, r1, q, axis, count, spray, weight, open_face, lo, hi):
     """Step 1 (u0): faces that border a voxel holding spray take the spray's mean velocity.
 
     A face between cells L and R: target = mean spray velocity (component ``axis``) of those of L, R with
     count > 0; q <- q + weight (target - q). Only open faces change. ``lo``, ``hi`` (int64 (3,)) bound
     the cells holding spray (hi exclusive): faces outside that box are not visited.
     """
-    fx, fy, fz = q.shape
+    _, fy, fz = q.shape
     nx, ny, nz = count.shape
-    i_end = min(hi[0] + 1, fx)
     j_end = min(hi[1] + 1, fy)
     k_end = min(hi[2] + 1, fz)
-    for i in prange(lo[0], i_end):
+    for i in range(lo[0] + r0, lo[0] + r1):
         for j in range(lo[1], j_end):
             for k in range(lo[2], k_end):
                 if open_face[i, j, k] == 0.0:
@@ -63,14 +67,14 @@ def blend_spray_velocity(q, axis, count, spray, weight, open_face, lo, hi):
                     q[i, j, k] += weight * (total / nfound - q[i, j, k])
 
 
-@twin
-def add_cell_velocity_change(q, axis, dv, open_face):
+@threaded(rows=lambda q, *_: q.shape[0])
+def add_cell_velocity_change(r0, r1, q, axis, dv, open_face):
     """Step 2 (f dt): a cell-centred velocity change ``dv`` (nx, ny, nz, 3) onto the open faces along
     ``axis``: each cell hands half of its change to each of its two faces (a cell beyond the box or in
     the solid contributes nothing), so Σ over faces = Σ over cells for faces away from solids and box."""
-    fx, fy, fz = q.shape
+    _, fy, fz = q.shape
     nx, ny, nz = dv.shape[0], dv.shape[1], dv.shape[2]
-    for i in prange(fx):
+    for i in range(r0, r1):
         for j in range(fy):
             for k in range(fz):
                 if open_face[i, j, k] == 0.0:
@@ -84,12 +88,12 @@ def add_cell_velocity_change(q, axis, dv, open_face):
                 q[i, j, k] += 0.5 * change
 
 
-@twin
-def add_vertical_force(w, accel, dt, open_face):
+@threaded(rows=lambda w, *_: w.shape[0])
+def add_vertical_force(r0, r1, w, accel, dt, open_face):
     """Step 2: w += a dt on the z faces, a the cell acceleration averaged onto the face (eq 31)."""
-    nx, ny, nzf = w.shape
+    _, ny, nzf = w.shape
     nz = nzf - 1
-    for i in prange(nx):
+    for i in range(r0, r1):
         for j in range(ny):
             for k in range(nzf):
                 if open_face[i, j, k] == 0.0:
@@ -103,12 +107,12 @@ def add_vertical_force(w, accel, dt, open_face):
                 w[i, j, k] += a * dt
 
 
-@twin(fastmath=set(FAST))
-def raise_to_source(density, count, beta, fluid):
+@threaded(rows=lambda density, *_: density.shape[0], reduce=SUM, fastmath=set(FAST))
+def raise_to_source(r0, r1, density, count, beta, fluid):
     """B4 / eq 20: D <- max(D, beta n) in fluid voxels; returns the sum of the increase."""
-    nx, ny, nz = density.shape
+    _, ny, nz = density.shape
     added = 0.0
-    for i in prange(nx):
+    for i in range(r0, r1):
         for j in range(ny):
             for k in range(nz):
                 if fluid[i, j, k] == 0.0:
@@ -120,13 +124,13 @@ def raise_to_source(density, count, beta, fluid):
     return added
 
 
-@twin(fastmath=set(FAST))
-def decay(density, factor, floor):
+@threaded(rows=lambda density, *_: density.size, reduce=SUM, fastmath=set(FAST))
+def decay(r0, r1, density, factor, floor):
     """B4: D <- factor D (removal after a characteristic time), and D <- 0 where it falls below ``floor``
     (the far tail of advection: left alone it reaches subnormal floats, whose arithmetic is about 50x
     slower); returns the sum removed."""
     removed = 0.0
-    for n in prange(density.size):
+    for n in range(r0, r1):
         d = density[n]
         kept = d * factor
         if kept < floor:
@@ -136,18 +140,18 @@ def decay(density, factor, floor):
     return removed
 
 
-@twin(fastmath=set(FAST))
-def total(q):
+@threaded(rows=lambda q: q.size, reduce=SUM, fastmath=set(FAST))
+def total(r0, r1, q):
     """Sum of a flat array (float64 accumulation)."""
     s = 0.0
-    for n in prange(q.size):
+    for n in range(r0, r1):
         s += q[n]
     return s
 
 
-@twin
-def scale(q, factor):
-    for n in prange(q.size):
+@threaded(rows=lambda q, factor: q.size)
+def scale(r0, r1, q, factor):
+    for n in range(r0, r1):
         q[n] *= factor
 
 
@@ -155,12 +159,12 @@ def scale(q, factor):
 # Viscosity (step 4): (1 - nu dt lap) q = q0 on one face component, red-black Gauss-Seidel
 
 
-@twin
-def viscous_sweep(q, q0, open_face, ax, ay, az, color):
+@threaded(rows=lambda q, *_: q.shape[0])
+def viscous_sweep(r0, r1, q, q0, open_face, ax, ay, az, color):
     """One red-black half sweep of (1 - ν dt ∇²) q = q0. a* = ν dt / h*². Closed faces stay 0
     (no slip at solids); the array ends are zero-gradient (open boundary)."""
     nx, ny, nz = q.shape
-    for i in prange(nx):
+    for i in range(r0, r1):
         for j in range(ny):
             k0 = (color + i + j) % 2
             for k in range(k0, nz, 2):
@@ -189,13 +193,12 @@ def viscous_sweep(q, q0, open_face, ax, ay, az, color):
                 q[i, j, k] = rhs / diag
 
 
-@twin
-def viscous_residual(q, q0, open_face, ax, ay, az):
+@threaded(rows=lambda q, *_: q.shape[0], reduce=MAX)
+def viscous_residual(r0, r1, q, q0, open_face, ax, ay, az):
     """max |q0 - (1 - ν dt ∇²) q| over open faces."""
     nx, ny, nz = q.shape
-    worst = np.zeros(nx)
-    for i in prange(nx):
-        m = 0.0
+    m = 0.0
+    for i in range(r0, r1):
         for j in range(ny):
             for k in range(nz):
                 if open_face[i, j, k] == 0.0:
@@ -215,23 +218,21 @@ def viscous_residual(q, q0, open_face, ax, ay, az):
                 if k < nz - 1:
                     lap += az * (q[i, j, k + 1] - val)
                 m = max(m, abs(q0[i, j, k] - (val - lap)))
-        worst[i] = m
-    return worst.max()
+    return m
 
 
 # ------------------------------------------------------------------------------------------------
 # Projection (steps 5 and 6)
 
 
-@twin
-def negative_divergence(u, v, w, ihx, ihy, ihz, diag, rhs):
+@threaded(rows=lambda u, *_: u.shape[0] - 1, reduce=MAX)
+def negative_divergence(r0, r1, u, v, w, ihx, ihy, ihz, diag, rhs):
     """rhs (padded) = -∇·u on fluid cells (diag > 0), 0 elsewhere: the right side of A φ = -∇·u*.
 
     Returns max |∇·u| over the fluid cells (the diagnostic before the projection, same pass)."""
-    nx, ny, nz = u.shape[0] - 1, v.shape[1] - 1, w.shape[2] - 1
-    worst = np.zeros(nx)
-    for i in prange(nx):
-        m = 0.0
+    ny, nz = v.shape[1] - 1, w.shape[2] - 1
+    m = 0.0
+    for i in range(r0, r1):
         for j in range(ny):
             for k in range(nz):
                 if diag[i + 1, j + 1, k + 1] > 0.0:
@@ -244,17 +245,15 @@ def negative_divergence(u, v, w, ihx, ihy, ihz, diag, rhs):
                     m = max(m, abs(d))
                 else:
                     rhs[i + 1, j + 1, k + 1] = 0.0
-        worst[i] = m
-    return worst.max()
+    return m
 
 
-@twin
-def max_abs_divergence(u, v, w, ihx, ihy, ihz, fluid):
+@threaded(rows=lambda u, v, w, ihx, ihy, ihz, fluid: fluid.shape[0], reduce=MAX)
+def max_abs_divergence(r0, r1, u, v, w, ihx, ihy, ihz, fluid):
     """max |∇·u| over fluid cells [s-1]."""
-    nx, ny, nz = fluid.shape
-    worst = np.zeros(nx)
-    for i in prange(nx):
-        m = 0.0
+    _, ny, nz = fluid.shape
+    m = 0.0
+    for i in range(r0, r1):
         for j in range(ny):
             for k in range(nz):
                 if fluid[i, j, k] != 0.0:
@@ -264,49 +263,42 @@ def max_abs_divergence(u, v, w, ihx, ihy, ihz, fluid):
                         + (w[i, j, k + 1] - w[i, j, k]) * ihz
                     )
                     m = max(m, abs(d))
-        worst[i] = m
-    return worst.max()
+    return m
 
 
-@twin
-def subtract_gradient(u, v, w, phi, ihx, ihy, ihz, open_u, open_v, open_w):
+@threaded(rows=lambda u, *_: u.shape[0], reduce=MAX)
+def subtract_gradient(r0, r1, u, v, w, phi, ihx, ihy, ihz, open_u, open_v, open_w):
     """Step 6: u <- u - ∇φ on open faces (φ padded; the ghost layer is the open boundary, φ = 0).
 
     Returns max |u|, |v|, |w| over all faces afterwards (the speed diagnostic, same pass)."""
     nx, ny, nz = u.shape[0] - 1, v.shape[1] - 1, w.shape[2] - 1
-    worst = np.zeros((nx + 1, 3))
-    for i in prange(nx + 1):
-        m = 0.0
+    mu = mv = mw = 0.0
+    for i in range(r0, r1):
         for j in range(ny):
             for k in range(nz):
                 if open_u[i, j, k] != 0.0:
                     u[i, j, k] -= (phi[i + 1, j + 1, k + 1] - phi[i, j + 1, k + 1]) * ihx
-                m = max(m, abs(u[i, j, k]))
-        worst[i, 0] = m
-    for i in prange(nx):
-        m = 0.0
+                mu = max(mu, abs(u[i, j, k]))
+    for i in range(r0, min(r1, nx)):
         for j in range(ny + 1):
             for k in range(nz):
                 if open_v[i, j, k] != 0.0:
                     v[i, j, k] -= (phi[i + 1, j + 1, k + 1] - phi[i + 1, j, k + 1]) * ihy
-                m = max(m, abs(v[i, j, k]))
-        worst[i, 1] = m
-    for i in prange(nx):
-        m = 0.0
+                mv = max(mv, abs(v[i, j, k]))
+    for i in range(r0, min(r1, nx)):
         for j in range(ny):
             for k in range(nz + 1):
                 if open_w[i, j, k] != 0.0:
                     w[i, j, k] -= (phi[i + 1, j + 1, k + 1] - phi[i + 1, j + 1, k]) * ihz
-                m = max(m, abs(w[i, j, k]))
-        worst[i, 2] = m
-    return worst[:, 0].max(), worst[:, 1].max(), worst[:, 2].max()
+                mw = max(mw, abs(w[i, j, k]))
+    return mu, mv, mw
 
 
-@twin
-def cell_velocity(u, v, w, out):
+@threaded(rows=lambda u, v, w, out: out.shape[0])
+def cell_velocity(r0, r1, u, v, w, out):
     """Cell-centred velocity (nx, ny, nz, 3) as the mean of each cell's two faces per axis."""
-    nx, ny, nz = out.shape[0], out.shape[1], out.shape[2]
-    for i in prange(nx):
+    ny, nz = out.shape[1], out.shape[2]
+    for i in range(r0, r1):
         for j in range(ny):
             for k in range(nz):
                 out[i, j, k, 0] = 0.5 * (u[i, j, k] + u[i + 1, j, k])

@@ -48,8 +48,8 @@ reach), except the multigrid preconditioner of mgpcg (float32: CG in float64 sti
 tolerance, and float32 kernels with float32 constants vectorise twice as wide), float32 on the
 output ports. Memory: about 45 float64 arrays of the grid (more with MacCormack).
 
-Speed: one numba kernel per operator (``kernels``), parallel over x-planes; multigrid levels below
-40k cells run serial builds of the same kernels. The multigrid preconditioner runs in float32 with
+Speed: one numba kernel per operator (``kernels``), run on threads over x-planes; multigrid levels
+below 40k cells run on one thread. The multigrid preconditioner runs in float32 with
 semi-coarsening of anisotropic grids (``pressure``); diagnostics come out of passes that read the
 data anyway (the divergence before the projection with its right-hand side, the speed with the
 gradient subtraction), and the advection writes the masked result directly and skips closed faces

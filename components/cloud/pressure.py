@@ -49,7 +49,7 @@ class Level:
 
     @property
     def work(self) -> int:
-        """Cells of the level: what picks the serial or parallel build of a kernel (twins)."""
+        """Cells of the level: the work that decides whether a kernel runs on threads."""
         return self.diag.size
 
 

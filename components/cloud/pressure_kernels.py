@@ -6,31 +6,37 @@ boundary, solid cells keep the value 0 and have ``diag == 0``. A = -∇² with c
 (:func:`kegon.framework.numerics.poisson7`). The multigrid kernels take any float dtype: pass the
 couplings in the arrays' dtype (a float64 scalar would widen a float32 kernel).
 
-Every loop kernel is a :func:`~kegon.framework.numerics.twin`, called with its number of cells first.
+Every loop kernel is a :func:`~kegon.framework.numerics.threaded` kernel over the rows [r0, r1) of its
+outer index (interior rows: padded row r0 + 1 first), called with its number of cells first.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
-from kegon.framework.numerics import FAST, JIT, poisson7, stencil7, twin
+from kegon.framework.numerics import FAST, JIT, SUM, poisson7, stencil7, threaded
 
 # cells of a padded level from which the multigrid kernels run on threads: the coarse levels are small,
 # and there a thread launch costs more than the sweep
 PARALLEL_FROM = 40_000
 
 
+def _interior(x, *_):
+    """The interior rows of a padded array, the rows of a kernel over it."""
+    return x.shape[0] - 2
+
+
 # -- the operator and its residual ------------------------------------------------------------------
 
 
-@twin(fastmath=set(FAST))
-def poisson_apply_dot(x, diag, cx, cy, cz, out):
+@threaded(rows=_interior, reduce=SUM, fastmath=set(FAST))
+def poisson_apply_dot(r0, r1, x, diag, cx, cy, cz, out):
     """out = A x on fluid cells (0 elsewhere; x must be 0 on solid and ghost cells); returns x·out
     (CG's pᵀAp in the same pass)."""
-    px, py, pz = x.shape
+    _, py, pz = x.shape
     acc = 0.0
-    for i in prange(1, px - 1):
+    for i in range(r0 + 1, r1 + 1):
         for j in range(1, py - 1):
             for k in range(1, pz - 1):
                 d = diag[i, j, k]
@@ -42,12 +48,12 @@ def poisson_apply_dot(x, diag, cx, cy, cz, out):
     return acc
 
 
-@twin(fastmath=set(FAST))
-def poisson_residual(x, b, diag, cx, cy, cz, r):
+@threaded(rows=_interior, reduce=SUM, fastmath=set(FAST))
+def poisson_residual(r0, r1, x, b, diag, cx, cy, cz, r):
     """r = b - A x on fluid cells, 0 elsewhere; returns |r|²."""
-    px, py, pz = x.shape
+    _, py, pz = x.shape
     acc = 0.0
-    for i in prange(1, px - 1):
+    for i in range(r0 + 1, r1 + 1):
         for j in range(1, py - 1):
             for k in range(1, pz - 1):
                 d = diag[i, j, k]
@@ -60,11 +66,11 @@ def poisson_residual(x, b, diag, cx, cy, cz, r):
     return acc
 
 
-@twin(parallel_from=PARALLEL_FROM)
-def mg_residual(x, b, diag, cx, cy, cz, r):
+@threaded(rows=_interior, parallel_from=PARALLEL_FROM)
+def mg_residual(r0, r1, x, b, diag, cx, cy, cz, r):
     """r = b - A x on fluid cells, 0 elsewhere, without the norm (multigrid levels)."""
-    px, py, pz = x.shape
-    for i in prange(1, px - 1):
+    _, py, pz = x.shape
+    for i in range(r0 + 1, r1 + 1):
         for j in range(1, py - 1):
             for k in range(1, pz - 1):
                 d = diag[i, j, k]
@@ -75,25 +81,25 @@ def mg_residual(x, b, diag, cx, cy, cz, r):
 # -- smoothers --------------------------------------------------------------------------------------
 
 
-@twin
-def jacobi_sweep(x, b, inv_diag, cx, cy, cz, out):
+@threaded(rows=_interior)
+def jacobi_sweep(r0, r1, x, b, inv_diag, cx, cy, cz, out):
     """out = D⁻¹ (b + off-diagonal x): one Jacobi sweep (inv_diag = 0 keeps solids at 0)."""
-    px, py, pz = x.shape
-    for i in prange(1, px - 1):
+    _, py, pz = x.shape
+    for i in range(r0 + 1, r1 + 1):
         for j in range(1, py - 1):
             for k in range(1, pz - 1):
                 out[i, j, k] = inv_diag[i, j, k] * stencil7(b[i, j, k], x, i, j, k, cx, cy, cz)
 
 
-@twin(parallel_from=PARALLEL_FROM)
-def redblack_sweep(x, b, inv_diag, cx, cy, cz, color, omega):
+@threaded(rows=_interior, parallel_from=PARALLEL_FROM)
+def redblack_sweep(r0, r1, x, b, inv_diag, cx, cy, cz, color, omega):
     """Over-relaxed Gauss-Seidel on the cells of one colour ((i+j+k) % 2 == color).
 
     Each line is computed whole into a buffer (a loop the compiler vectorises; a cell of one colour
     reads only the other colour), then stored on its colour's cells through a select, which
     vectorises too."""
-    px, py, pz = x.shape
-    for i in prange(1, px - 1):
+    _, py, pz = x.shape
+    for i in range(r0 + 1, r1 + 1):
         line = np.empty(pz, x.dtype)
         for j in range(1, py - 1):
             for k in range(1, pz - 1):
@@ -104,13 +110,13 @@ def redblack_sweep(x, b, inv_diag, cx, cy, cz, color, omega):
                     x[i, j, k] += omega * (line[k] - x[i, j, k])
 
 
-@twin(parallel_from=PARALLEL_FROM)
-def first_half_sweep(source, b, x, inv_diag, color):
+@threaded(rows=lambda source, b, x, inv_diag, color: x.shape[0] - 2, parallel_from=PARALLEL_FROM)
+def first_half_sweep(r0, r1, source, b, x, inv_diag, color):
     """The start of a V-cycle level from x = 0: b = source (cast to b's dtype), then the first
     Gauss-Seidel half sweep, which from x = 0 is x = b / diag on the cells of ``color`` and 0 on the
     others. One pass instead of a cast, a fill and a sweep. Interior cells only (ghosts stay 0)."""
-    px, py, pz = x.shape
-    for i in prange(1, px - 1):
+    _, py, pz = x.shape
+    for i in range(r0 + 1, r1 + 1):
         for j in range(1, py - 1):
             parity = (color + i + j) % 2
             for k in range(1, pz - 1):
@@ -119,7 +125,7 @@ def first_half_sweep(source, b, x, inv_diag, color):
                 x[i, j, k] = inv_diag[i, j, k] * val if k % 2 == parity else 0.0
 
 
-_redblack_serial = redblack_sweep.serial  # a kernel calls a build, not the Twin object
+_redblack = redblack_sweep.build  # a kernel calls the compiled function, not the Threaded object
 
 
 @njit(**JIT)
@@ -130,33 +136,33 @@ def symmetric_gauss_seidel(x, b, inv_diag, cx, cy, cz, sweeps):
     for s in range(2 * sweeps):
         first = 0 if s < sweeps else 1
         for c in range(2):
-            _redblack_serial(x, b, inv_diag, cx, cy, cz, first if c == 0 else 1 - first, one)
+            _redblack(0, x.shape[0] - 2, x, b, inv_diag, cx, cy, cz, first if c == 0 else 1 - first, one)
 
 
 # -- conjugate gradients ----------------------------------------------------------------------------
 
 
-@twin
-def cast_copy(src, dst):
+@threaded(rows=lambda src, dst: src.size)
+def cast_copy(r0, r1, src, dst):
     """dst[:] = src, converting the dtype (flat arrays)."""
-    for n in prange(src.size):
+    for n in range(r0, r1):
         dst[n] = src[n]
 
 
-@twin(fastmath=set(FAST))
-def dot(a, b):
+@threaded(rows=lambda a, b: a.size, reduce=SUM, fastmath=set(FAST))
+def dot(r0, r1, a, b):
     """a·b of flat arrays (any float dtypes), accumulated in float64."""
     acc = 0.0
-    for n in prange(a.size):
+    for n in range(r0, r1):
         acc += a[n] * b[n]
     return acc
 
 
-@twin(fastmath=set(FAST))
-def cg_step(x, r, p, q, alpha):
+@threaded(rows=lambda x, *_: x.size, reduce=SUM, fastmath=set(FAST))
+def cg_step(r0, r1, x, r, p, q, alpha):
     """x += α p, r -= α q (flat arrays); returns |r|²."""
     acc = 0.0
-    for n in prange(x.size):
+    for n in range(r0, r1):
         x[n] += alpha * p[n]
         rn = r[n] - alpha * q[n]
         r[n] = rn
@@ -164,10 +170,10 @@ def cg_step(x, r, p, q, alpha):
     return acc
 
 
-@twin
-def cg_direction(p, z, beta):
+@threaded(rows=lambda p, z, beta: p.size)
+def cg_direction(r0, r1, p, z, beta):
     """p = z + β p (flat arrays; z may be the float32 preconditioner output)."""
-    for n in prange(p.size):
+    for n in range(r0, r1):
         p[n] = z[n] + beta * p[n]
 
 
@@ -182,8 +188,8 @@ def _restrict_weight(a, factor):
     return 0.125 if (a == 0 or a == 3) else 0.375
 
 
-@twin(parallel_from=PARALLEL_FROM)
-def restrict(fine, coarse, coarse_diag, fx, fy, fz):
+@threaded(rows=lambda fine, coarse, *_: coarse.shape[0] - 2, parallel_from=PARALLEL_FROM)
+def restrict(r0, r1, fine, coarse, coarse_diag, fx, fy, fz):
     """coarse = Pᵀ fine / (fx fy fz): the transpose of :func:`prolong_add`'s trilinear weights.
 
     ``fx, fy, fz`` (1 or 2): the coarsening factor per axis (1: that axis is not coarsened, the
@@ -192,7 +198,7 @@ def restrict(fine, coarse, coarse_diag, fx, fy, fz):
     The fine array's ghost layer must be 0 (a residual's is).
     """
     nx, ny, nz = fine.shape[0] - 2, fine.shape[1] - 2, fine.shape[2] - 2
-    cx, cy, cz = coarse.shape[0] - 2, coarse.shape[1] - 2, coarse.shape[2] - 2
+    cy, cz = coarse.shape[1] - 2, coarse.shape[2] - 2
     ta = 4 if fx == 2 else 1
     tb = 4 if fy == 2 else 1
     tc = 4 if fz == 2 else 1
@@ -200,7 +206,7 @@ def restrict(fine, coarse, coarse_diag, fx, fy, fz):
     kw = np.empty(tc, fine.dtype)
     for c in range(tc):
         kw[c] = _restrict_weight(c, fz)
-    for ci in prange(cx):
+    for ci in range(r0, r1):
         line = np.empty(nz + 2, fine.dtype)
         # padded fine index of the first x tap (fine index 2 ci - 1 when coarsened)
         pi0 = np.int64(2 * ci if fx == 2 else ci + 1)
@@ -240,8 +246,8 @@ def _prolong_pair(i, factor):
     return c + 1, n + 1, 0.75, 0.25
 
 
-@twin(parallel_from=PARALLEL_FROM)
-def prolong_add(coarse, fine, fine_diag, fx, fy, fz):
+@threaded(rows=lambda coarse, fine, *_: fine.shape[0] - 2, parallel_from=PARALLEL_FROM)
+def prolong_add(r0, r1, coarse, fine, fine_diag, fx, fy, fz):
     """fine += P coarse on fluid fine cells: trilinear interpolation of the cell-centred coarse values
     (linear along the axes coarsened by 2, identity along those with factor 1).
 
@@ -249,7 +255,7 @@ def prolong_add(coarse, fine, fine_diag, fx, fy, fz):
     fine row, the four coarse rows around it are first blended into one line (a vectorised loop),
     then interpolated along z.
     """
-    nx, ny, nz = fine.shape[0] - 2, fine.shape[1] - 2, fine.shape[2] - 2
+    ny, nz = fine.shape[1] - 2, fine.shape[2] - 2
     pcz = coarse.shape[2]
     # z interpolation per fine cell: the two padded coarse indices and their weights
     kc0 = np.empty(nz, np.int64)
@@ -259,7 +265,7 @@ def prolong_add(coarse, fine, fine_diag, fx, fy, fz):
     for k in range(nz):
         c0, c1, w0, w1 = _prolong_pair(k, fz)
         kc0[k], kc1[k], kw0[k], kw1[k] = c0, c1, w0, w1
-    for i in prange(nx):
+    for i in range(r0, r1):
         a0, a1, wa0, wa1 = _prolong_pair(i, fx)
         line = np.empty(pcz, coarse.dtype)
         for j in range(ny):

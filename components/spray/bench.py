@@ -125,7 +125,6 @@ def run(
         "dt_s": dt,
         "sources": layout,
         "threads": numba.get_num_threads(),
-        "threading_layer": numba.threading_layer(),
         "first_step_s": first,
         "median_step_s": float(np.median(step_s)),
         "min_step_s": float(np.min(step_s)),
@@ -152,16 +151,8 @@ def main(argv: list[str] | None = None) -> int:
         default="uniform",
         help="isolated particles spread over the box (pessimistic) or in a falling sheet",
     )
-    parser.add_argument(
-        "--threading-layer",
-        choices=["default", "workqueue", "omp", "tbb"],
-        default="default",
-        help="numba threading layer for this run (workqueue copes best with a loaded machine)",
-    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args(argv)
-    if args.threading_layer != "default":
-        numba.config.THREADING_LAYER = args.threading_layer  # before the first parallel launch
     result = run(args.particles, args.steps, args.grid, args.dt, layout=args.sources)
     if args.json:
         print(json.dumps(result))
@@ -172,7 +163,6 @@ def main(argv: list[str] | None = None) -> int:
         ("sources", result["sources"]),
         ("steps timed", result["steps"]),
         ("numba threads", result["threads"]),
-        ("threading layer", result["threading_layer"]),
         ("first step (load/compile) [s]", f"{result['first_step_s']:.3f}"),
         ("median step [ms]", f"{1e3 * result['median_step_s']:.2f}"),
         ("  of which do_step [ms]", f"{1e3 * result['median_do_step_s']:.2f}"),

@@ -37,9 +37,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
-from kegon.framework.numerics import JIT, flat_cell, sample_scalar, sample_vector, twin
+from kegon.framework.numerics import JIT, flat_cell, sample_scalar, sample_vector, threaded
 
 from .drag import relaxation_rate
 
@@ -99,46 +99,43 @@ def sample_velocity(field, points, lo, inv_h):
 
 
 # -- one step of droplets and air -------------------------------------------------------------------
+# rates and move are flat loops: a per-droplet inline helper taking arrays adds a reference count per
+# array and droplet (move ran 3x slower with one) and its own inlining pass to the compilation.
 
 
-@njit(inline="always", error_model="numpy", **JIT)
-def _rate_one(i, pos, vel, diam, cell, air, dair, rho_air, lo, inv_h, mu, rho_p, law, cd, g_eff, dt, ua, lam):
-    c = cell[i]
-    a0, a1, a2 = sample_vector(air, pos[i, 0], pos[i, 1], pos[i, 2], lo, inv_h, True)
-    a0 += dair[c, 0]
-    a1 += dair[c, 1]
-    a2 += dair[c, 2]
-    ua[i, 0] = a0
-    ua[i, 1] = a1
-    ua[i, 2] = a2
-    w0 = vel[i, 0] - a0
-    w1 = vel[i, 1] - a1
-    w2 = vel[i, 2] - a2
-    d = diam[i]
-    rho = rho_air[c]
-    s0 = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
-    l0 = relaxation_rate(s0, d, rho, mu, rho_p, law, cd)
-    inv = 1.0 / (1.0 + l0 * dt)
-    p0 = (w0 + dt * g_eff[0]) * inv
-    p1 = (w1 + dt * g_eff[1]) * inv
-    p2 = (w2 + dt * g_eff[2]) * inv
-    s1 = math.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
-    lam[i] = l0
-    if s1 > s0:  # accelerating relative to the air: towards the mean rate of the step's two ends
-        l1 = relaxation_rate(s1, d, rho, mu, rho_p, law, cd)
-        x = l1 * dt
-        x *= x
-        lam[i] = l0 + 0.5 * (l1 - l0) * x / (1.0 + x)
-
-
-@twin(parallel_from=PARALLEL_FROM, error_model="numpy")
-def rates(pos, vel, diam, cell, n, air, dair, rho_air, lo, inv_h, mu, rho_p, law, cd, g_eff, dt, ua, lam):
+@threaded(rows=lambda pos, vel, diam, cell, n, *_: n, parallel_from=PARALLEL_FROM, error_model="numpy")
+def rates(r0, r1, pos, vel, diam, cell, n, air, dair, rho_air, lo, inv_h, mu, rho_p, law, cd, g_eff, dt, ua, lam):
     """λ_p and the air velocity u_a(x_p) + δ of its cell (ua) for the first ``n`` droplets.
 
     air (nx, ny, nz, 3) [m s-1] at the cloud's cell centres; dair (cells, 3) the window's δ so far;
     rho_air (cells,) [kg m-3]; mu [Pa s]; rho_p [kg m-3]; law, cd: the drag law (``drag``)."""
-    for i in prange(n):
-        _rate_one(i, pos, vel, diam, cell, air, dair, rho_air, lo, inv_h, mu, rho_p, law, cd, g_eff, dt, ua, lam)
+    for i in range(r0, r1):
+        c = cell[i]
+        a0, a1, a2 = sample_vector(air, pos[i, 0], pos[i, 1], pos[i, 2], lo, inv_h, True)
+        a0 += dair[c, 0]
+        a1 += dair[c, 1]
+        a2 += dair[c, 2]
+        ua[i, 0] = a0
+        ua[i, 1] = a1
+        ua[i, 2] = a2
+        w0 = vel[i, 0] - a0
+        w1 = vel[i, 1] - a1
+        w2 = vel[i, 2] - a2
+        d = diam[i]
+        rho = rho_air[c]
+        s0 = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+        l0 = relaxation_rate(s0, d, rho, mu, rho_p, law, cd)
+        inv = 1.0 / (1.0 + l0 * dt)
+        p0 = (w0 + dt * g_eff[0]) * inv
+        p1 = (w1 + dt * g_eff[1]) * inv
+        p2 = (w2 + dt * g_eff[2]) * inv
+        s1 = math.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
+        lam[i] = l0
+        if s1 > s0:  # accelerating relative to the air: towards the mean rate of the step's two ends
+            l1 = relaxation_rate(s1, d, rho, mu, rho_p, law, cd)
+            x = l1 * dt
+            x *= x
+            lam[i] = l0 + 0.5 * (l1 - l0) * x / (1.0 + x)
 
 
 @njit(**JIT)
@@ -209,63 +206,10 @@ def clear_cells(touched, m, delta_cell, seen):
             delta_cell[c, a] = 0.0
 
 
-@njit(inline="always", error_model="numpy", **JIT)
-def _move_one(
-    i,
-    pos,
-    vel,
-    age,
-    kind,
-    ua,
-    lam,
-    delta_cell,
-    sdf,
-    sdf_cells,
-    use_sdf,
-    lo,
-    inv_h,
-    shape,
-    g_eff,
-    dt,
-    lifetimes,
-    pool_level,
-    cell,
-    cause,
-):
-    l = lam[i]
-    x = l * dt
-    if x < 1e-4:  # series of ln(1+x) avoids the cancellation
-        big_l = dt * (1.0 - x * (0.5 - x / 3.0))
-        big_m = dt * dt * (0.5 - x * (1.0 / 3.0 - 0.25 * x))
-    else:
-        big_l = math.log1p(x) / l
-        big_m = (dt - big_l) / l
-    inv = 1.0 / (1.0 + x)
-    c = cell[i]
-    for a in range(3):
-        air = ua[i, a] + delta_cell[c, a]  # the air of the cell after the step
-        w = vel[i, a] - air
-        pos[i, a] += air * dt + w * big_l + g_eff[a] * big_m
-        vel[i, a] = air + (w + dt * g_eff[a]) * inv
-    age[i] += dt
-    # removal tests at the new position, in this order: domain, terrain, pool, lifetime
-    px, py, pz = pos[i, 0], pos[i, 1], pos[i, 2]
-    c = flat_cell(px, py, pz, lo, inv_h, shape[0], shape[1], shape[2])
-    cell[i] = c
-    reason = KEEP
-    if c < 0:
-        reason = DOMAIN
-    elif use_sdf and sdf_cells[c] != 0 and sample_scalar(sdf, px, py, pz, lo, inv_h, False) < 0.0:
-        reason = TERRAIN
-    elif pz < pool_level:
-        reason = POOL
-    elif age[i] >= lifetimes[kind[i]]:
-        reason = LIFETIME
-    cause[i] = reason
-
-
-@twin(parallel_from=PARALLEL_FROM, error_model="numpy")
+@threaded(rows=lambda pos, vel, age, kind, n, *_: n, parallel_from=PARALLEL_FROM, error_model="numpy")
 def move(
+    r0,
+    r1,
     pos,
     vel,
     age,
@@ -287,36 +231,42 @@ def move(
     cell,
     cause,
 ):
-    """Move the first ``n`` droplets over ``dt`` towards the relaxed air ua + delta_cell[cell] and flag
-    removals.
+    """Move the first ``n`` droplets over ``dt`` towards the relaxed air ua + delta_cell[cell]; flag removals.
 
     sdf (nx, ny, nz) [m] the terrain's signed distance at cell centres, sampled (when ``use_sdf``) only
     in the cells flagged by :func:`terrain_cells`; lifetimes (kinds,) [s]; pool_level [m] (-inf: off).
     Writes cell[i] (the new cell) and cause[i] in KEEP, DOMAIN, TERRAIN, POOL, LIFETIME. Droplets are
-    independent here, so serial and parallel loops give the same bits."""
-    for i in prange(n):
-        _move_one(
-            i,
-            pos,
-            vel,
-            age,
-            kind,
-            ua,
-            lam,
-            delta_cell,
-            sdf,
-            sdf_cells,
-            use_sdf,
-            lo,
-            inv_h,
-            shape,
-            g_eff,
-            dt,
-            lifetimes,
-            pool_level,
-            cell,
-            cause,
-        )
+    independent here, so one chunk and several give the same bits."""
+    for i in range(r0, r1):
+        l = lam[i]
+        x = l * dt
+        if x < 1e-4:  # series of ln(1+x) avoids the cancellation
+            big_l = dt * (1.0 - x * (0.5 - x / 3.0))
+            big_m = dt * dt * (0.5 - x * (1.0 / 3.0 - 0.25 * x))
+        else:
+            big_l = math.log1p(x) / l
+            big_m = (dt - big_l) / l
+        inv = 1.0 / (1.0 + x)
+        c = cell[i]
+        for a in range(3):
+            air = ua[i, a] + delta_cell[c, a]  # the air of the cell after the step
+            w = vel[i, a] - air
+            pos[i, a] += air * dt + w * big_l + g_eff[a] * big_m
+            vel[i, a] = air + (w + dt * g_eff[a]) * inv
+        age[i] += dt
+        px, py, pz = pos[i, 0], pos[i, 1], pos[i, 2]  # removal tests here, in order: domain, terrain, pool, lifetime
+        c = flat_cell(px, py, pz, lo, inv_h, shape[0], shape[1], shape[2])
+        cell[i] = c
+        reason = KEEP
+        if c < 0:
+            reason = DOMAIN
+        elif use_sdf and sdf_cells[c] != 0 and sample_scalar(sdf, px, py, pz, lo, inv_h, False) < 0.0:
+            reason = TERRAIN
+        elif pz < pool_level:
+            reason = POOL
+        elif age[i] >= lifetimes[kind[i]]:
+            reason = LIFETIME
+        cause[i] = reason
 
 
 # -- bookkeeping --------------------------------------------------------------------------------------

@@ -173,9 +173,9 @@ class DragParticleSpray(Component):
         p, n = self.params, self.n
         if n == 0:
             return
-        self._rates(n, dt, work=n)
+        self._rates(n, dt)
         touched = self._exchange(n, dt, p.exchange == "point-implicit") if p.air_coupling == "two-way" else 0
-        self._move(n, dt, self.solid is not None and p.terrain_test == "grid", work=n)
+        self._move(n, dt, self.solid is not None and p.terrain_test == "grid")
         kernels.clear_cells(self._touched, touched, self._dcell, self._seen)
         if self.solid is not None and p.terrain_test == "exact":
             d, _ = self.solid.signed_distance(self.pos)
@@ -183,10 +183,11 @@ class DragParticleSpray(Component):
             self.cause[:n][hit] = kernels.TERRAIN
         self.n = self._compact(n, self.removed, self.removed_mass)
 
-    def _rates(self, n, dt, work):
+    def _rates(self, n, dt):
         """Eqs 17–19: each droplet's air velocity u_a and relaxation rate λ (into _ua, _lam)."""
         p = self.params
-        kernels.rates.pick(work)(
+        kernels.rates(
+            n,
             self.pos,
             self.vel,
             self.diam,
@@ -229,9 +230,10 @@ class DragParticleSpray(Component):
             self.window_cells,
         )
 
-    def _move(self, n, dt, terrain_on_grid, work):
+    def _move(self, n, dt, terrain_on_grid):
         """The droplets moved with the air's change of their voxel; aged; each removal cause marked."""
-        kernels.move.pick(work)(
+        kernels.move(
+            n,
             self.pos,
             self.vel,
             self.age,
@@ -317,11 +319,9 @@ class DragParticleSpray(Component):
 
     def compile(self):
         """Every kernel a step calls, on no droplets (n = 0) but the component's own arrays, so with the
-        real argument types; both builds of the twins only if the run can hold enough droplets."""
-        works = (0, kernels.PARALLEL_FROM) if self.params.max_particles >= kernels.PARALLEL_FROM else (0,)
-        for work in works:
-            self._rates(0, 0.0, work)
-            self._move(0, 0.0, False, work)
+        real argument types (one build per kernel, for one thread or several)."""
+        self._rates(0, 0.0)
+        self._move(0, 0.0, False)
         self._exchange(0, 0.0, True)
         kernels.clear_cells(self._touched, 0, self._dcell, self._seen)
         self._compact(0, np.zeros_like(self.removed), np.zeros_like(self.removed_mass))

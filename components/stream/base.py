@@ -9,7 +9,6 @@ import math
 import numpy as np
 
 from kegon.framework.core import GRAVITY, Component, Grid, PhaseTimer, ScenarioError, SimulationError
-from kegon.framework.numerics import PARALLEL_FROM
 
 from . import emission, kernels, ports
 from .neighbours import CellSearch
@@ -203,13 +202,14 @@ class StreamBase(Component):
             kernels.classify(s.rho, n, self.params.rest_density, self.params.alpha_sur, self.params.alpha_iso, s.cls)
         with timer("forces"):  # A4: accelerations; eq 16 against the air
             self._accelerations(n)
-            self._air_drag(n, work=n)
+            self._air_drag(n)
 
     def _accelerations(self, n):
         raise NotImplementedError
 
     def _density(self, work):
-        """Eq 11 (and the neighbour counts) over the search's cells, in the twin build for ``work`` parcels."""
+        """Eq 11 (and the neighbour counts) over the search's cells; ``work``: the parcels (threads from
+        ``PARALLEL_FROM``)."""
         s = self.store
         kernels.density(
             work,
@@ -224,11 +224,11 @@ class StreamBase(Component):
             s.n_neighbours,
         )
 
-    def _air_drag(self, n, work):
+    def _air_drag(self, n):
         """Eq 16 against the air for the first n parcels: added to acc, kept in a_drag with its rate."""
         s = self.store
         kernels.air_drag(
-            work, s.pos, s.vel, n, self.air, self.air_lo, self.air_inv_h, self.drag_k, s.acc, s.a_drag, s.drag_rate
+            n, s.pos, s.vel, n, self.air, self.air_lo, self.air_inv_h, self.drag_k, s.acc, s.a_drag, s.drag_rate
         )
 
     # -- emission ----------------------------------------------------------------------------------
@@ -387,16 +387,15 @@ class StreamBase(Component):
     # -- compilation -------------------------------------------------------------------------------
     def compile(self):
         """Every kernel a step calls, on no particles but the component's own arrays (so with the real
-        argument types); both builds of the twins only if the run can hold ``PARALLEL_FROM`` parcels."""
+        argument types): one build per kernel, whether the step runs it on one thread or several."""
         s, z = self.store, 0
         idx, d, normal = s.band[:0], np.zeros(0), np.zeros((0, 3))
-        for work in (0, PARALLEL_FROM) if self.params.max_particles >= PARALLEL_FROM else (0,):
-            kernels.wall_distance(work, s.pos, z, self.sdf_grid, self.sdf_lo, self.sdf_inv_h, s.wall_d, s.wall_n)
-            kernels.reorder(work, self.search.order, z, *s.sort_buffers())
-            self.search.compile(s.pos, work)
-            self._density(work)
-            self._air_drag(z, work)
-            self._compile_accelerations(work)
+        kernels.wall_distance(z, s.pos, z, self.sdf_grid, self.sdf_lo, self.sdf_inv_h, s.wall_d, s.wall_n)
+        kernels.reorder(z, self.search.order, z, *s.sort_buffers())
+        self.search.compile(s.pos)
+        self._density(z)
+        self._air_drag(z)
+        self._accelerations(z)
         kernels.near_wall(s.wall_d, z, 0.0, self.re, s.band)
         kernels.gather_points(s.pos, idx, z, s.points)
         kernels.push_out(s.pos, s.vel, idx, d, normal, self.d_min, self.params.restitution, s.wall_d, s.wall_n)
@@ -408,9 +407,6 @@ class StreamBase(Component):
         kernels.deposit_reaction(
             s.pos, z, s.a_drag, s.drag_rate, 0.0, self.air_lo, self.air_inv_h, self.reaction, self.reaction_rate
         )
-
-    def _compile_accelerations(self, work):
-        raise NotImplementedError
 
     # -- outputs, state, diagnostics ---------------------------------------------------------------
     def get_outputs(self):

@@ -5,10 +5,11 @@ accelerations are (3, capacity), one contiguous row per component, and a kernel 
 particles (the live ones). Every physical constant arrives as an argument. The neighbour sums are
 gathers over the candidate lists of :mod:`.neighbours` (each particle accumulates its own sum in a fixed
 order), so their results do not depend on the thread count. Kernels whose loops may run on threads are
-:func:`kegon.framework.numerics.twin`\\ s, called with the size of their work first.
+:func:`kegon.framework.numerics.threaded` kernels over the rows [r0, r1) of their outer index (particles,
+or occupied cells for the pair passes), called with the size of their work first.
 
 The pair kernels compile with ``FAST`` (reassociation, so that the sums vectorise) and numpy's error
-model: with Python's, a division checks its divisor and the force loop of the serial build stays scalar.
+model: with Python's, a division checks its divisor and the force loop stays scalar.
 Their divisions are by r ≥ sqrt(1e-12) r_e and by densities that include the particle's own share.
 
 Kernels of the paper (Mukai et al., section 4.1), with r_e the radius of influence and r = |r_ij|:
@@ -22,23 +23,22 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
-from kegon.framework.numerics import FAST, JIT, flat_cell, sample_scalar_gradient, sample_vector, twin
+from kegon.framework.numerics import FAST, JIT, flat_cell, sample_scalar_gradient, sample_vector, threaded
 
 PAIR_FLAGS = {"fastmath": set(FAST), "error_model": "numpy"}  # numba takes a set, not numerics' frozenset
 
 # -- boundary from the terrain's signed distance -----------------------------------------------------
 
 
-@twin
-def wall_distance(pos, n, sdf, lo, inv_h, wall_d, wall_n):
+@threaded(rows=lambda pos, n, *_: n)
+def wall_distance(r0, r1, pos, n, sdf, lo, inv_h, wall_d, wall_n):
     """Signed distance of the first n particles, trilinear in the cell-centred grid ``sdf`` (corner ``lo``,
     inverse spacing ``inv_h``), and the normalised gradient of that interpolant (the wall normal; 0 where
     the gradient vanishes)."""
-    for i in prange(n):
+    for i in range(r0, r1):
         d, gx, gy, gz = sample_scalar_gradient(sdf, pos[0, i], pos[1, i], pos[2, i], lo, inv_h)
         wall_d[i] = d
         norm = math.sqrt(gx * gx + gy * gy + gz * gz)
@@ -161,11 +161,11 @@ def mark_removals(pos, n, removal_level, lo, hi, fate):
     return basin, domain
 
 
-@twin
-def reorder(order, n, pos, vel, ids, wall_d, wall_n, pos_to, vel_to, ids_to, wall_d_to, wall_n_to):
+@threaded(rows=lambda order, n, *_: n)
+def reorder(r0, r1, order, n, pos, vel, ids, wall_d, wall_n, pos_to, vel_to, ids_to, wall_d_to, wall_n_to):
     """Particle k of the sorted order is particle order[k]: the per-particle data that outlive the step
     (and this step's wall terms), gathered into the second buffers for k < n."""
-    for k in prange(n):
+    for k in range(r0, r1):
         i = order[k]
         for a in range(3):
             pos_to[a, k] = pos[a, i]
@@ -178,15 +178,16 @@ def reorder(order, n, pos, vel, ids, wall_d, wall_n, pos_to, vel_to, ids_to, wal
 # -- density (eq 11) and classification (eqs 1–3) -----------------------------------------------------
 
 
-@twin(**PAIR_FLAGS)
-def density(pos, lists, mass, re, c_density, rho0, wall_d, rho, n_neighbours):
+@threaded(rows=lambda pos, lists, *_: lists[1], **PAIR_FLAGS)
+def density(r0, r1, pos, lists, mass, re, c_density, rho0, wall_d, rho, n_neighbours):
     """eq 11: ρ_i = Σ_j m W_d(x_i − x_j) (self included), plus the wall's share ρ0 Ψ(d_i); n_neighbours
-    counts j ≠ i within r_e. ``lists`` are the candidate lists of :class:`.neighbours.CellSearch`."""
-    cells, n_occ, cell_start, cand_start, cand_count, cand, scratch = lists
+    counts j ≠ i within r_e. ``lists`` are the candidate lists of :class:`.neighbours.CellSearch`; the
+    rows are its occupied cells."""
+    cells, _, cell_start, cand_start, cand_count, cand, widest = lists
     re2 = np.float32(re * re)
     zero = np.float32(0.0)
-    for q in prange(n_occ):
-        buf = scratch[numba.get_thread_id()]
+    buf = np.empty((3, widest), np.float32)  # the chunk's copy of a cell's candidates (stays in L1)
+    for q in range(r0, r1):
         c, m, o = cells[q], cand_count[q], cand_start[q]
         bx, by, bz = buf[0], buf[1], buf[2]
         for k in range(m):
@@ -232,23 +233,23 @@ def pressure_terms(rho, n, gas_k, rho0, inv_rho, p_over_rho):
         p_over_rho[i] = gas_k * max(r - rho0, 0.0) / r
 
 
-@twin(**PAIR_FLAGS)
-def sph_acceleration(pos, vel, inv_rho, p_over_rho, lists, mass, re, c_grad, nu, gravity, wall_d, wall_n, acc):
+@threaded(rows=lambda pos, vel, inv_rho, p_over_rho, lists, *_: lists[1], **PAIR_FLAGS)
+def sph_acceleration(r0, r1, pos, vel, inv_rho, p_over_rho, lists, mass, re, c_grad, nu, gravity, wall_d, wall_n, acc):
     """a_i = −∇p_i/ρ_i + ν∇²u_i + f_i, with (p and 1/ρ from :func:`pressure_terms`)
     eq 12: ∇p_i = Σ_j m (p_i + p_j)/(2 ρ_j) ∇W_p(x_i − x_j)  (the averaged pressure);
     eq 13: ν∇²u_i = ν Σ_j m (u_j − u_i)/ρ_j ∇²W_v(x_i − x_j);
     eq 15: f = g (the air resistance of eq 16 is added by :func:`air_drag`);
     the wall (signed distance d, normal n) pushes with (p_i/ρ_i) Φ(d) n.
     Branch-free: q = max(r_e − r, 0) vanishes outside the support, and the self term vanishes
-    because r_ii = 0."""
-    cells, n_occ, cell_start, cand_start, cand_count, cand, scratch = lists
+    because r_ii = 0. The rows are the occupied cells of ``lists``."""
+    cells, _, cell_start, cand_start, cand_count, cand, widest = lists
     ref = np.float32(re)
     zero = np.float32(0.0)
     half = np.float32(0.5)
     tiny = np.float32(1e-12) * ref * ref
     scale_v = nu * mass * c_grad
-    for q in prange(n_occ):
-        buf = scratch[numba.get_thread_id()]
+    buf = np.empty((8, widest), np.float32)  # the chunk's copy of a cell's candidates (stays in L1)
+    for q in range(r0, r1):
         c, m, o = cells[q], cand_count[q], cand_start[q]
         for k in range(m):
             j = cand[o + k]
@@ -300,8 +301,8 @@ def gravity_only(gravity, n, acc):
         acc[2, i] = gravity[2]
 
 
-@twin
-def air_drag(pos, vel, n, air, lo, inv_h, drag_k, acc, a_drag, rate):
+@threaded(rows=lambda pos, vel, n, *_: n)
+def air_drag(r0, r1, pos, vel, n, air, lo, inv_h, drag_k, acc, a_drag, rate):
     """eq 16 against the air: a_d = −k_d |u − u_a| (u − u_a), added to ``acc`` and kept in ``a_drag``.
 
     u_a is the trilinear sample of the cell-centred air velocity ``air`` (nx, ny, nz, 3) [m s-1] on the
@@ -309,7 +310,7 @@ def air_drag(pos, vel, n, air, lo, inv_h, drag_k, acc, a_drag, rate):
     ``rate`` receives 2 k_d |u − u_a| [s-1], the largest eigenvalue of −∂a_d/∂u_a: how strongly the
     parcel's drag answers a change of the air velocity (the air side uses it to stay stable).
     """
-    for i in prange(n):
+    for i in range(r0, r1):
         ua, va, wa = sample_vector(air, pos[0, i], pos[1, i], pos[2, i], lo, inv_h, True)
         wx = vel[0, i] - ua
         wy = vel[1, i] - va
@@ -390,4 +391,4 @@ def lattice_kernel_sum(ratio: float) -> float:
     return float(np.sum(w**3))
 
 
-TWINS = (wall_distance, reorder, density, sph_acceleration, air_drag)  # with neighbours.TWINS: what can thread
+THREADED = (wall_distance, reorder, density, sph_acceleration, air_drag)  # with neighbours.THREADED: what threads

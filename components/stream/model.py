@@ -90,13 +90,13 @@ class SPHStream(StreamBase):
         self.gas_k = 2.0 * self.params.sound_speed**2
         super().setup(context)
 
-    def _accelerations(self, n, work=None):
+    def _accelerations(self, n):
         s = self.store
         # eq 14: pressure from density
         kernels.pressure_terms(s.rho, n, self.gas_k, self.params.rest_density, s.inv_rho, s.p_over_rho)
         # eqs 12–15: pressure (averaged), viscosity, gravity, the wall's push
         kernels.sph_acceleration(
-            n if work is None else work,
+            n,
             s.pos,
             s.vel,
             s.inv_rho,
@@ -111,9 +111,6 @@ class SPHStream(StreamBase):
             s.wall_n,
             s.acc,
         )
-
-    def _compile_accelerations(self, work):
-        self._accelerations(0, work)
 
     def _signal_speed(self, speed):
         return self.params.sound_speed + speed
@@ -138,9 +135,6 @@ class BallisticStream(StreamBase):
     def _accelerations(self, n):
         # eq 15: gravity (the air resistance of eq 16 is added for every stream)
         kernels.gravity_only(self.gravity, n, self.store.acc)
-
-    def _compile_accelerations(self, work):
-        self._accelerations(0)
 
     def _signal_speed(self, speed):
         return speed

@@ -16,22 +16,19 @@ of those runs that lie within r_e (+1e-5 r_e) of the cell's box: every neighbour
 the cell, about 3/4 of the 27 cells' particles. They are stored per occupied cell q, in walk order, at
 ``cand[cand_start[q]:cand_start[q] + cand_count[q]]``; ``cand_start`` leaves room for the whole block.
 
-The pair passes copy a cell's candidates into a scratch buffer of their thread (``scratch``, one
-(8, width) float32 block per thread: it stays in the L1 cache) and loop each particle of the cell over
-it: a long, branch-free float32 loop that vectorises. Every particle gathers its own sum in a fixed
-order, so the results do not depend on the thread count.
+The pair passes copy a cell's candidates into a scratch buffer (up to 8 float32 rows of ``widest``,
+the largest candidate count, allocated once per chunk of cells: it stays in the L1 cache) and loop each
+particle of the cell over it: a long, branch-free float32 loop that vectorises. Every particle gathers
+its own sum in a fixed order, so the results do not depend on the thread count.
 """
 
 from __future__ import annotations
 
-import numba
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from kegon.framework.core import SimulationError
-from kegon.framework.numerics import JIT, twin
-
-SCRATCH_ROWS = 8  # float32 rows per candidate in a pass's scratch buffer (the force pass uses all 8)
+from kegon.framework.numerics import JIT, threaded
 
 
 @njit(inline="always", **JIT)
@@ -74,11 +71,11 @@ def cell_range(pos, n, fate, origin, inv_cell, c_lo, c_hi):
     return kept
 
 
-@twin
-def cell_keys(pos, n, fate, origin, inv_cell, c_lo, dims, keys):
+@threaded(rows=lambda pos, n, *_: n)
+def cell_keys(r0, r1, pos, n, fate, origin, inv_cell, c_lo, dims, keys):
     """Key of each of the first n particles on the step's grid; removed ones (fate ≠ 0) get n_cells."""
     nx, ny, nz = dims[0], dims[1], dims[2]
-    for i in prange(n):
+    for i in range(r0, r1):
         if fate[i] != 0:
             keys[i] = nx * ny * nz
             continue
@@ -137,14 +134,14 @@ def candidate_room(cells, n_occ, cell_start, dims, cand_start):
     return cand_start[n_occ], widest
 
 
-@twin
-def find_candidates(pos, cells, n_occ, cell_start, dims, box_lo, size, cand_start, cand_count, cand):
+@threaded(rows=lambda pos, cells, n_occ, *_: n_occ)
+def find_candidates(r0, r1, pos, cells, n_occ, cell_start, dims, box_lo, size, cand_start, cand_count, cand):
     """Each occupied cell's candidates (module docstring): the particles of its 27 cells closer than
     size·(1 + 1e-5) to its box [box_lo + (i, j, k) size, + size), in walk order."""
     nx, ny, nz = dims[0], dims[1], dims[2]
     reach = size * (1.0 + 1e-5)
     reach2 = reach * reach
-    for q in prange(n_occ):
+    for q in range(r0, r1):
         key = cells[q]
         i, j, k = cell_of(key, nx, ny)
         x0 = box_lo[0] + i * size
@@ -188,11 +185,7 @@ class CellSearch:
         self.cand_start = np.zeros(1, np.int64)
         self.cand_count = np.zeros(0, np.int32)
         self.cand = np.zeros(0, np.int32)
-        self.scratch = np.zeros((numba.config.NUMBA_NUM_THREADS, SCRATCH_ROWS, 0), np.float32)
-        # The pair kernels pick their scratch block with numba.get_thread_id(). Loaded from numba's cache
-        # into a process whose thread pool has not started, that call crashes (numba 0.68):
-        # get_num_threads() starts the pool.
-        numba.get_num_threads()
+        self.widest = 0  # the largest candidate count of an occupied cell (the pair passes' buffers)
 
     def reserve(self, capacity: int) -> None:
         """Room for ``capacity`` particles in the per-particle arrays."""
@@ -228,31 +221,29 @@ class CellSearch:
     def find_candidates(self, pos, n: int) -> None:
         """The candidate lists of the n particles (sorted by :meth:`sort`, data moved)."""
         self.n_occ = occupied_cells(self.cell_start, self.n_cells, self.cells)
-        room, widest = candidate_room(self.cells, self.n_occ, self.cell_start, self.dims, self.cand_start)
+        room, self.widest = candidate_room(self.cells, self.n_occ, self.cell_start, self.dims, self.cand_start)
         if self.cand.shape[0] < room:
             self.cand = np.zeros(room + room // 4, np.int32)
-        if self.scratch.shape[2] < widest:
-            self.scratch = np.zeros((self.scratch.shape[0], SCRATCH_ROWS, widest + widest // 4), np.float32)
         self._find_candidates(n, pos, self.n_occ)
 
     def _find_candidates(self, work, pos, n_occ):
         args = (self.cell_start, self.dims, self.box_lo, self.size, self.cand_start, self.cand_count, self.cand)
         find_candidates(work, pos, self.cells, n_occ, *args)
 
-    def compile(self, pos, work: int) -> None:
-        """Every kernel of :meth:`sort` and :meth:`find_candidates` on no particles (the builds of the twins
-        for ``work`` items), with this search's arrays: the argument types of a step."""
+    def compile(self, pos) -> None:
+        """Every kernel of :meth:`sort` and :meth:`find_candidates` on no particles, with this search's
+        arrays: the argument types of a step."""
         self.reserve(1)
         cell_range(pos, 0, self.keys.astype(np.int8), self.origin, self.inv_cell, self.c_lo, self.c_hi)
-        cell_keys(work, pos, 0, self.keys.astype(np.int8), self.origin, self.inv_cell, self.c_lo, self.dims, self.keys)
+        cell_keys(0, pos, 0, self.keys.astype(np.int8), self.origin, self.inv_cell, self.c_lo, self.dims, self.keys)
         counting_sort(self.keys, 0, 0, self.order, self.cell_start)
         occupied_cells(self.cell_start, 0, self.cells)
         candidate_room(self.cells, 0, self.cell_start, self.dims, self.cand_start)
-        self._find_candidates(work, pos, 0)
+        self._find_candidates(0, pos, 0)
 
     def lists(self) -> tuple:
-        """(cells, n_occ, cell_start, cand_start, cand_count, cand, scratch): the pair kernels' view."""
-        return (self.cells, self.n_occ, self.cell_start, self.cand_start, self.cand_count, self.cand, self.scratch)
+        """(cells, n_occ, cell_start, cand_start, cand_count, cand, widest): the pair kernels' view."""
+        return (self.cells, self.n_occ, self.cell_start, self.cand_start, self.cand_count, self.cand, self.widest)
 
     def candidates_total(self) -> int:
         """Σ over particles of their cell's candidate count: the pair evaluations of one pass."""
@@ -261,4 +252,4 @@ class CellSearch:
         return int(np.dot(sizes.astype(np.int64), self.cand_count[:q].astype(np.int64)))
 
 
-TWINS = (cell_keys, find_candidates)  # with kernels.TWINS: every stream kernel that can run on threads
+THREADED = (cell_keys, find_candidates)  # with kernels.THREADED: every stream kernel that can run on threads

@@ -169,15 +169,15 @@ class BasinRockSolid:
         return dist, normal
 
     def compile(self) -> None:
-        """Compile (or load from numba's cache) both builds of the point query."""
+        """Compile (or load from numba's cache) the point query: one build, for one thread or several."""
         pts, dist, normal = np.zeros((1, 3)), np.empty(1), np.empty((1, 3))
-        for build in (kernels.signed_distance_points.serial, kernels.signed_distance_points.parallel):
-            build(pts, *self._pieces, dist, normal)
+        kernels.signed_distance_points(0, pts, *self._pieces, dist, normal)
 
     def sdf_on(self, grid: Grid) -> np.ndarray:
         """Signed distance [m] at the cell centres of ``grid``, float64 (nx, ny, nz)."""
         out = np.empty(tuple(grid.shape))
-        kernels.signed_distance_grid(np.asarray(grid.lo, float), np.asarray(grid.spacing, float), *self._pieces, out)
+        lo, spacing = np.asarray(grid.lo, float), np.asarray(grid.spacing, float)
+        kernels.signed_distance_grid(out.size, lo, spacing, *self._pieces, out)
         return out
 
     def occupancy(self, grid: Grid) -> np.ndarray:

@@ -18,91 +18,70 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
-from kegon.framework.numerics import JIT, twin
-
-
-@njit(inline="always", **JIT)
-def _polygon_sdf(u, v, edges, first, m, bound):
-    """Signed distance of (u, v) to one convex polygon and its unit gradient (du, dv).
-
-    Outside, the largest edge half-plane distance is a lower bound of the distance: when it is at
-    least ``bound`` (the best distance of the union so far) it is returned as is, with no gradient.
-    """
-    s_max = -np.inf
-    i_max = first
-    for i in range(first, first + m):
-        s = (u - edges[i, 0]) * edges[i, 5] + (v - edges[i, 1]) * edges[i, 6]
-        if s > s_max:
-            s_max = s
-            i_max = i
-    if s_max <= 0.0:  # inside or on the boundary: the nearest edge line is the nearest edge
-        return s_max, edges[i_max, 5], edges[i_max, 6]
-    if s_max >= bound:  # cannot be nearer than a piece already seen
-        return s_max, 0.0, 0.0
-    best = np.inf
-    bu = 0.0
-    bv = 0.0
-    for i in range(first, first + m):
-        du = u - edges[i, 0]
-        dv = v - edges[i, 1]
-        t = (du * edges[i, 2] + dv * edges[i, 3]) * edges[i, 4]
-        t = min(max(t, 0.0), 1.0)
-        qu = du - t * edges[i, 2]
-        qv = dv - t * edges[i, 3]
-        dd = qu * qu + qv * qv
-        if dd < best:
-            best = dd
-            bu = qu
-            bv = qv
-    if best == 0.0:  # on a vertex, outside only by rounding: the boundary itself
-        return 0.0, edges[i_max, 5], edges[i_max, 6]
-    d = math.sqrt(best)  # > 0: an edge line with s > 0 separates the point from the polygon
-    return d, bu / d, bv / d
+from kegon.framework.numerics import JIT, threaded
 
 
 @njit(inline="always", **JIT)
 def _union_sdf(x, y, z, edges, first, count, y_lo, y_hi):
-    """Minimum over the pieces of the extruded-polygon distance; returns (d, gx, gy, gz)."""
+    """Minimum over the pieces of the extruded-polygon distance; returns (d, gx, gy, gz). One flat helper:
+    with the polygon's distance in a helper of its own, the grid query took 30 % longer."""
     d_best = np.inf
     gx_b = 0.0
     gy_b = 0.0
     gz_b = 1.0
     for k in range(first.shape[0]):
-        d2, gu, gv = _polygon_sdf(x, z, edges, first[k], count[k], d_best)
+        # the polygon's distance in (x, z) and its unit gradient (d2, gu, gv): inside, or on the boundary,
+        # the nearest edge line is the nearest edge; outside, the largest edge half-plane distance is a
+        # lower bound: a piece it puts beyond the best so far is not searched further
+        e0, e1 = first[k], first[k] + count[k]
+        d2 = -np.inf
+        i_max = e0
+        for i in range(e0, e1):
+            s = (x - edges[i, 0]) * edges[i, 5] + (z - edges[i, 1]) * edges[i, 6]
+            if s > d2:
+                d2 = s
+                i_max = i
+        gu, gv = edges[i_max, 5], edges[i_max, 6]
+        if d2 >= d_best:
+            gu = gv = 0.0
+        elif d2 > 0.0:  # outside: the nearest edge segment
+            best, bu, bv = np.inf, 0.0, 0.0
+            for i in range(e0, e1):
+                du = x - edges[i, 0]
+                dv = z - edges[i, 1]
+                t = min(max((du * edges[i, 2] + dv * edges[i, 3]) * edges[i, 4], 0.0), 1.0)
+                qu = du - t * edges[i, 2]
+                qv = dv - t * edges[i, 3]
+                if qu * qu + qv * qv < best:
+                    best, bu, bv = qu * qu + qv * qv, qu, qv
+            d2 = math.sqrt(best)  # > 0 (an edge line with s > 0 separates the point from the polygon) ...
+            if best == 0.0:  # ... unless on a vertex, outside only by rounding: the boundary itself
+                d2 = 0.0
+            else:
+                gu, gv = bu / d2, bv / d2
         yc = 0.5 * (y_lo[k] + y_hi[k])
         hy = 0.5 * (y_hi[k] - y_lo[k])
         sy = 1.0 if y >= yc else -1.0
         dy = abs(y - yc) - hy
         if d2 > 0.0 and dy > 0.0:  # outside, beyond an edge between a side and an end face
             d = math.sqrt(d2 * d2 + dy * dy)
-            gx = d2 * gu / d
-            gy = dy * sy / d
-            gz = d2 * gv / d
+            gx, gy, gz = d2 * gu / d, dy * sy / d, d2 * gv / d
         elif d2 > 0.0 or (dy <= 0.0 and d2 >= dy):  # a side face (from outside, or nearest inside)
-            d = d2
-            gx = gu
-            gy = 0.0
-            gz = gv
+            d, gx, gy, gz = d2, gu, 0.0, gv
         else:  # an end face y = y_lo or y_hi
-            d = dy
-            gx = 0.0
-            gy = sy
-            gz = 0.0
+            d, gx, gy, gz = dy, 0.0, sy, 0.0
         if d < d_best:
-            d_best = d
-            gx_b = gx
-            gy_b = gy
-            gz_b = gz
+            d_best, gx_b, gy_b, gz_b = d, gx, gy, gz
     return d_best, gx_b, gy_b, gz_b
 
 
-@twin
-def signed_distance_points(points, edges, first, count, y_lo, y_hi, dist, normal):
+@threaded(rows=lambda points, *_: points.shape[0])
+def signed_distance_points(r0, r1, points, edges, first, count, y_lo, y_hi, dist, normal):
     """Signed distance [m] and outward unit normal of the union at (n, 3) points, into dist, normal.
     Called ``signed_distance_points(n, points, ...)``: threads from ``PARALLEL_FROM`` points."""
-    for p in prange(points.shape[0]):
+    for p in range(r0, r1):
         d, gx, gy, gz = _union_sdf(points[p, 0], points[p, 1], points[p, 2], edges, first, count, y_lo, y_hi)
         dist[p] = d
         normal[p, 0] = gx
@@ -110,11 +89,12 @@ def signed_distance_points(points, edges, first, count, y_lo, y_hi, dist, normal
         normal[p, 2] = gz
 
 
-@njit(parallel=True, **JIT)
-def signed_distance_grid(lo, spacing, edges, first, count, y_lo, y_hi, out):
-    """Signed distance [m] at the cell centres of a grid (shape of ``out``), into out."""
-    n0, n1, n2 = out.shape
-    for i in prange(n0):
+@threaded(rows=lambda lo, spacing, edges, first, count, y_lo, y_hi, out: out.shape[0])
+def signed_distance_grid(r0, r1, lo, spacing, edges, first, count, y_lo, y_hi, out):
+    """Signed distance [m] at the cell centres of a grid (shape of ``out``), into out; rows are x slices.
+    Called ``signed_distance_grid(cells, lo, ...)``: threads from ``PARALLEL_FROM`` cells."""
+    _, n1, n2 = out.shape
+    for i in range(r0, r1):
         x = lo[0] + (i + 0.5) * spacing[0]
         for j in range(n1):
             y = lo[1] + (j + 0.5) * spacing[1]

@@ -138,5 +138,5 @@ class BasinRockTerrain(Component):
         return {"solid": self.solid}
 
     def compile(self):
-        """Both builds of the point query: consumers query a few points per step (serial) or many at once."""
+        """The point query's kernel: consumers query a few points per step (one thread) or many at once."""
         self.solid.compile()
