@@ -263,7 +263,7 @@ def _execute(
     setup: Setup, run_dir: Path, shown: Path, observers: list, state: dict | None, quiet: bool = False
 ) -> Results:
     """Run in ``run_dir`` (absolute); ``shown`` is the directory as the user named it, for messages."""
-    sim = Simulation(setup.scenario, setup.plan, observers)
+    sim = Simulation(setup.scenario, setup.plan, observers, fork_compile=True)
     t0 = time.perf_counter()
     status, error = "running", None
     try:

@@ -51,6 +51,7 @@ def bench_scene(
         sim.step_window()
     per: dict[str, list[float]]
     windows, per, overhead = [], {n: [] for n in sim.plan.step_order}, []
+    phases0 = {n: c.timings() for n, c in sim.components.items()}
     for i in range(steps):
         t0 = time.perf_counter()
         rec = sim.step_window()
@@ -74,11 +75,21 @@ def bench_scene(
         "components_median_s": {n: statistics.median(v) for n, v in per.items()},
         "scheduler_overhead_median_s": statistics.median(overhead),
         "scheduler_overhead_share": statistics.median(overhead) / med if med else 0.0,
+        "phases_mean_s": _phase_means(sim, phases0, steps),
         "substeps_last": dict(sim.record.substeps),
         "diagnostics_last": {
             n: {k: v for k, v in d.items() if k in ("present", "iterations", "residual")}
             for n, d in sim.record.diagnostics.items()
         },
+    }
+
+
+def _phase_means(sim: Simulation, before: dict[str, dict[str, float]], steps: int) -> dict:
+    """Each component's :meth:`timings` phases over the timed windows, in seconds per window."""
+    return {
+        n: {k: (v - before[n].get(k, 0.0)) / steps for k, v in c.timings().items()}
+        for n, c in sim.components.items()
+        if c.timings()
     }
 
 

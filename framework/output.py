@@ -403,7 +403,10 @@ class Progress(Observer):
 def compile_line(sim: Simulation) -> str:
     """'kernels ready in 12.3 s (stream 8.1 s, cloud 4.2 s)': the compile phase, by component."""
     parts = [f"{n} {s:.1f} s" for n, s in sorted(sim.compile_wall.items(), key=lambda kv: -kv[1]) if s >= 0.05]
-    return f"kernels ready in {sim.compile_total:.1f} s" + (f" ({', '.join(parts)})" if parts else "")
+    aside = sim.compiled_aside
+    if aside:  # their time is what the run waited for them, not their compilation
+        parts.append(f"{', '.join(aside)} compiled in a second process meanwhile")
+    return f"kernels ready in {sim.compile_total:.1f} s" + (f" ({'; '.join(parts)})" if parts else "")
 
 
 def midrun_lines(entries) -> list[str]:
@@ -456,6 +459,7 @@ def write_summary(run_dir: Path, sim: Simulation, status: str, wall: float, erro
         "wall_share": {n: (w / total if total else 0.0) for n, w in sim.wall_total.items()},
         "compile_s": sim.compile_total,
         "compile_wall_s": dict(sim.compile_wall),
+        "compiled_aside": list(sim.compiled_aside),
         "compiled_midrun": [
             {"window": k, "component": n, "kernel": c.kernel, "seconds": c.seconds} for k, n, c in sim.compiled_midrun
         ],

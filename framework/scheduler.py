@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import functools
 import math
 import time
 from collections.abc import Sequence
@@ -25,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from . import compilefork
 from .core import Component, Context, DataKind, EndOfSimulation, Interrupted, KegonError, SimulationError
 from .graph import Edge, Plan
 from .jitwatch import Compilation, CompileWatch
@@ -68,8 +70,17 @@ class Observer:
 
 
 class Simulation:
-    def __init__(self, scenario: Scenario, plan: Plan, observers: Sequence[Observer] = (), scheme: str | None = None):
+    def __init__(
+        self,
+        scenario: Scenario,
+        plan: Plan,
+        observers: Sequence[Observer] = (),
+        scheme: str | None = None,
+        fork_compile: bool = False,
+    ):
         self.scenario = scenario
+        # compile in a forked child while setting up (compilefork); off for in-process uses such as tests
+        self._pre = compilefork.Precompiler(list(plan.setup_order) if fork_compile else [])
         self.plan = plan
         self.scheme = scheme or scenario.coupling.scheme
         self.observers = list(observers)
@@ -142,6 +153,7 @@ class Simulation:
             self.compile_wall[name] = jit_s
             self.wall_total[name] = time.perf_counter() - t0 - jit_s
             self.components[name] = comp
+            self._pre.offer(name, functools.partial(self._compile_one, name))  # while the next set up
         self.initial = {n: dict(v) for n, v in self.published.items()}
         self.previous = {n: dict(v) for n, v in self.published.items()}
         self._ready = True
@@ -151,20 +163,45 @@ class Simulation:
         if self._compiled:
             return
         self._notify("on_compile_start")
-        for name, comp in self.components.items():
+        pre, wall = self._pre, {}
+        remaining = [name for name in self.components if name not in pre.given]
+        try:
+            while remaining:  # the parent from the front, a child (when idle) from the back
+                if len(remaining) > 1 and pre.offer(remaining[-1], functools.partial(self._compile_one, remaining[-1])):
+                    remaining.pop()
+                    continue
+                name = remaining.pop(0)
+                t0 = time.perf_counter()
+                self._compile_one(name)
+                wall[name] = time.perf_counter() - t0
+            pre.finish()
+        except BaseException:
+            pre.abort()
+            raise
+        for name in pre.given:  # their kernels are in numba's cache now: this loads them
             t0 = time.perf_counter()
-            try:
-                comp.compile()
-            except (SimulationError, KeyboardInterrupt):
-                raise
-            except Exception as exc:
-                node = self.plan.nodes[name]
-                raise SimulationError(
-                    f"{name} ({node.kind}.{node.impl}) failed to compile its kernels: {type(exc).__name__}: {exc}"
-                ) from exc
-            self.compile_wall[name] = self.compile_wall.get(name, 0.0) + time.perf_counter() - t0
+            self._compile_one(name)
+            wall[name] = pre.share_of_wait(name) + time.perf_counter() - t0
+        for name, seconds in wall.items():
+            self.compile_wall[name] = self.compile_wall.get(name, 0.0) + seconds
         self._compiled = True
         self._notify("on_compiled")
+
+    def _compile_one(self, name: str) -> None:
+        try:
+            self.components[name].compile()
+        except (SimulationError, KeyboardInterrupt):
+            raise
+        except Exception as exc:
+            node = self.plan.nodes[name]
+            raise SimulationError(
+                f"{name} ({node.kind}.{node.impl}) failed to compile its kernels: {type(exc).__name__}: {exc}"
+            ) from exc
+
+    @property
+    def compiled_aside(self) -> list[str]:
+        """Components whose kernels a forked child compiled (compilefork): their compile_wall is the wait."""
+        return list(self._pre.given)
 
     @property
     def compile_total(self) -> float:
@@ -386,6 +423,7 @@ class Simulation:
         if self._closed:
             return
         self._closed = True
+        self._pre.abort()
         failures = []
         for name, comp in self.components.items():
             try:
