@@ -88,6 +88,18 @@ def add_cell_velocity_change(r0, r1, q, axis, dv, open_face):
                 q[i, j, k] += 0.5 * change
 
 
+@threaded(rows=lambda dv, *_: dv.shape[0])
+def cell_push(r0, r1, dv, spray, curtain, rho, rate, dt):
+    """Step 2's velocity change per cell (flat (cells, 3) and (cells,) arrays): the spray's drag
+    explicitly, the curtain's implicitly in its sensitivity K, dv = dt (f_s / ρ + f_c / (ρ + K dt)). No
+    fastmath: a contracted multiply-add would round otherwise than the two products summed."""
+    for c in range(r0, r1):
+        a = dt / rho[c]
+        b = dt / (rho[c] + rate[c] * dt)
+        for k in range(3):
+            dv[c, k] = spray[c, k] * a + curtain[c, k] * b
+
+
 @threaded(rows=lambda w, *_: w.shape[0])
 def add_vertical_force(r0, r1, w, accel, dt, open_face):
     """Step 2: w += a dt on the z faces, a the cell acceleration averaged onto the face (eq 31)."""

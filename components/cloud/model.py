@@ -53,8 +53,8 @@ below 40k cells run on one thread. The multigrid preconditioner runs in float32 
 semi-coarsening of anisotropic grids (``pressure``); diagnostics come out of passes that read the
 data anyway (the divergence before the projection with its right-hand side, the speed with the
 gradient subtraction), and the advection writes the masked result directly and skips closed faces
-and solid cells. ``threads`` limits the kernels' threads (on a machine shared with other work,
-OMP_WAIT_POLICY=passive or one thread is faster than busy-waiting threads). ``kegon bench cloud``
+and solid cells. ``threads`` limits the kernels' threads (on a machine shared with other work, one
+thread can be faster). ``kegon bench cloud``
 measures it.
 """
 
@@ -76,6 +76,7 @@ from kegon.framework.core import (
     grid_field,
     readonly,
 )
+from kegon.framework.numerics import as_input
 
 from . import advection_kernels as A
 from . import kernels as K
@@ -182,6 +183,7 @@ class StableFluidsCloud(Component):
         self.forces = {}  # spray_drag, curtain_drag: (nx, ny, nz, 3)
         self.curtain_rate = np.zeros(self.mac.shape)
         self.dv = np.zeros((*self.mac.shape, 3))
+        self.no_force = np.zeros((*self.mac.shape, 3))  # a push that is not connected
         self.has_spray = False
         self.has_buoyancy = False
         self.spray_box = (np.zeros(3, np.int64), np.zeros(3, np.int64))  # the box of spray voxels
@@ -368,12 +370,16 @@ class StableFluidsCloud(Component):
 
     def _push(self, u, dt):
         """Δu = dt (f_spray / ρ + f_curtain / (ρ + K dt)) per cell, shared by the cell's faces."""
-        dv = self.dv
-        dv[...] = 0.0
-        if "spray_drag" in self.forces:
-            dv += self.forces["spray_drag"] * (dt / self.rho)[..., None]
-        if "curtain_drag" in self.forces:
-            dv += self.forces["curtain_drag"] * (dt / (self.rho + self.curtain_rate * dt))[..., None]
+        dv, zero = self.dv, self.no_force
+        spray, curtain = self.forces.get("spray_drag", zero), self.forces.get("curtain_drag", zero)
+        f64 = np.float64
+        K.cell_push(
+            self.rho.size,
+            dv.reshape(-1, 3),
+            *(as_input(a.reshape(-1, 3), f64) for a in (spray, curtain)),
+            *(as_input(a.ravel(), f64) for a in (self.rho, self.curtain_rate)),
+            dt,
+        )
         for axis in range(3):
             K.add_cell_velocity_change(u[axis].size, u[axis], axis, dv, self.mac.open[axis])
 
