@@ -2,9 +2,10 @@
 
 import os as _os
 
-# numba's OpenMP threads busy-wait between parallel regions by default; on a shared 2-core machine that
-# waiting multiplies the step time under load. Passive waiting costs nothing when idle.
-# Set before numba starts its thread pool; an explicit setting in the environment wins.
+# kegon's kernels run on Python threads (numerics.threaded), but numba.get_num_threads(), which they ask,
+# starts numba's own pool, and a user's parallel=True kernel would run on it. Its OpenMP threads
+# busy-wait between parallel regions by default; on a shared 2-core machine that waiting multiplies the
+# step time under load. Passive waiting costs nothing when idle. An explicit setting in the environment wins.
 _os.environ.setdefault("OMP_WAIT_POLICY", "passive")
 # numba takes TBB when a libtbb is on the system (Debian's OpenVDB brings one): its workers spin in
 # sched_yield: launches are slow under load and the process can spin for minutes at exit.

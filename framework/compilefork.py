@@ -8,6 +8,9 @@ the back of the list and the parent from the front. A child's builds reach the p
 on-disk cache: the parent then calls ``compile()`` of those components too, which loads their kernels
 (a component whose child failed or was killed, the parent compiles itself, and reports its errors).
 
+The scheduler offers components to children only once this run has compiled a kernel (numba's cache is
+cold): with a warm cache a child would only repeat the parent's loads, and double its memory's count.
+
 A child touches nothing but that ``compile()``: it closes the files it inherited (the run's lock and
 outputs stay the parent's alone), takes the default action on SIGINT/SIGTERM/SIGHUP, is killed when
 the parent dies (Linux), and leaves with ``os._exit`` (no exit handler, no flush of the parent's buffers).

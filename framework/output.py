@@ -403,10 +403,10 @@ class Progress(Observer):
 def compile_line(sim: Simulation) -> str:
     """'kernels ready in 12.3 s (stream 8.1 s, cloud 4.2 s)': the compile phase, by component."""
     parts = [f"{n} {s:.1f} s" for n, s in sorted(sim.compile_wall.items(), key=lambda kv: -kv[1]) if s >= 0.05]
-    aside = sim.compiled_aside
-    if aside:  # their time is what the run waited for them, not their compilation
-        parts.append(f"{', '.join(aside)} compiled in a second process meanwhile")
-    return f"kernels ready in {sim.compile_total:.1f} s" + (f" ({'; '.join(parts)})" if parts else "")
+    text = ", ".join(parts)
+    if sim.compiled_aside:  # their time is what the run waited for them, not their compilation
+        text += f"{'; ' if text else ''}{', '.join(sim.compiled_aside)} compiled in a second process meanwhile"
+    return f"kernels ready in {sim.compile_total:.1f} s" + (f" ({text})" if text else "")
 
 
 def midrun_lines(entries) -> list[str]:

@@ -153,7 +153,8 @@ class Simulation:
             self.compile_wall[name] = jit_s
             self.wall_total[name] = time.perf_counter() - t0 - jit_s
             self.components[name] = comp
-            self._pre.offer(name, functools.partial(self._compile_one, name))  # while the next set up
+            if self._jit.done:  # numba's cache is cold: compile this one while the next sets up
+                self._pre.offer(name, functools.partial(self._compile_one, name))
         self.initial = {n: dict(v) for n, v in self.published.items()}
         self.previous = {n: dict(v) for n, v in self.published.items()}
         self._ready = True
@@ -166,13 +167,15 @@ class Simulation:
         pre, wall = self._pre, {}
         remaining = [name for name in self.components if name not in pre.given]
         try:
-            while remaining:  # the parent from the front, a child (when idle) from the back
-                if len(remaining) > 1 and pre.offer(remaining[-1], functools.partial(self._compile_one, remaining[-1])):
+            while remaining:  # the parent from the front, a child (when idle and the cache cold) from the back
+                last, cold = remaining[-1], bool(self._jit.done)
+                if len(remaining) > 1 and cold and pre.offer(last, functools.partial(self._compile_one, last)):
                     remaining.pop()
                     continue
                 name = remaining.pop(0)
                 t0 = time.perf_counter()
-                self._compile_one(name)
+                with self._jit.watching():
+                    self._compile_one(name)
                 wall[name] = time.perf_counter() - t0
             pre.finish()
         except BaseException:

@@ -1,8 +1,10 @@
 """Compiling in a forked child while the run sets up (framework.compilefork): the child's work reaches
-the run, a child's failure is not the run's, and a run outside the main thread does not fork."""
+the run, a child's failure is not the run's, and neither a warm cache nor a run outside the main thread
+forks."""
 
 import os
 import threading
+import time
 
 import numba
 import numpy as np
@@ -16,6 +18,16 @@ pytestmark = pytest.mark.skipif(
     numba.config.DISABLE_JIT or not compilefork.usable() or (os.cpu_count() or 1) < 2,
     reason="no second process to compile in",
 )
+
+
+def _fresh_kernel():
+    """A numba function nobody has compiled (a new name each call, no cache)."""
+
+    def double(a):
+        return 2.0 * a
+
+    double.__qualname__ = f"double_{time.perf_counter_ns()}"
+    return numba.njit(cache=False)(double)
 
 
 class Recorded(Component):
@@ -34,6 +46,7 @@ class Recorded(Component):
     def setup(self, context):
         super().setup(context)
         self.owner = os.getpid()
+        _fresh_kernel()(np.ones(2))  # a compilation at setup: the run's cache is cold, children are worth it
         self.y = 1.0
 
     def compile(self):
@@ -96,4 +109,13 @@ def test_no_fork_off_the_main_thread(tmp_path):
     worker = threading.Thread(target=lambda: api.run(scene(record), out=tmp_path / "run", progress=False, rerun=False))
     worker.start()
     worker.join()
+    assert _pids(record) == [os.getpid()]
+
+
+def test_no_fork_when_nothing_compiles(tmp_path, monkeypatch):
+    record = tmp_path / "pids"
+    monkeypatch.setattr(Recorded, "setup", lambda self, context: (Component.setup(self, context), None)[1])
+    monkeypatch.setattr(Recorded, "owner", os.getpid(), raising=False)
+    monkeypatch.setattr(Recorded, "y", 1.0, raising=False)
+    api.run(scene(record), out=tmp_path / "run", progress=False, rerun=False)
     assert _pids(record) == [os.getpid()]
