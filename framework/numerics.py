@@ -45,6 +45,14 @@ class _JitFlags(TypedDict):
 JIT: _JitFlags = {"cache": True}
 FAST = frozenset({"nsz", "reassoc", "contract"})
 PARALLEL_FROM = 16_384
+# A kernel that streams through memory (a few ns per item: elementwise updates, sums, one-pass face or
+# cell loops) gains nothing from a second thread below about a million items: handing a chunk to a pool
+# thread costs 40-110 µs (median 85), and 300k items took 98 µs on one thread, 103 µs on two (a
+# Python-thread pool, measured 20 Dec 2026). Such kernels pass parallel_from=STREAMING_FROM.
+STREAMING_FROM = 1 << 20
+# A 7-point stencil sweep (5-10 ns per cell) gains from a second thread from about 400k cells (measured
+# the same day: a red-black sweep 57 µs on one thread, 190 on two at 71k cells; 312 vs 268 µs at 551k).
+STENCIL_FROM = 400_000
 
 
 class Threaded:

@@ -13,7 +13,7 @@ import math
 
 from numba import njit
 
-from kegon.framework.numerics import FAST, JIT, SUM, sample_index_bounds, threaded
+from kegon.framework.numerics import FAST, JIT, STREAMING_FROM, SUM, sample_index_bounds, threaded
 
 # ------------------------------------------------------------------------------------------------
 # Interpolation helpers (serial, inlined into the kernels)
@@ -119,7 +119,7 @@ def advect(r0, r1, q, ox, oy, oz, u, v, w, hx, hy, hz, dt, rk2, outside_zero, ma
                     qmax[i, j, k] = hi
 
 
-@threaded(rows=lambda forward, *_: forward.size)
+@threaded(rows=lambda forward, *_: forward.size, parallel_from=STREAMING_FROM)
 def maccormack_correct(r0, r1, forward, original, backward, qmin, qmax, out):
     """out = forward + (original - backward)/2, clamped to the forward stencil bounds (the limiter).
 
@@ -130,7 +130,7 @@ def maccormack_correct(r0, r1, forward, original, backward, qmin, qmax, out):
         out[n] = min(max(val, qmin[n]), qmax[n])
 
 
-@threaded(rows=lambda q, mask: q.size)
+@threaded(rows=lambda q, mask: q.size, parallel_from=STREAMING_FROM)
 def multiply(r0, r1, q, mask):
     """q *= mask, elementwise on flat views (zero the closed faces or solid cells)."""
     for n in range(r0, r1):
@@ -162,7 +162,7 @@ def _face_outflow(density, u, v, w, px, py, pz, un, dt, hx, hy, hz, area, hn):
     return acc / steps * un * dt * area
 
 
-@threaded(rows=lambda density, *_: max(density.shape[0], density.shape[1]), reduce=SUM)
+@threaded(rows=lambda density, *_: max(density.shape[0], density.shape[1]), reduce=SUM, parallel_from=STREAMING_FROM)
 def boundary_outflow(r0, r1, density, u, v, w, hx, hy, hz, dt):
     """Cloud (sum of D times cell volume) leaving through the six open box faces during dt.
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from kegon.framework.numerics import FAST, JIT, MAX, SUM, threaded
+from kegon.framework.numerics import FAST, JIT, MAX, STENCIL_FROM, STREAMING_FROM, SUM, threaded
 
 # ------------------------------------------------------------------------------------------------
 # Masks, sources and forces (steps 1 and 2, B4)
@@ -37,7 +37,7 @@ def _blend_rows(q, axis, count, spray, weight, open_face, lo, hi):
     return max(min(hi[0] + 1, q.shape[0]) - lo[0], 0)
 
 
-@threaded(rows=_blend_rows)
+@threaded(rows=_blend_rows, parallel_from=STREAMING_FROM)
 def blend_spray_velocity(r0, r1, q, axis, count, spray, weight, open_face, lo, hi):
     """Step 1 (u0): faces that border a voxel holding spray take the spray's mean velocity.
 
@@ -67,7 +67,7 @@ def blend_spray_velocity(r0, r1, q, axis, count, spray, weight, open_face, lo, h
                     q[i, j, k] += weight * (total / nfound - q[i, j, k])
 
 
-@threaded(rows=lambda q, *_: q.shape[0])
+@threaded(rows=lambda q, *_: q.shape[0], parallel_from=STREAMING_FROM)
 def add_cell_velocity_change(r0, r1, q, axis, dv, open_face):
     """Step 2 (f dt): a cell-centred velocity change ``dv`` (nx, ny, nz, 3) onto the open faces along
     ``axis``: each cell hands half of its change to each of its two faces (a cell beyond the box or in
@@ -88,7 +88,7 @@ def add_cell_velocity_change(r0, r1, q, axis, dv, open_face):
                 q[i, j, k] += 0.5 * change
 
 
-@threaded(rows=lambda dv, *_: dv.shape[0])
+@threaded(rows=lambda dv, *_: dv.shape[0], parallel_from=STREAMING_FROM)
 def cell_push(r0, r1, dv, spray, curtain, rho, rate, dt):
     """Step 2's velocity change per cell (flat (cells, 3) and (cells,) arrays): the spray's drag
     explicitly, the curtain's implicitly in its sensitivity K, dv = dt (f_s / ρ + f_c / (ρ + K dt)). No
@@ -100,7 +100,7 @@ def cell_push(r0, r1, dv, spray, curtain, rho, rate, dt):
             dv[c, k] = spray[c, k] * a + curtain[c, k] * b
 
 
-@threaded(rows=lambda w, *_: w.shape[0])
+@threaded(rows=lambda w, *_: w.shape[0], parallel_from=STREAMING_FROM)
 def add_vertical_force(r0, r1, w, accel, dt, open_face):
     """Step 2: w += a dt on the z faces, a the cell acceleration averaged onto the face (eq 31)."""
     _, ny, nzf = w.shape
@@ -119,7 +119,7 @@ def add_vertical_force(r0, r1, w, accel, dt, open_face):
                 w[i, j, k] += a * dt
 
 
-@threaded(rows=lambda density, *_: density.shape[0], reduce=SUM, fastmath=set(FAST))
+@threaded(rows=lambda density, *_: density.shape[0], reduce=SUM, fastmath=set(FAST), parallel_from=STREAMING_FROM)
 def raise_to_source(r0, r1, density, count, beta, fluid):
     """B4 / eq 20: D <- max(D, beta n) in fluid voxels; returns the sum of the increase."""
     _, ny, nz = density.shape
@@ -136,7 +136,7 @@ def raise_to_source(r0, r1, density, count, beta, fluid):
     return added
 
 
-@threaded(rows=lambda density, *_: density.size, reduce=SUM, fastmath=set(FAST))
+@threaded(rows=lambda density, *_: density.size, reduce=SUM, fastmath=set(FAST), parallel_from=STREAMING_FROM)
 def decay(r0, r1, density, factor, floor):
     """B4: D <- factor D (removal after a characteristic time), and D <- 0 where it falls below ``floor``
     (the far tail of advection: left alone it reaches subnormal floats, whose arithmetic is about 50x
@@ -152,7 +152,7 @@ def decay(r0, r1, density, factor, floor):
     return removed
 
 
-@threaded(rows=lambda q: q.size, reduce=SUM, fastmath=set(FAST))
+@threaded(rows=lambda q: q.size, reduce=SUM, fastmath=set(FAST), parallel_from=STREAMING_FROM)
 def total(r0, r1, q):
     """Sum of a flat array (float64 accumulation)."""
     s = 0.0
@@ -161,7 +161,7 @@ def total(r0, r1, q):
     return s
 
 
-@threaded(rows=lambda q, factor: q.size)
+@threaded(rows=lambda q, factor: q.size, parallel_from=STREAMING_FROM)
 def scale(r0, r1, q, factor):
     for n in range(r0, r1):
         q[n] *= factor
@@ -171,7 +171,7 @@ def scale(r0, r1, q, factor):
 # Viscosity (step 4): (1 - nu dt lap) q = q0 on one face component, red-black Gauss-Seidel
 
 
-@threaded(rows=lambda q, *_: q.shape[0])
+@threaded(rows=lambda q, *_: q.shape[0], parallel_from=STENCIL_FROM)
 def viscous_sweep(r0, r1, q, q0, open_face, ax, ay, az, color):
     """One red-black half sweep of (1 - ν dt ∇²) q = q0. a* = ν dt / h*². Closed faces stay 0
     (no slip at solids); the array ends are zero-gradient (open boundary)."""
@@ -205,7 +205,7 @@ def viscous_sweep(r0, r1, q, q0, open_face, ax, ay, az, color):
                 q[i, j, k] = rhs / diag
 
 
-@threaded(rows=lambda q, *_: q.shape[0], reduce=MAX)
+@threaded(rows=lambda q, *_: q.shape[0], reduce=MAX, parallel_from=STENCIL_FROM)
 def viscous_residual(r0, r1, q, q0, open_face, ax, ay, az):
     """max |q0 - (1 - ν dt ∇²) q| over open faces."""
     nx, ny, nz = q.shape
@@ -237,7 +237,7 @@ def viscous_residual(r0, r1, q, q0, open_face, ax, ay, az):
 # Projection (steps 5 and 6)
 
 
-@threaded(rows=lambda u, *_: u.shape[0] - 1, reduce=MAX)
+@threaded(rows=lambda u, *_: u.shape[0] - 1, reduce=MAX, parallel_from=STREAMING_FROM)
 def negative_divergence(r0, r1, u, v, w, ihx, ihy, ihz, diag, rhs):
     """rhs (padded) = -∇·u on fluid cells (diag > 0), 0 elsewhere: the right side of A φ = -∇·u*.
 
@@ -260,7 +260,7 @@ def negative_divergence(r0, r1, u, v, w, ihx, ihy, ihz, diag, rhs):
     return m
 
 
-@threaded(rows=lambda u, v, w, ihx, ihy, ihz, fluid: fluid.shape[0], reduce=MAX)
+@threaded(rows=lambda u, v, w, ihx, ihy, ihz, fluid: fluid.shape[0], reduce=MAX, parallel_from=STREAMING_FROM)
 def max_abs_divergence(r0, r1, u, v, w, ihx, ihy, ihz, fluid):
     """max |∇·u| over fluid cells [s-1]."""
     _, ny, nz = fluid.shape
@@ -278,7 +278,7 @@ def max_abs_divergence(r0, r1, u, v, w, ihx, ihy, ihz, fluid):
     return m
 
 
-@threaded(rows=lambda u, *_: u.shape[0], reduce=MAX)
+@threaded(rows=lambda u, *_: u.shape[0], reduce=MAX, parallel_from=STREAMING_FROM)
 def subtract_gradient(r0, r1, u, v, w, phi, ihx, ihy, ihz, open_u, open_v, open_w):
     """Step 6: u <- u - ∇φ on open faces (φ padded; the ghost layer is the open boundary, φ = 0).
 
@@ -306,7 +306,7 @@ def subtract_gradient(r0, r1, u, v, w, phi, ihx, ihy, ihz, open_u, open_v, open_
     return mu, mv, mw
 
 
-@threaded(rows=lambda u, v, w, out: out.shape[0])
+@threaded(rows=lambda u, v, w, out: out.shape[0], parallel_from=STREAMING_FROM)
 def cell_velocity(r0, r1, u, v, w, out):
     """Cell-centred velocity (nx, ny, nz, 3) as the mean of each cell's two faces per axis."""
     ny, nz = out.shape[1], out.shape[2]

@@ -15,11 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from kegon.framework.numerics import FAST, JIT, SUM, poisson7, stencil7, threaded
-
-# cells of a padded level from which the multigrid kernels run on threads: the coarse levels are small,
-# and there a thread launch costs more than the sweep
-PARALLEL_FROM = 40_000
+from kegon.framework.numerics import FAST, JIT, STENCIL_FROM, STREAMING_FROM, SUM, poisson7, stencil7, threaded
 
 
 def _interior(x, *_):
@@ -30,7 +26,7 @@ def _interior(x, *_):
 # -- the operator and its residual ------------------------------------------------------------------
 
 
-@threaded(rows=_interior, reduce=SUM, fastmath=set(FAST))
+@threaded(rows=_interior, reduce=SUM, fastmath=set(FAST), parallel_from=STENCIL_FROM)
 def poisson_apply_dot(r0, r1, x, diag, cx, cy, cz, out):
     """out = A x on fluid cells (0 elsewhere; x must be 0 on solid and ghost cells); returns x·out
     (CG's pᵀAp in the same pass)."""
@@ -48,7 +44,7 @@ def poisson_apply_dot(r0, r1, x, diag, cx, cy, cz, out):
     return acc
 
 
-@threaded(rows=_interior, reduce=SUM, fastmath=set(FAST))
+@threaded(rows=_interior, reduce=SUM, fastmath=set(FAST), parallel_from=STENCIL_FROM)
 def poisson_residual(r0, r1, x, b, diag, cx, cy, cz, r):
     """r = b - A x on fluid cells, 0 elsewhere; returns |r|²."""
     _, py, pz = x.shape
@@ -66,7 +62,7 @@ def poisson_residual(r0, r1, x, b, diag, cx, cy, cz, r):
     return acc
 
 
-@threaded(rows=_interior, parallel_from=PARALLEL_FROM)
+@threaded(rows=_interior, parallel_from=STENCIL_FROM)
 def mg_residual(r0, r1, x, b, diag, cx, cy, cz, r):
     """r = b - A x on fluid cells, 0 elsewhere, without the norm (multigrid levels)."""
     _, py, pz = x.shape
@@ -81,7 +77,7 @@ def mg_residual(r0, r1, x, b, diag, cx, cy, cz, r):
 # -- smoothers --------------------------------------------------------------------------------------
 
 
-@threaded(rows=_interior)
+@threaded(rows=_interior, parallel_from=STENCIL_FROM)
 def jacobi_sweep(r0, r1, x, b, inv_diag, cx, cy, cz, out):
     """out = D⁻¹ (b + off-diagonal x): one Jacobi sweep (inv_diag = 0 keeps solids at 0)."""
     _, py, pz = x.shape
@@ -91,7 +87,7 @@ def jacobi_sweep(r0, r1, x, b, inv_diag, cx, cy, cz, out):
                 out[i, j, k] = inv_diag[i, j, k] * stencil7(b[i, j, k], x, i, j, k, cx, cy, cz)
 
 
-@threaded(rows=_interior, parallel_from=PARALLEL_FROM)
+@threaded(rows=_interior, parallel_from=STENCIL_FROM)
 def redblack_sweep(r0, r1, x, b, inv_diag, cx, cy, cz, color, omega):
     """Over-relaxed Gauss-Seidel on the cells of one colour ((i+j+k) % 2 == color).
 
@@ -110,7 +106,7 @@ def redblack_sweep(r0, r1, x, b, inv_diag, cx, cy, cz, color, omega):
                     x[i, j, k] += omega * (line[k] - x[i, j, k])
 
 
-@threaded(rows=lambda source, b, x, inv_diag, color: x.shape[0] - 2, parallel_from=PARALLEL_FROM)
+@threaded(rows=lambda source, b, x, inv_diag, color: x.shape[0] - 2, parallel_from=STENCIL_FROM)
 def first_half_sweep(r0, r1, source, b, x, inv_diag, color):
     """The start of a V-cycle level from x = 0: b = source (cast to b's dtype), then the first
     Gauss-Seidel half sweep, which from x = 0 is x = b / diag on the cells of ``color`` and 0 on the
@@ -142,14 +138,14 @@ def symmetric_gauss_seidel(x, b, inv_diag, cx, cy, cz, sweeps):
 # -- conjugate gradients ----------------------------------------------------------------------------
 
 
-@threaded(rows=lambda src, dst: src.size)
+@threaded(rows=lambda src, dst: src.size, parallel_from=STREAMING_FROM)
 def cast_copy(r0, r1, src, dst):
     """dst[:] = src, converting the dtype (flat arrays)."""
     for n in range(r0, r1):
         dst[n] = src[n]
 
 
-@threaded(rows=lambda a, b: a.size, reduce=SUM, fastmath=set(FAST))
+@threaded(rows=lambda a, b: a.size, reduce=SUM, fastmath=set(FAST), parallel_from=STREAMING_FROM)
 def dot(r0, r1, a, b):
     """a·b of flat arrays (any float dtypes), accumulated in float64."""
     acc = 0.0
@@ -158,7 +154,7 @@ def dot(r0, r1, a, b):
     return acc
 
 
-@threaded(rows=lambda x, *_: x.size, reduce=SUM, fastmath=set(FAST))
+@threaded(rows=lambda x, *_: x.size, reduce=SUM, fastmath=set(FAST), parallel_from=STREAMING_FROM)
 def cg_step(r0, r1, x, r, p, q, alpha):
     """x += α p, r -= α q (flat arrays); returns |r|²."""
     acc = 0.0
@@ -170,7 +166,7 @@ def cg_step(r0, r1, x, r, p, q, alpha):
     return acc
 
 
-@threaded(rows=lambda p, z, beta: p.size)
+@threaded(rows=lambda p, z, beta: p.size, parallel_from=STREAMING_FROM)
 def cg_direction(r0, r1, p, z, beta):
     """p = z + β p (flat arrays; z may be the float32 preconditioner output)."""
     for n in range(r0, r1):
@@ -188,7 +184,7 @@ def _restrict_weight(a, factor):
     return 0.125 if (a == 0 or a == 3) else 0.375
 
 
-@threaded(rows=lambda fine, coarse, *_: coarse.shape[0] - 2, parallel_from=PARALLEL_FROM)
+@threaded(rows=lambda fine, coarse, *_: coarse.shape[0] - 2, parallel_from=STENCIL_FROM)
 def restrict(r0, r1, fine, coarse, coarse_diag, fx, fy, fz):
     """coarse = Pᵀ fine / (fx fy fz): the transpose of :func:`prolong_add`'s trilinear weights.
 
@@ -246,7 +242,7 @@ def _prolong_pair(i, factor):
     return c + 1, n + 1, 0.75, 0.25
 
 
-@threaded(rows=lambda coarse, fine, *_: fine.shape[0] - 2, parallel_from=PARALLEL_FROM)
+@threaded(rows=lambda coarse, fine, *_: fine.shape[0] - 2, parallel_from=STENCIL_FROM)
 def prolong_add(r0, r1, coarse, fine, fine_diag, fx, fy, fz):
     """fine += P coarse on fluid fine cells: trilinear interpolation of the cell-centred coarse values
     (linear along the axes coarsened by 2, identity along those with factor 1).

@@ -51,7 +51,7 @@ POOL = 3
 LIFETIME = 4
 N_CAUSES = 5
 
-PARALLEL_FROM = 4096  # droplets: the light per-droplet work pays for threads from fewer items than the default
+PARALLEL_FROM = 16_384  # droplets: below it handing a chunk to a second thread costs more than it saves
 
 
 @njit(**JIT)

@@ -26,7 +26,15 @@ import math
 import numpy as np
 from numba import njit
 
-from kegon.framework.numerics import FAST, JIT, flat_cell, sample_scalar_gradient, sample_vector, threaded
+from kegon.framework.numerics import (
+    FAST,
+    JIT,
+    STREAMING_FROM,
+    flat_cell,
+    sample_scalar_gradient,
+    sample_vector,
+    threaded,
+)
 
 PAIR_FLAGS = {"fastmath": set(FAST), "error_model": "numpy"}  # numba takes a set, not numerics' frozenset
 
@@ -161,7 +169,7 @@ def mark_removals(pos, n, removal_level, lo, hi, fate):
     return basin, domain
 
 
-@threaded(rows=lambda order, n, *_: n)
+@threaded(rows=lambda order, n, *_: n, parallel_from=STREAMING_FROM)
 def reorder(r0, r1, order, n, pos, vel, ids, wall_d, wall_n, pos_to, vel_to, ids_to, wall_d_to, wall_n_to):
     """Particle k of the sorted order is particle order[k]: the per-particle data that outlive the step
     (and this step's wall terms), gathered into the second buffers for k < n."""

@@ -28,7 +28,7 @@ import numpy as np
 from numba import njit
 
 from kegon.framework.core import SimulationError
-from kegon.framework.numerics import JIT, threaded
+from kegon.framework.numerics import JIT, STREAMING_FROM, threaded
 
 
 @njit(inline="always", **JIT)
@@ -71,7 +71,7 @@ def cell_range(pos, n, fate, origin, inv_cell, c_lo, c_hi):
     return kept
 
 
-@threaded(rows=lambda pos, n, *_: n)
+@threaded(rows=lambda pos, n, *_: n, parallel_from=STREAMING_FROM)
 def cell_keys(r0, r1, pos, n, fate, origin, inv_cell, c_lo, dims, keys):
     """Key of each of the first n particles on the step's grid; removed ones (fate ≠ 0) get n_cells."""
     nx, ny, nz = dims[0], dims[1], dims[2]
