@@ -89,12 +89,15 @@ class Precompiler:
         self.given.append(name)
         return True
 
-    def finish(self) -> None:
-        """Wait for the running child: its builds are in the cache once it has exited."""
+    def finish(self, limit: float = 900.0) -> None:
+        """Wait for the running child: its builds are in the cache once it has exited. A child still
+        running after ``limit`` seconds is killed (the parent then compiles what it had)."""
         t0 = time.perf_counter()
-        if self.pid is not None:
-            os.waitpid(self.pid, 0)
-            self.pid = None
+        while self.pid is not None and not self.idle():
+            if time.perf_counter() - t0 > limit:
+                self.abort()
+                break
+            time.sleep(0.005)
         self.waited += time.perf_counter() - t0
 
     def abort(self) -> None:

@@ -119,3 +119,11 @@ def test_no_fork_when_nothing_compiles(tmp_path, monkeypatch):
     monkeypatch.setattr(Recorded, "y", 1.0, raising=False)
     api.run(scene(record), out=tmp_path / "run", progress=False, rerun=False)
     assert _pids(record) == [os.getpid()]
+
+
+def test_a_child_that_hangs_is_killed_and_its_component_left_to_the_run():
+    pre = compilefork.Precompiler(["a", "b"])
+    assert pre.offer("a", lambda: time.sleep(60))
+    t0 = time.perf_counter()
+    pre.finish(limit=0.2)
+    assert time.perf_counter() - t0 < 5 and pre.pid is None and pre.given == ["a"]
