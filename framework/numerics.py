@@ -5,8 +5,8 @@ One way to write a kernel:
 - ``JIT`` holds the flags every kernel compiles with (numba's on-disk cache), ``FAST`` the one set of
   fastmath flags (reassociation and contraction, so that sums vectorise; no flag that assumes finite
   values, so NaN and inf still reach the run's guards);
-- a kernel whose loop may run on threads is written over a range of its outer index, ``for i in
-  range(lo, hi)``, and decorated with :func:`threaded`: it is compiled once (serial, releasing the GIL)
+- a kernel whose loop may run on threads is written over a range of rows of its outer index, ``for i
+  in range(r0, r1)``, and decorated with :func:`threaded`: it is compiled once (serial, releasing the GIL)
   and called with the size of its work first, ``kernel(work, *args)``; from ``PARALLEL_FROM`` items (the
   one threshold: below it a thread launch costs more than it saves on a loaded 2-core machine) the
   range is split into one equal chunk per thread (``numba.get_num_threads()``) and the chunks run on a
@@ -56,7 +56,7 @@ STENCIL_FROM = 400_000
 
 
 class Threaded:
-    """A kernel ``fn(lo, hi, *args)`` over the rows [lo, hi) of its outer index (module docstring).
+    """A kernel ``fn(r0, r1, *args)`` over the rows [r0, r1) of its outer index (module docstring).
 
     ``rows(*args)`` gives the outer extent from the arguments; ``reduce`` combines the chunks' returns
     (None: the kernel returns nothing). ``threaded(work, *args)`` runs it; ``.build`` is the compiled
