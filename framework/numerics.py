@@ -5,16 +5,18 @@ One way to write a kernel:
 - ``JIT`` holds the flags every kernel compiles with (numba's on-disk cache), ``FAST`` the one set of
   fastmath flags (reassociation and contraction, so that sums vectorise; no flag that assumes finite
   values, so NaN and inf still reach the run's guards);
-- a kernel whose loop may run on threads is written over a range of rows of its outer index, ``for i
-  in range(r0, r1)``, and decorated with :func:`threaded`: it is compiled once (serial, releasing the GIL)
-  and called with the size of its work first, ``kernel(work, *args)``; from ``PARALLEL_FROM`` items (the
-  one threshold: below it a thread launch costs more than it saves on a loaded 2-core machine) the
-  range is split into one equal chunk per thread (``numba.get_num_threads()``) and the chunks run on a
-  pool of Python threads. Chunks write disjoint rows; a kernel that returns a value returns its chunk's
-  part, and the parts are combined in chunk order by the decorator's ``reduce`` (``SUM``, ``MAX``), so a
-  result depends on the thread count only through that order. One build per kernel, and no parallel
-  build: numba's parallel passes cost seconds of compilation per loop, and numba's ``inline="always"``
-  helpers are inlined once per call site (keep them flat: a helper that inlines helpers multiplies);
+- a kernel whose loop may run on threads is written over a range of rows of its outer index, ``for i in
+  range(r0, r1)``, and decorated with :func:`threaded`: it is compiled once (serial, releasing the GIL)
+  and called with the size of its work first, ``kernel(work, *args)``; from its ``parallel_from`` items
+  (``PARALLEL_FROM`` by default; ``STREAMING_FROM`` for kernels that stream through memory and
+  ``STENCIL_FROM`` for stencil sweeps, each measured: below it handing a chunk to a thread costs more
+  than it saves on a loaded 2-core machine) the range is split into one equal chunk per thread
+  (``numba.get_num_threads()``) and the chunks run on a pool of Python threads. Chunks write disjoint
+  rows; a kernel that returns a value returns its chunk's part, and the parts are combined in chunk
+  order by the decorator's ``reduce`` (``SUM``, ``MAX``), so a result depends on the thread count only
+  through that order. One build per kernel, and no parallel build: numba's parallel passes cost seconds
+  of compilation per loop, and numba's ``inline="always"`` helpers are inlined once per call site (keep
+  them flat: a helper that inlines helpers multiplies);
 - shared operators (trilinear sampling, cells of a point) are ``inline`` helpers here.
 
 With ``NUMBA_DISABLE_JIT=1`` every kernel is the plain Python function (a threaded kernel
