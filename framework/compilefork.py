@@ -112,7 +112,6 @@ class Precompiler:
         """The parent's wait for children, shared out over the components given to them in proportion to
         the children's own seconds: so that the per-component compile times add up to the wall time."""
         assert self.seconds is not None
-        own = [self.seconds[self.index[n]] for n in self.given]
-        total = sum(own)
+        total = sum(self.seconds[self.index[n]] for n in self.given)
         mine = self.seconds[self.index[name]]
         return self.waited * (mine / total if total > 0 else 1.0 / len(self.given))

@@ -16,6 +16,7 @@ from pydantic import ValidationError
 
 from kegon.components.spray import DragParticleSpray, kernels, sources
 from kegon.components.spray.drag import terminal_speed
+from kegon.framework import numerics
 from kegon.framework.core import Context, Grid, ScenarioError, SimulationError, readonly
 from kegon.framework.testing import check_component
 
@@ -692,7 +693,7 @@ def test_one_chunk_and_threads_agree_bit_for_bit():
     out = []
     if numba.get_num_threads() < 2:
         pytest.skip("needs 2 numba threads")
-    for work in (0, kernels.PARALLEL_FROM):  # one chunk, then one chunk per thread
+    for work in (0, numerics.PARALLEL_FROM):  # one chunk, then one chunk per thread
         pos, vel, age = pos0.copy(), vel0.copy(), np.full(n, 0.3)
         cell = np.zeros(n, np.int64)
         kernels.cell_index(pos, n, lo, inv_h, *shape, cell)
@@ -785,7 +786,6 @@ def test_compile_loads_every_kernel_a_step_calls():
     """After compile(), steps with few droplets and with many (the kernels on threads), with splash
     and two-way exchange, load no further kernel: nothing compiles mid-run."""
     from kegon.components.spray import drag
-    from kegon.framework import numerics
     from kegon.framework.testing import loaded_kernels
 
     grid = Grid.over_box((0, 0, 0), (100, 100, 100), (6, 6, 6))
@@ -803,7 +803,7 @@ def test_compile_loads_every_kernel_a_step_calls():
         comp.set_inputs({name: readonly(value) for name, value in values.items()})
         run(comp, 0.01, 2)
         comp.get_outputs()
-    assert comp.n > kernels.PARALLEL_FROM
+    assert comp.n > numerics.PARALLEL_FROM
     assert loaded_kernels(kernels, drag, numerics) == before
 
 

@@ -89,15 +89,18 @@ def add_cell_velocity_change(r0, r1, q, axis, dv, open_face):
 
 
 @threaded(rows=lambda dv, *_: dv.shape[0], parallel_from=STREAMING_FROM)
-def cell_push(r0, r1, dv, spray, curtain, rho, rate, dt):
+def cell_push(r0, r1, dv, spray, curtain, spray_on, curtain_on, rho, rate, dt):
     """Step 2's velocity change per cell (flat (cells, 3) and (cells,) arrays): the spray's drag
-    explicitly, the curtain's implicitly in its sensitivity K, dv = dt (f_s / ρ + f_c / (ρ + K dt)). No
-    fastmath: a contracted multiply-add would round otherwise than the two products summed."""
+    explicitly, the curtain's implicitly in its sensitivity K, dv = dt (f_s / ρ + f_c / (ρ + K dt)); a
+    push that is off (``spray_on``, ``curtain_on``) is not read. No fastmath: a contracted multiply-add
+    would round otherwise than the two products summed."""
     for c in range(r0, r1):
-        a = dt / rho[c]
-        b = dt / (rho[c] + rate[c] * dt)
+        a = dt / rho[c] if spray_on else 0.0
+        b = dt / (rho[c] + rate[c] * dt) if curtain_on else 0.0
         for k in range(3):
-            dv[c, k] = spray[c, k] * a + curtain[c, k] * b
+            fs = spray[c, k] * a if spray_on else 0.0
+            fc = curtain[c, k] * b if curtain_on else 0.0
+            dv[c, k] = fs + fc
 
 
 @threaded(rows=lambda w, *_: w.shape[0], parallel_from=STREAMING_FROM)

@@ -48,8 +48,9 @@ reach), except the multigrid preconditioner of mgpcg (float32: CG in float64 sti
 tolerance, and float32 kernels with float32 constants vectorise twice as wide), float32 on the
 output ports. Memory: about 45 float64 arrays of the grid (more with MacCormack).
 
-Speed: one numba kernel per operator (``kernels``), run on threads over x-planes; multigrid levels
-below 40k cells run on one thread. The multigrid preconditioner runs in float32 with
+Speed: one numba kernel per operator (``kernels``), run on threads over x-planes where that pays:
+stencil sweeps from ``numerics.STENCIL_FROM`` cells, kernels that only stream through memory from
+``STREAMING_FROM`` (so on one thread at the paper's 80³). The multigrid preconditioner runs in float32 with
 semi-coarsening of anisotropic grids (``pressure``); diagnostics come out of passes that read the
 data anyway (the divergence before the projection with its right-hand side, the speed with the
 gradient subtraction), and the advection writes the masked result directly and skips closed faces
@@ -183,7 +184,6 @@ class StableFluidsCloud(Component):
         self.forces = {}  # spray_drag, curtain_drag: (nx, ny, nz, 3)
         self.curtain_rate = np.zeros(self.mac.shape)
         self.dv = np.zeros((*self.mac.shape, 3))
-        self.no_force = np.zeros((*self.mac.shape, 3))  # a push that is not connected
         self.has_spray = False
         self.has_buoyancy = False
         self.spray_box = (np.zeros(3, np.int64), np.zeros(3, np.int64))  # the box of spray voxels
@@ -370,13 +370,14 @@ class StableFluidsCloud(Component):
 
     def _push(self, u, dt):
         """Δu = dt (f_spray / ρ + f_curtain / (ρ + K dt)) per cell, shared by the cell's faces."""
-        dv, zero = self.dv, self.no_force
-        spray, curtain = self.forces.get("spray_drag", zero), self.forces.get("curtain_drag", zero)
-        f64 = np.float64
+        dv, f64 = self.dv, np.float64
+        spray, curtain = (self.forces.get(name, dv) for name in ("spray_drag", "curtain_drag"))  # dv: unread
         K.cell_push(
             self.rho.size,
             dv.reshape(-1, 3),
             *(as_input(a.reshape(-1, 3), f64) for a in (spray, curtain)),
+            "spray_drag" in self.forces,
+            "curtain_drag" in self.forces,
             *(as_input(a.ravel(), f64) for a in (self.rho, self.curtain_rate)),
             dt,
         )

@@ -51,8 +51,6 @@ POOL = 3
 LIFETIME = 4
 N_CAUSES = 5
 
-PARALLEL_FROM = 16_384  # droplets: below it handing a chunk to a second thread costs more than it saves
-
 
 @njit(**JIT)
 def terrain_cells(sdf):
@@ -103,7 +101,7 @@ def sample_velocity(field, points, lo, inv_h):
 # array and droplet (move ran 3x slower with one) and its own inlining pass to the compilation.
 
 
-@threaded(rows=lambda pos, vel, diam, cell, n, *_: n, parallel_from=PARALLEL_FROM, error_model="numpy")
+@threaded(rows=lambda pos, vel, diam, cell, n, *_: n, error_model="numpy")
 def rates(r0, r1, pos, vel, diam, cell, n, air, dair, rho_air, lo, inv_h, mu, rho_p, law, cd, g_eff, dt, ua, lam):
     """λ_p and the air velocity u_a(x_p) + δ of its cell (ua) for the first ``n`` droplets.
 
@@ -206,7 +204,7 @@ def clear_cells(touched, m, delta_cell, seen):
             delta_cell[c, a] = 0.0
 
 
-@threaded(rows=lambda pos, vel, age, kind, n, *_: n, parallel_from=PARALLEL_FROM, error_model="numpy")
+@threaded(rows=lambda pos, vel, age, kind, n, *_: n, error_model="numpy")
 def move(
     r0,
     r1,
