@@ -14,7 +14,11 @@ One way to write a kernel:
   (``numba.get_num_threads()``) and the chunks run on a pool of Python threads. Chunks write disjoint
   rows; a kernel that returns a value returns its chunk's part, and the parts are combined in chunk
   order by the decorator's ``reduce`` (``SUM``, ``MAX``), so a result depends on the thread count only
-  through that order. One build per kernel, and no parallel build: numba's parallel passes cost seconds
+  through that order. A flat loop that could vectorise runs over the chunk's views, ``a = a[r0:r1]``
+  then ``for n in range(a.size)``: numba tests an index of unknown sign for wraparound (a negative
+  index counts from the end) on every access, so a loop over ``range(r0, r1)`` stays scalar (a dot
+  product of 551k items 10x slower, measured 20 Dec 2026); an index that starts at 0 needs no test.
+  One build per kernel, and no parallel build: numba's parallel passes cost seconds
   of compilation per loop, and numba's ``inline="always"`` helpers are inlined once per call site (keep
   them flat: a helper that inlines helpers multiplies);
 - shared operators (trilinear sampling, cells of a point) are ``inline`` helpers here.

@@ -125,7 +125,9 @@ def maccormack_correct(r0, r1, forward, original, backward, qmin, qmax, out):
 
     Flat (1-d) views of equally shaped arrays.
     """
-    for n in range(r0, r1):
+    forward, original, backward = forward[r0:r1], original[r0:r1], backward[r0:r1]
+    qmin, qmax, out = qmin[r0:r1], qmax[r0:r1], out[r0:r1]
+    for n in range(out.size):
         val = forward[n] + 0.5 * (original[n] - backward[n])
         out[n] = min(max(val, qmin[n]), qmax[n])
 
@@ -133,7 +135,8 @@ def maccormack_correct(r0, r1, forward, original, backward, qmin, qmax, out):
 @threaded(rows=lambda q, mask: q.size, parallel_from=STREAMING_FROM)
 def multiply(r0, r1, q, mask):
     """q *= mask, elementwise on flat views (zero the closed faces or solid cells)."""
-    for n in range(r0, r1):
+    q, mask = q[r0:r1], mask[r0:r1]
+    for n in range(q.size):
         q[n] *= mask[n]
 
 

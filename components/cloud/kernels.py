@@ -94,7 +94,8 @@ def cell_push(r0, r1, dv, spray, curtain, spray_on, curtain_on, rho, rate, dt):
     explicitly, the curtain's implicitly in its sensitivity K, dv = dt (f_s / ρ + f_c / (ρ + K dt)); a
     push that is off (``spray_on``, ``curtain_on``) is not read. No fastmath: a contracted multiply-add
     would round otherwise than the two products summed."""
-    for c in range(r0, r1):
+    dv, spray, curtain, rho, rate = dv[r0:r1], spray[r0:r1], curtain[r0:r1], rho[r0:r1], rate[r0:r1]
+    for c in range(rho.size):  # the chunk's views, indexed from 0 (numerics: so that loops vectorise)
         a = dt / rho[c] if spray_on else 0.0
         b = dt / (rho[c] + rate[c] * dt) if curtain_on else 0.0
         for k in range(3):
@@ -144,8 +145,9 @@ def decay(r0, r1, density, factor, floor):
     """B4: D <- factor D (removal after a characteristic time), and D <- 0 where it falls below ``floor``
     (the far tail of advection: left alone it reaches subnormal floats, whose arithmetic is about 50x
     slower); returns the sum removed."""
+    density = density[r0:r1]
     removed = 0.0
-    for n in range(r0, r1):
+    for n in range(density.size):
         d = density[n]
         kept = d * factor
         if kept < floor:
@@ -158,15 +160,17 @@ def decay(r0, r1, density, factor, floor):
 @threaded(rows=lambda q: q.size, reduce=SUM, fastmath=set(FAST), parallel_from=STREAMING_FROM)
 def total(r0, r1, q):
     """Sum of a flat array (float64 accumulation)."""
+    q = q[r0:r1]
     s = 0.0
-    for n in range(r0, r1):
+    for n in range(q.size):
         s += q[n]
     return s
 
 
 @threaded(rows=lambda q, factor: q.size, parallel_from=STREAMING_FROM)
 def scale(r0, r1, q, factor):
-    for n in range(r0, r1):
+    q = q[r0:r1]
+    for n in range(q.size):
         q[n] *= factor
 
 

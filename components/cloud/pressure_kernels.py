@@ -141,15 +141,17 @@ def symmetric_gauss_seidel(x, b, inv_diag, cx, cy, cz, sweeps):
 @threaded(rows=lambda src, dst: src.size, parallel_from=STREAMING_FROM)
 def cast_copy(r0, r1, src, dst):
     """dst[:] = src, converting the dtype (flat arrays)."""
-    for n in range(r0, r1):
+    src, dst = src[r0:r1], dst[r0:r1]  # the chunk's views: indices from 0 (see numerics: the loops vectorise)
+    for n in range(src.size):
         dst[n] = src[n]
 
 
 @threaded(rows=lambda a, b: a.size, reduce=SUM, fastmath=set(FAST), parallel_from=STREAMING_FROM)
 def dot(r0, r1, a, b):
     """a·b of flat arrays (any float dtypes), accumulated in float64."""
+    a, b = a[r0:r1], b[r0:r1]
     acc = 0.0
-    for n in range(r0, r1):
+    for n in range(a.size):
         acc += a[n] * b[n]
     return acc
 
@@ -157,8 +159,9 @@ def dot(r0, r1, a, b):
 @threaded(rows=lambda x, *_: x.size, reduce=SUM, fastmath=set(FAST), parallel_from=STREAMING_FROM)
 def cg_step(r0, r1, x, r, p, q, alpha):
     """x += α p, r -= α q (flat arrays); returns |r|²."""
+    x, r, p, q = x[r0:r1], r[r0:r1], p[r0:r1], q[r0:r1]
     acc = 0.0
-    for n in range(r0, r1):
+    for n in range(x.size):
         x[n] += alpha * p[n]
         rn = r[n] - alpha * q[n]
         r[n] = rn
@@ -169,7 +172,8 @@ def cg_step(r0, r1, x, r, p, q, alpha):
 @threaded(rows=lambda p, z, beta: p.size, parallel_from=STREAMING_FROM)
 def cg_direction(r0, r1, p, z, beta):
     """p = z + β p (flat arrays; z may be the float32 preconditioner output)."""
-    for n in range(r0, r1):
+    p, z = p[r0:r1], z[r0:r1]
+    for n in range(p.size):
         p[n] = z[n] + beta * p[n]
 
 
