@@ -494,3 +494,21 @@ def test_the_stand_in_terrains_declare_the_geometry_contract():
     for solid in (WallAndFloor(), BoxCavity()):
         assert isinstance(solid, SolidGeometry), type(solid).__name__
         assert solid.rock is None and math.isfinite(solid.floor_level) and math.isfinite(solid.wall_face_x)
+
+
+def test_the_box_cavity_distance_in_closed_form_matches_central_differences():
+    """BoxCavity's closed-form distance and normal (the stream bench's tank) against the generic
+    central differences of AnalyticSolid: the distance to 1e-12 m, the normal to 1e-5 away from the
+    box's edges (where two walls are equally near and the gradient jumps)."""
+    from kegon.components.stream.standin import AnalyticSolid, BoxCavity
+
+    box = BoxCavity(size=(4.0, 3.0, 6.0))
+    p = np.random.default_rng(3).uniform(-1.5, 7.5, (20_000, 3))  # inside the cavity and in the solid
+    d, normal = box.signed_distance(p)
+    d_ref, normal_ref = AnalyticSolid.signed_distance(box, p)
+    np.testing.assert_allclose(d, d_ref, rtol=0, atol=1e-12)
+    centre = 0.5 * box._cav_hi
+    q = np.sort(np.abs(p - centre) - centre, axis=1)
+    smooth = (q[:, 2] - q[:, 1] > 1e-3) | (q[:, 2] > 1e-3)
+    assert smooth.mean() > 0.99 and (d < 0).any() and (d > 0).any()
+    np.testing.assert_allclose(normal[smooth], normal_ref[smooth], rtol=0, atol=1e-5)

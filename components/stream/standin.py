@@ -99,3 +99,21 @@ class BoxCavity(AnalyticSolid):
 
     def _sdf(self, p):
         return -box_sdf(p, np.zeros(3), self._cav_hi)
+
+    def signed_distance(self, points):
+        """The distance and its gradient in closed form (the generic central differences evaluate the
+        distance 7 times: the stream bench's resting block spent more time here than in its SPH)."""
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        centre = 0.5 * self._cav_hi
+        side = np.where(p >= centre, 1.0, -1.0)  # the half of the box a point is in, per axis
+        q = np.abs(p - centre) - centre  # < 0 inside the cavity along that axis
+        out = np.maximum(q, 0.0)
+        gap = np.sqrt((out * out).sum(axis=1))  # > 0: in the solid, that far from the cavity
+        rows = np.arange(len(p))
+        nearest = q.argmax(axis=1)  # inside: the axis of the nearest wall
+        d = np.where(gap > 0.0, -gap, -q[rows, nearest])
+        normal = np.zeros_like(p)  # the gradient of d, towards the cavity's inside
+        normal[rows, nearest] = -side[rows, nearest]
+        solid = gap > 0.0
+        normal[solid] = -(out[solid] * side[solid]) / gap[solid, None]
+        return d, normal
