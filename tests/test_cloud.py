@@ -171,6 +171,33 @@ def test_pressure_solvers_agree_on_the_same_rhs():
     assert it_mg <= 12 and it_mg * 3 < it_cg
 
 
+def test_boundary_sweeps_keep_the_preconditioner_symmetric_and_save_iterations():
+    """The multigrid V-cycle with Gauss–Seidel sweeps on the band next to solids is still a symmetric
+    positive operator (CG's requirement: <M a, b> = <a, M b> to float32 round-off, <M a, a> > 0), and on
+    a grid cut by a slab and a box it needs fewer mgpcg iterations than without the sweeps."""
+    solid = SlabAndBox()
+    grid = Grid.over_box(solid.lo, solid.hi, SHAPE)
+    fluid = K.connected_to_boundary(~solid.occupancy(grid))
+    with_sweeps, without = PoissonProblem(fluid, grid.spacing), PoissonProblem(fluid, grid.spacing, boundary_sweeps=0)
+    assert len(with_sweeps.levels[0].band) > 50
+    rng = np.random.default_rng(4)
+    a, b = (np.zeros_like(with_sweeps.levels[0].diag) for _ in range(2))
+    a[1:-1, 1:-1, 1:-1] = rng.standard_normal(fluid.shape) * fluid
+    b[1:-1, 1:-1, 1:-1] = rng.standard_normal(fluid.shape) * fluid
+    ma = with_sweeps.precondition(a)[0].astype(np.float64)
+    mb = with_sweeps.precondition(b)[0].astype(np.float64)
+    scale = np.linalg.norm(ma) * np.linalg.norm(b)
+    assert abs(np.vdot(ma, b) - np.vdot(a, mb)) <= 1e-5 * scale
+    assert np.vdot(ma, a) > 0.0
+    its = []
+    for poisson in (with_sweeps, without):
+        x = np.zeros_like(a)
+        result = poisson.solve("mgpcg", a, x, 1e-6, 200)
+        assert result.converged
+        its.append(result.iterations)
+    assert its[0] < its[1], its
+
+
 @pytest.mark.jit_off
 def test_no_flow_into_solids_and_no_cloud_inside():
     comp = _make({"advection": "maccormack"})

@@ -135,6 +135,22 @@ def symmetric_gauss_seidel(x, b, inv_diag, cx, cy, cz, sweeps):
             _redblack(0, x.shape[0] - 2, x, b, inv_diag, cx, cy, cz, first if c == 0 else 1 - first, one)
 
 
+@njit(**JIT)
+def band_gauss_seidel(x, b, inv_diag, cx, cy, cz, cells, sweeps, backward):
+    """``sweeps`` Gauss–Seidel sweeps over the listed cells only (``cells``: flat indices into the padded
+    arrays), in list order, or in reverse order when ``backward`` (the adjoint sweep: a forward sweep
+    before the coarse correction and a backward one after it keep the V-cycle symmetric). Serial."""
+    _, py, pz = x.shape
+    sx, sy = py * pz, pz
+    xf, bf, df = x.ravel(), b.ravel(), inv_diag.ravel()
+    m = cells.size
+    for _ in range(sweeps):
+        for t in range(m):
+            c = cells[m - 1 - t] if backward else cells[t]
+            s = bf[c] + cx * (xf[c - sx] + xf[c + sx]) + cy * (xf[c - sy] + xf[c + sy]) + cz * (xf[c - 1] + xf[c + 1])
+            xf[c] = df[c] * s
+
+
 # -- conjugate gradients ----------------------------------------------------------------------------
 
 
