@@ -254,6 +254,7 @@ def sph_acceleration(r0, r1, pos, vel, inv_rho, p_over_rho, lists, mass, re, c_g
     ref = np.float32(re)
     zero = np.float32(0.0)
     half = np.float32(0.5)
+    one = np.float32(1.0)
     tiny = np.float32(1e-12) * ref * ref
     scale_v = nu * mass * c_grad
     buf = np.empty((8, widest), np.float32)  # the chunk's copy of a cell's candidates (stays in L1)
@@ -281,10 +282,12 @@ def sph_acceleration(r0, r1, pos, vel, inv_rho, p_over_rho, lists, mass, re, c_g
                 dx = xi - bx[k]
                 dy = yi - by[k]
                 dz = zi - bz[k]
-                r = math.sqrt(dx * dx + dy * dy + dz * dz + tiny)
+                r2 = dx * dx + dy * dy + dz * dz + tiny
+                inv_r = one / math.sqrt(r2)  # one reciprocal square root (r = r² / r): no division
+                r = r2 * inv_r
                 q_ = max(ref - r, zero)
                 # eq 12 with eq 9 (∇W_p = −c q² r_ij / r): the averaged pressure (p_i + p_j)/(2 ρ_j)
-                f = -(p_i * binv[k] + bpr[k]) * half * q_ * q_ / r
+                f = -(p_i * binv[k] + bpr[k]) * half * q_ * q_ * inv_r
                 gpx += f * dx
                 gpy += f * dy
                 gpz += f * dz
