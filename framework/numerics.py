@@ -34,12 +34,12 @@ index is C order, ``(i * ny + j) * nz + k``; -1 means outside the grid.
 
 from __future__ import annotations
 
-import os
-from concurrent.futures import ThreadPoolExecutor, wait
 from typing import TypedDict
 
 import numpy as np
 from numba import config, get_num_threads, njit
+
+from .workers import run_chunks
 
 
 class _JitFlags(TypedDict):
@@ -51,14 +51,16 @@ class _JitFlags(TypedDict):
 JIT: _JitFlags = {"cache": True}
 FAST = frozenset({"nsz", "reassoc", "contract"})
 PARALLEL_FROM = 16_384
-# A kernel that streams through memory (a few ns per item: elementwise updates, sums, one-pass face or
-# cell loops) gains nothing from a second thread below about a million items: handing a chunk to a pool
-# thread costs 40-110 µs (median 85), and 300k items took 98 µs on one thread, 103 µs on two (a
-# Python-thread pool, measured 20 Dec 2026). Such kernels pass parallel_from=STREAMING_FROM.
-STREAMING_FROM = 1 << 20
-# A 7-point stencil sweep (5-10 ns per cell) gains from a second thread from about 400k cells (measured
-# the same day: a red-black sweep 57 µs on one thread, 190 on two at 71k cells; 312 vs 268 µs at 551k).
-STENCIL_FROM = 400_000
+# Handing a chunk to the other kernel thread (``workers``) costs 10-25 µs; where a second thread pays,
+# measured with ``kegon bench threads`` (medians of 300 calls, one thread against two, 20 Dec 2026):
+# a kernel that streams through memory (a few ns per item: elementwise updates, sums, one-pass face or
+# cell loops) gains from about 300k items (CG's update 167 -> 122 µs at 300k, 52 -> 58 µs at 100k);
+# such kernels pass parallel_from=STREAMING_FROM.
+STREAMING_FROM = 300_000
+# A 7-point stencil sweep gains from about 200k cells: a Jacobi sweep (0.3 ns per cell) 185 -> 142 µs at
+# 551k and even at 287k, the cloud's red-black sweep (0.7 ns per cell) 143 -> 109 µs at 262k and
+# 96 -> 80 µs at 141k.
+STENCIL_FROM = 200_000
 
 
 class Threaded:
@@ -78,14 +80,7 @@ class Threaded:
         threads = 1 if work < self.parallel_from or config.DISABLE_JIT else min(get_num_threads(), n)  # type: ignore[attr-defined]
         if threads <= 1:
             return self.build(0, n, *args)
-        cuts = [n * c // threads for c in range(threads + 1)]
-        pool = _pool(threads - 1)
-        rest = [pool.submit(self.build, cuts[c], cuts[c + 1], *args) for c in range(1, threads)]
-        try:
-            first = self.build(cuts[0], cuts[1], *args)
-        finally:  # every chunk ends before this returns or raises: none writes into arrays afterwards
-            wait(rest)
-        parts = [first, *(f.result() for f in rest)]  # result() raises a chunk's exception
+        parts = run_chunks(self.build, [n * c // threads for c in range(threads + 1)], args)
         return self.reduce(parts) if self.reduce is not None else None
 
 
@@ -114,20 +109,6 @@ def SUM(parts):
 def MAX(parts):
     """The largest of the chunks' returns (tuples element by element)."""
     return _combine(parts, max)
-
-
-_POOL: list = [None, 0]
-if hasattr(os, "register_at_fork"):  # a forked child has none of the parent's threads
-    os.register_at_fork(after_in_child=lambda: _POOL.__setitem__(slice(None), [None, 0]))
-
-
-def _pool(workers: int) -> ThreadPoolExecutor:
-    """The process's worker threads (the calling thread runs the first chunk), grown on demand."""
-    if _POOL[1] < workers:
-        if _POOL[0] is not None:
-            _POOL[0].shutdown(wait=True)
-        _POOL[0], _POOL[1] = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="kegon-kernel"), workers
-    return _POOL[0]
 
 
 def as_input(array, dtype) -> np.ndarray:

@@ -50,7 +50,7 @@ output ports. Memory: about 45 float64 arrays of the grid (more with MacCormack)
 
 Speed: one numba kernel per operator (``kernels``), run on threads over x-planes where that pays:
 stencil sweeps from ``numerics.STENCIL_FROM`` cells, kernels that only stream through memory from
-``STREAMING_FROM`` (so on one thread at the paper's 80³). The multigrid preconditioner runs in float32 with
+``STREAMING_FROM`` (both on two threads at the paper's 80³). The multigrid preconditioner runs in float32 with
 semi-coarsening of anisotropic grids (``pressure``); diagnostics come out of passes that read the
 data anyway (the divergence before the projection with its right-hand side, the speed with the
 gradient subtraction), and the advection writes the masked result directly and skips closed faces

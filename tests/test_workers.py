@@ -1,0 +1,73 @@
+"""The kernel threads (framework/workers.py): chunks run at the same time on another thread, results come
+back in chunk order, a busy pool or a sleeping worker changes nothing but the speed, a fork starts
+afresh."""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+
+import pytest
+
+from kegon.framework import workers
+
+
+def _where(r0, r1, tag):
+    """A chunk that reports its rows and the thread it ran on."""
+    return (r0, r1, tag, threading.current_thread().name)
+
+
+def test_chunks_run_on_the_kernel_threads_and_come_back_in_order():
+    parts = workers.run_chunks(_where, [0, 3, 7, 10], ("a",))
+    assert [p[:3] for p in parts] == [(0, 3, "a"), (3, 7, "a"), (7, 10, "a")]
+    assert parts[0][3] == threading.current_thread().name
+    assert parts[1][3] == "kegon-kernel-1" and parts[2][3] == "kegon-kernel-2"
+
+
+def test_a_busy_pool_runs_the_chunks_in_the_caller():
+    """Another Python thread's kernel holds the pool: this call's chunks run here, one after the other."""
+    with workers._LOCK[0]:
+        parts = workers.run_chunks(_where, [0, 5, 10], ("b",))
+    name = threading.current_thread().name
+    assert [p[:3] for p in parts] == [(0, 5, "b"), (5, 10, "b")] and {p[3] for p in parts} == {name}
+
+
+def test_a_worker_that_went_to_sleep_is_woken_and_no_wake_up_is_lost(monkeypatch):
+    """With almost no spinning every wait goes to sleep on its semaphore: 2,000 calls (each a post, a
+    wake, a result) and pauses longer than any spin all end, with the right results."""
+    monkeypatch.setattr(workers, "SPIN_TURNS", 1)
+    t0 = time.perf_counter()
+    for k in range(2000):
+        assert workers.run_chunks(_where, [0, k, k + 1], ("c",))[1][:3] == (k, k + 1, "c")
+        if k % 500 == 0:
+            time.sleep(0.02)
+    assert time.perf_counter() - t0 < 60.0
+
+
+def test_a_chunk_exception_is_raised_after_every_chunk_ended():
+    ended = []
+
+    def chunk(r0, r1):
+        if r0 == 0:
+            raise ValueError("first chunk")
+        time.sleep(0.05)
+        ended.append(r0)
+
+    with pytest.raises(ValueError, match="first chunk"):
+        workers.run_chunks(chunk, [0, 1, 2], ())
+    assert ended == [1]  # the worker's chunk had ended when the caller's exception came out
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="needs fork")
+def test_a_forked_child_starts_its_own_kernel_threads():
+    workers.run_chunks(_where, [0, 1, 2], ("parent",))  # the parent has a worker thread
+    pid = os.fork()
+    if pid == 0:  # the child: none of the parent's threads; a kernel still runs on two
+        try:
+            parts = workers.run_chunks(_where, [0, 1, 2], ("child",))
+            os._exit(0 if parts[1][:3] == (1, 2, "child") and parts[1][3] == "kegon-kernel-1" else 1)
+        except BaseException:
+            os._exit(2)
+    _, status = os.waitpid(pid, 0)
+    assert os.waitstatus_to_exitcode(status) == 0
