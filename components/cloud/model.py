@@ -181,7 +181,9 @@ class StableFluidsCloud(Component):
         self.spray = np.zeros((*self.mac.shape, 3))
         self.accel = np.zeros(self.mac.shape)
         self.rho = np.full(self.mac.shape, p.air_density)
-        self.forces = {}  # spray_drag, curtain_drag: (nx, ny, nz, 3)
+        self.forces = {}  # spray_drag, curtain_drag: (nx, ny, nz, 3) float32, read-only
+        self._no_push = as_input(np.zeros((1, 3)), np.float32)  # stands for a push that is off (not read)
+        self._inputs: dict[str, np.ndarray] = {}  # each grid input's float64 copy (``_field``)
         self.curtain_rate = np.zeros(self.mac.shape)
         self.dv = np.zeros((*self.mac.shape, 3))
         self.has_spray = False
@@ -201,20 +203,30 @@ class StableFluidsCloud(Component):
         }
         self.last = {}
 
-    def _field(self, values, name, shape):
-        value = np.asarray(values[name], dtype=np.float64)
+    def _field(self, values, name, shape, dtype=None):
+        """The input in float64, copied into the component's own array for it (no grid-sized array
+        allocated per window); with ``dtype`` float32 (step 2's pushes, 12 MB each at 80³, as the ports
+        carry them) read as it is, a read-only view, copied only if it comes in another type."""
+        value = np.asarray(values[name])
         if value.shape != shape:
             raise SimulationError(
                 f"{self.name}: input {name!r} has shape {value.shape}, expected {shape} "
                 f"(the cloud_grid of parameter grid={tuple(self.params.grid)})"
             )
-        return np.ascontiguousarray(value)
+        if dtype is not None:
+            return as_input(value, dtype)
+        buffer = self._inputs.get(name)
+        if buffer is None:
+            buffer = self._inputs[name] = np.empty(shape)
+        np.copyto(buffer, value)
+        return buffer
 
     def set_inputs(self, values):
         super().set_inputs(values)
         shape = self.mac.shape
         if values.get("spray_count") is not None:
-            self.count = self._field(values, "spray_count", shape) * self.mac.fluid
+            self.count = self._field(values, "spray_count", shape)
+            self.count *= self.mac.fluid
             where = np.nonzero(self.count > 0)
             self.has_spray = where[0].size > 0
             if self.has_spray:  # the box of spray voxels, where step 1 has work
@@ -222,7 +234,7 @@ class StableFluidsCloud(Component):
                     np.array([w.min() for w in where], np.int64),
                     np.array([w.max() + 1 for w in where], np.int64),
                 )
-        if values.get("spray_velocity") is not None:
+        if values.get("spray_velocity") is not None and self.params.spray_velocity_rate > 0:  # else unread
             self.spray = self._field(values, "spray_velocity", (*shape, 3))
         if values.get("buoyancy") is not None:
             self.accel = self._field(values, "buoyancy", shape)
@@ -231,7 +243,7 @@ class StableFluidsCloud(Component):
             self.rho = self._field(values, "air_density", shape)
         for name in ("spray_drag", "curtain_drag"):
             if values.get(name) is not None:
-                force = self._field(values, name, (*shape, 3))
+                force = self._field(values, name, (*shape, 3), np.float32)
                 if force.any():
                     self.forces[name] = force
                 else:
@@ -370,19 +382,19 @@ class StableFluidsCloud(Component):
 
     def _push(self, u, dt):
         """Δu = dt (f_spray / ρ + f_curtain / (ρ + K dt)) per cell, shared by the cell's faces."""
-        dv, f64 = self.dv, np.float64
-        spray, curtain = (self.forces.get(name, dv) for name in ("spray_drag", "curtain_drag"))  # dv: unread
+        spray, curtain = (self.forces.get(name, self._no_push) for name in ("spray_drag", "curtain_drag"))
         K.cell_push(
             self.rho.size,
-            dv.reshape(-1, 3),
-            *(as_input(a.reshape(-1, 3), f64) for a in (spray, curtain)),
+            self.dv.reshape(-1, 3),
+            *(a.reshape(-1, a.shape[-1]) for a in (spray, curtain)),
             "spray_drag" in self.forces,
             "curtain_drag" in self.forces,
-            *(as_input(a.ravel(), f64) for a in (self.rho, self.curtain_rate)),
+            self.rho.ravel(),
+            self.curtain_rate.ravel(),
             dt,
         )
         for axis in range(3):
-            K.add_cell_velocity_change(u[axis].size, u[axis], axis, dv, self.mac.open[axis])
+            K.add_cell_velocity_change(u[axis].size, u[axis], axis, self.dv, self.mac.open[axis])
 
     def get_outputs(self):
         velocity = np.empty((*self.mac.shape, 3), dtype=np.float32)
@@ -436,7 +448,7 @@ class StableFluidsCloud(Component):
         kernels load on this grid, hence in the builds the run uses; then the state as it was."""
         saved = self.get_state()
         held = {name: getattr(self, name) for name in _WINDOW_INPUTS}
-        zero = np.zeros((*self.mac.shape, 3))
+        zero = as_input(np.zeros((*self.mac.shape, 3)), np.float32)  # as the ports deliver the pushes
         self.forces = {"spray_drag": zero, "curtain_drag": zero}
         self.count, self.has_spray = np.zeros(self.mac.shape), True
         self.spray_box = (np.zeros(3, np.int64), np.array(self.mac.shape, np.int64))
