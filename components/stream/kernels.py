@@ -29,7 +29,6 @@ from numba import njit
 from kegon.framework.numerics import (
     FAST,
     JIT,
-    STREAMING_FROM,
     flat_cell,
     sample_scalar_gradient,
     sample_vector,
@@ -169,7 +168,7 @@ def mark_removals(pos, n, removal_level, lo, hi, fate):
     return basin, domain
 
 
-@threaded(rows=lambda order, n, *_: n, parallel_from=STREAMING_FROM)
+@threaded(rows=lambda order, n, *_: n)
 def reorder(r0, r1, order, n, pos, vel, ids, wall_d, wall_n, pos_to, vel_to, ids_to, wall_d_to, wall_n_to):
     """Particle k of the sorted order is particle order[k]: the per-particle data that outlive the step
     (and this step's wall terms), gathered into the second buffers for k < n."""

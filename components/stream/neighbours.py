@@ -28,7 +28,7 @@ import numpy as np
 from numba import njit
 
 from kegon.framework.core import SimulationError
-from kegon.framework.numerics import JIT, STREAMING_FROM, threaded
+from kegon.framework.numerics import JIT, MAX, threaded
 
 
 @njit(inline="always", **JIT)
@@ -71,7 +71,7 @@ def cell_range(pos, n, fate, origin, inv_cell, c_lo, c_hi):
     return kept
 
 
-@threaded(rows=lambda pos, n, *_: n, parallel_from=STREAMING_FROM)
+@threaded(rows=lambda pos, n, *_: n)
 def cell_keys(r0, r1, pos, n, fate, origin, inv_cell, c_lo, dims, keys):
     """Key of each of the first n particles on the step's grid; removed ones (fate ≠ 0) get n_cells."""
     nx, ny, nz = dims[0], dims[1], dims[2]
@@ -117,21 +117,20 @@ def occupied_cells(cell_start, n_cells, cells):
     return m
 
 
-@njit(**JIT)
-def candidate_room(cells, n_occ, cell_start, dims, cand_start):
-    """``cand_start`` (n_occ + 1): room for each occupied cell's candidates, the particle count of its 27
-    cells; returns (total room, the largest block)."""
+@threaded(rows=lambda cells, n_occ, *_: n_occ, reduce=MAX)
+def candidate_counts(r0, r1, cells, n_occ, cell_start, dims, counts):
+    """``counts[q]``: room for occupied cell q's candidates, the particle count of its 27 cells;
+    returns the largest (the widest block)."""
     nx, ny, nz = dims[0], dims[1], dims[2]
-    cand_start[0] = 0
     widest = 0
-    for q in range(n_occ):
+    for q in range(r0, r1):
         m = 0
         for r in range(9):
             a, b = block_run(cells[q], r, cell_start, nx, ny, nz)
             m += b - a
         widest = max(widest, m)
-        cand_start[q + 1] = cand_start[q] + m
-    return cand_start[n_occ], widest
+        counts[q] = m
+    return widest
 
 
 @threaded(rows=lambda pos, cells, n_occ, *_: n_occ)
@@ -221,10 +220,20 @@ class CellSearch:
     def find_candidates(self, pos, n: int) -> None:
         """The candidate lists of the n particles (sorted by :meth:`sort`, data moved)."""
         self.n_occ = occupied_cells(self.cell_start, self.n_cells, self.cells)
-        room, self.widest = candidate_room(self.cells, self.n_occ, self.cell_start, self.dims, self.cand_start)
+        self.widest = self._candidate_room(self.n_occ)
+        room = int(self.cand_start[self.n_occ])
         if self.cand.shape[0] < room:
             self.cand = np.zeros(room + room // 4, np.int32)
         self._find_candidates(n, pos, self.n_occ)
+
+    def _candidate_room(self, n_occ: int) -> int:
+        """cand_start (n_occ + 1): where each occupied cell's candidates begin (room for its 27 cells'
+        particles, summed); returns the widest block."""
+        counts = self.cand_start[1 : n_occ + 1]
+        widest = candidate_counts(n_occ, self.cells, n_occ, self.cell_start, self.dims, counts) if n_occ else 0
+        self.cand_start[0] = 0
+        np.cumsum(counts, out=counts)
+        return int(widest)
 
     def _find_candidates(self, work, pos, n_occ):
         args = (self.cell_start, self.dims, self.box_lo, self.size, self.cand_start, self.cand_count, self.cand)
@@ -238,7 +247,7 @@ class CellSearch:
         cell_keys(0, pos, 0, self.keys.astype(np.int8), self.origin, self.inv_cell, self.c_lo, self.dims, self.keys)
         counting_sort(self.keys, 0, 0, self.order, self.cell_start)
         occupied_cells(self.cell_start, 0, self.cells)
-        candidate_room(self.cells, 0, self.cell_start, self.dims, self.cand_start)
+        candidate_counts(0, self.cells, 0, self.cell_start, self.dims, self.cand_start[1:1])
         self._find_candidates(0, pos, 0)
 
     def lists(self) -> tuple:
@@ -252,4 +261,4 @@ class CellSearch:
         return int(np.dot(sizes.astype(np.int64), self.cand_count[:q].astype(np.int64)))
 
 
-THREADED = (cell_keys, find_candidates)  # with kernels.THREADED: every stream kernel that can run on threads
+THREADED = (cell_keys, candidate_counts, find_candidates)  # with kernels.THREADED: all that may thread
