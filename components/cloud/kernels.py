@@ -69,39 +69,43 @@ def blend_spray_velocity(r0, r1, q, axis, count, spray, weight, open_face, lo, h
 
 @threaded(rows=lambda q, *_: q.shape[0], parallel_from=STREAMING_FROM)
 def add_cell_velocity_change(r0, r1, q, axis, dv, open_face):
-    """Step 2 (f dt): a cell-centred velocity change ``dv`` (nx, ny, nz, 3) onto the open faces along
-    ``axis``: each cell hands half of its change to each of its two faces (a cell beyond the box or in
-    the solid contributes nothing), so Σ over faces = Σ over cells for faces away from solids and box."""
+    """Step 2 (f dt): a cell-centred velocity change ``dv`` (nx, ny, nz), the component along ``axis``,
+    onto the open faces along ``axis``: each cell hands half of its change to each of its two faces (a
+    cell beyond the box or in the solid contributes nothing), so Σ over faces = Σ over cells for faces
+    away from solids and box. The inner loop runs along z over contiguous rows (it vectorises)."""
     _, fy, fz = q.shape
-    nx, ny, nz = dv.shape[0], dv.shape[1], dv.shape[2]
+    nx, ny, nz = dv.shape
     for i in range(r0, r1):
         for j in range(fy):
+            row, gate = q[i, j], open_face[i, j]
+            if axis == 2:  # faces k = 0..nz between cells k - 1 and k
+                for k in range(fz):
+                    change = (dv[i, j, k - 1] if k > 0 else 0.0) + (dv[i, j, k] if k < nz else 0.0)
+                    row[k] += 0.5 * change if gate[k] != 0.0 else 0.0
+                continue
+            il, jl = (i - 1, j) if axis == 0 else (i, j - 1)  # the cell before the face
+            low = il >= 0 and jl >= 0
+            high = i < nx and j < ny
             for k in range(fz):
-                if open_face[i, j, k] == 0.0:
-                    continue
-                il, jl, kl = _cell_before(i, j, k, axis)
-                change = 0.0
-                if il >= 0 and jl >= 0 and kl >= 0:
-                    change += dv[il, jl, kl, axis]
-                if i < nx and j < ny and k < nz:
-                    change += dv[i, j, k, axis]
-                q[i, j, k] += 0.5 * change
+                change = (dv[il, jl, k] if low else 0.0) + (dv[i, j, k] if high else 0.0)
+                row[k] += 0.5 * change if gate[k] != 0.0 else 0.0
 
 
-@threaded(rows=lambda dv, *_: dv.shape[0], parallel_from=STREAMING_FROM)
+@threaded(rows=lambda dv, *_: dv.shape[1], parallel_from=STREAMING_FROM)
 def cell_push(r0, r1, dv, spray, curtain, spray_on, curtain_on, rho, rate, dt):
-    """Step 2's velocity change per cell (flat (cells, 3) and (cells,) arrays): the spray's drag
-    explicitly, the curtain's implicitly in its sensitivity K, dv = dt (f_s / ρ + f_c / (ρ + K dt)); a
-    push that is off (``spray_on``, ``curtain_on``) is not read. No fastmath: a contracted multiply-add
-    would round otherwise than the two products summed."""
-    dv, spray, curtain, rho, rate = dv[r0:r1], spray[r0:r1], curtain[r0:r1], rho[r0:r1], rate[r0:r1]
+    """Step 2's velocity change per cell, into ``dv`` (3, cells) (a component's cells contiguous), from
+    flat (cells, 3) pushes and (cells,) densities: the spray's drag explicitly, the curtain's implicitly
+    in its sensitivity K, dv = dt (f_s / ρ + f_c / (ρ + K dt)); a push that is off (``spray_on``,
+    ``curtain_on``) is not read. No fastmath: a contracted multiply-add would round otherwise than the
+    two products summed."""
+    dv, spray, curtain, rho, rate = dv[:, r0:r1], spray[r0:r1], curtain[r0:r1], rho[r0:r1], rate[r0:r1]
     for c in range(rho.size):  # the chunk's views, indexed from 0 (numerics: so that loops vectorise)
         a = dt / rho[c] if spray_on else 0.0
         b = dt / (rho[c] + rate[c] * dt) if curtain_on else 0.0
         for k in range(3):
             fs = spray[c, k] * a if spray_on else 0.0
             fc = curtain[c, k] * b if curtain_on else 0.0
-            dv[c, k] = fs + fc
+            dv[k, c] = fs + fc
 
 
 @threaded(rows=lambda w, *_: w.shape[0], parallel_from=STREAMING_FROM)

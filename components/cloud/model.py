@@ -185,7 +185,7 @@ class StableFluidsCloud(Component):
         self._no_push = as_input(np.zeros((1, 3)), np.float32)  # stands for a push that is off (not read)
         self._inputs: dict[str, np.ndarray] = {}  # each grid input's float64 copy (``_field``)
         self.curtain_rate = np.zeros(self.mac.shape)
-        self.dv = np.zeros((*self.mac.shape, 3))
+        self.dv = np.zeros((3, *self.mac.shape))  # step 2's change per cell, a component at a time
         self.has_spray = False
         self.has_buoyancy = False
         self.spray_box = (np.zeros(3, np.int64), np.zeros(3, np.int64))  # the box of spray voxels
@@ -385,7 +385,7 @@ class StableFluidsCloud(Component):
         spray, curtain = (self.forces.get(name, self._no_push) for name in ("spray_drag", "curtain_drag"))
         K.cell_push(
             self.rho.size,
-            self.dv.reshape(-1, 3),
+            self.dv.reshape(3, -1),
             *(a.reshape(-1, a.shape[-1]) for a in (spray, curtain)),
             "spray_drag" in self.forces,
             "curtain_drag" in self.forces,
@@ -394,7 +394,7 @@ class StableFluidsCloud(Component):
             dt,
         )
         for axis in range(3):
-            K.add_cell_velocity_change(u[axis].size, u[axis], axis, self.dv, self.mac.open[axis])
+            K.add_cell_velocity_change(u[axis].size, u[axis], axis, self.dv[axis], self.mac.open[axis])
 
     def get_outputs(self):
         velocity = np.empty((*self.mac.shape, 3), dtype=np.float32)
