@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from kegon.framework.numerics import FAST, JIT, STREAMING_FROM, SUM, sample_index_bounds, threaded
@@ -40,6 +41,8 @@ def _node_sample(q, i, j, k, dx, dy, dz):
     j1 = min(j + 1, ny - 1) if dy > 0 else min(j, ny - 1)
     k0 = max(k - 1, 0) if dz < 0 else k
     k1 = min(k + 1, nz - 1) if dz > 0 else min(k, nz - 1)
+    # never negative: unsigned, so that numba indexes without its wraparound test (numerics)
+    i0, i1, j0, j1, k0, k1 = np.uint64(i0), np.uint64(i1), np.uint64(j0), np.uint64(j1), np.uint64(k0), np.uint64(k1)
     return 0.125 * (
         q[i0, j0, k0]
         + q[i1, j0, k0]
