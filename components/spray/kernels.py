@@ -107,8 +107,8 @@ def rates(r0, r1, pos, vel, diam, cell, n, air, dair, rho_air, lo, inv_h, mu, rh
 
     air (nx, ny, nz, 3) [m s-1] at the cloud's cell centres; dair (cells, 3) the window's δ so far;
     rho_air (cells,) [kg m-3]; mu [Pa s]; rho_p [kg m-3]; law, cd: the drag law (``drag``)."""
-    for i in range(r0, r1):
-        c = cell[i]
+    for i in range(np.uint64(r0), np.uint64(r1)):  # unsigned indices: no wraparound test (numerics)
+        c = np.uint64(cell[i])
         a0, a1, a2 = sample_vector(air, pos[i, 0], pos[i, 1], pos[i, 2], lo, inv_h, True)
         a0 += dair[c, 0]
         a1 += dair[c, 1]
@@ -170,7 +170,7 @@ def exchange(
     """
     m = 0
     for i in range(n):
-        c = cell[i]
+        c = np.uint64(cell[i])  # inside the grid: unsigned, no wraparound test (numerics)
         if seen[c] == 0:
             seen[c] = 1
             touched[m] = c
@@ -181,7 +181,7 @@ def exchange(
         for a in range(3):
             s_sum[c, a] += b * (vel[i, a] - ua[i, a] + dt * g_eff[a])
     for k in range(m):
-        c = touched[k]
+        c = np.uint64(touched[k])
         inv = 1.0 / (m_air[c] + beta_sum[c]) if implicit else 1.0 / m_air[c]
         for a in range(3):
             d = s_sum[c, a] * inv
@@ -235,7 +235,7 @@ def move(
     in the cells flagged by :func:`terrain_cells`; lifetimes (kinds,) [s]; pool_level [m] (-inf: off).
     Writes cell[i] (the new cell) and cause[i] in KEEP, DOMAIN, TERRAIN, POOL, LIFETIME. Droplets are
     independent here, so one chunk and several give the same bits."""
-    for i in range(r0, r1):
+    for i in range(np.uint64(r0), np.uint64(r1)):  # unsigned indices: no wraparound test (numerics)
         l = lam[i]
         x = l * dt
         if x < 1e-4:  # series of ln(1+x) avoids the cancellation
@@ -245,9 +245,9 @@ def move(
             big_l = math.log1p(x) / l
             big_m = (dt - big_l) / l
         inv = 1.0 / (1.0 + x)
-        c = cell[i]
+        here = np.uint64(cell[i])  # the cell it starts in (inside the grid)
         for a in range(3):
-            air = ua[i, a] + delta_cell[c, a]  # the air of the cell after the step
+            air = ua[i, a] + delta_cell[here, a]  # the air of the cell after the step
             w = vel[i, a] - air
             pos[i, a] += air * dt + w * big_l + g_eff[a] * big_m
             vel[i, a] = air + (w + dt * g_eff[a]) * inv

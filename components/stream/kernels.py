@@ -45,7 +45,7 @@ def wall_distance(r0, r1, pos, n, sdf, lo, inv_h, wall_d, wall_n):
     """Signed distance of the first n particles, trilinear in the cell-centred grid ``sdf`` (corner ``lo``,
     inverse spacing ``inv_h``), and the normalised gradient of that interpolant (the wall normal; 0 where
     the gradient vanishes)."""
-    for i in range(r0, r1):
+    for i in range(np.uint64(r0), np.uint64(r1)):  # unsigned: no wraparound test (numerics)
         d, gx, gy, gz = sample_scalar_gradient(sdf, pos[0, i], pos[1, i], pos[2, i], lo, inv_h)
         wall_d[i] = d
         norm = math.sqrt(gx * gx + gy * gy + gz * gz)
@@ -172,8 +172,8 @@ def mark_removals(pos, n, removal_level, lo, hi, fate):
 def reorder(r0, r1, order, n, pos, vel, ids, wall_d, wall_n, pos_to, vel_to, ids_to, wall_d_to, wall_n_to):
     """Particle k of the sorted order is particle order[k]: the per-particle data that outlive the step
     (and this step's wall terms), gathered into the second buffers for k < n."""
-    for k in range(r0, r1):
-        i = order[k]
+    for k in range(np.uint64(r0), np.uint64(r1)):  # unsigned indices: no wraparound test (numerics)
+        i = np.uint64(order[k])
         for a in range(3):
             pos_to[a, k] = pos[a, i]
             vel_to[a, k] = vel[a, i]
@@ -198,11 +198,11 @@ def density(r0, r1, pos, lists, mass, re, c_density, rho0, wall_d, rho, n_neighb
         c, m, o = cells[q], cand_count[q], cand_start[q]
         bx, by, bz = buf[0], buf[1], buf[2]
         for k in range(m):
-            j = cand[o + k]
+            j = np.uint64(cand[o + k])  # unsigned: indexed without numba's wraparound test
             bx[k] = pos[0, j]
             by[k] = pos[1, j]
             bz[k] = pos[2, j]
-        for i in range(cell_start[c], cell_start[c + 1]):
+        for i in range(np.uint64(cell_start[c]), np.uint64(cell_start[c + 1])):
             xi, yi, zi = pos[0, i], pos[1, i], pos[2, i]
             s = zero
             count = 0
@@ -260,14 +260,14 @@ def sph_acceleration(r0, r1, pos, vel, inv_rho, p_over_rho, lists, mass, re, c_g
     for q in range(r0, r1):
         c, m, o = cells[q], cand_count[q], cand_start[q]
         for k in range(m):
-            j = cand[o + k]
+            j = np.uint64(cand[o + k])  # unsigned: indexed without numba's wraparound test
             for a in range(3):
                 buf[a, k] = pos[a, j]
                 buf[3 + a, k] = vel[a, j]
             buf[6, k] = inv_rho[j]
             buf[7, k] = p_over_rho[j]
         bx, by, bz, bu, bv, bw, binv, bpr = buf[0], buf[1], buf[2], buf[3], buf[4], buf[5], buf[6], buf[7]
-        for i in range(cell_start[c], cell_start[c + 1]):
+        for i in range(np.uint64(cell_start[c]), np.uint64(cell_start[c + 1])):
             xi, yi, zi = pos[0, i], pos[1, i], pos[2, i]
             ux, uy, uz = vel[0, i], vel[1, i], vel[2, i]
             p_i = p_over_rho[i] / inv_rho[i]
@@ -320,7 +320,7 @@ def air_drag(r0, r1, pos, vel, n, air, lo, inv_h, drag_k, acc, a_drag, rate):
     ``rate`` receives 2 k_d |u − u_a| [s-1], the largest eigenvalue of −∂a_d/∂u_a: how strongly the
     parcel's drag answers a change of the air velocity (the air side uses it to stay stable).
     """
-    for i in range(r0, r1):
+    for i in range(np.uint64(r0), np.uint64(r1)):  # unsigned: no wraparound test (numerics)
         ua, va, wa = sample_vector(air, pos[0, i], pos[1, i], pos[2, i], lo, inv_h, True)
         wx = vel[0, i] - ua
         wy = vel[1, i] - va
