@@ -58,9 +58,9 @@ PARALLEL_FROM = 16_384
 # cell loops) gains from about 300k items (CG's update 167 -> 122 µs at 300k, 52 -> 58 µs at 100k);
 # such kernels pass parallel_from=STREAMING_FROM.
 STREAMING_FROM = 300_000
-# A 7-point stencil sweep gains from about 200k cells: a Jacobi sweep (0.3 ns per cell) 185 -> 142 µs at
-# 551k and even at 287k, the cloud's red-black sweep (0.7 ns per cell) 143 -> 109 µs at 262k and
-# 96 -> 80 µs at 141k.
+# A 7-point stencil sweep gains from 200k-400k cells: a Jacobi sweep (0.3 ns per cell) 185 -> 142 µs at
+# 551k but not at 287k (91 -> 96 µs), the cloud's red-black sweep (0.7 ns per cell) 143 -> 109 µs at
+# 262k and 96 -> 80 µs at 141k.
 STENCIL_FROM = 200_000
 
 
