@@ -11,7 +11,8 @@ One way to write a kernel:
   (``PARALLEL_FROM`` by default; ``STREAMING_FROM`` for kernels that stream through memory and
   ``STENCIL_FROM`` for stencil sweeps, each measured: below it handing a chunk to a thread costs more
   than it saves on a loaded 2-core machine) the range is split into one equal chunk per thread
-  (``numba.get_num_threads()``) and the chunks run on a pool of Python threads. Chunks write disjoint
+  (``numba.get_num_threads()``) and the chunks run at the same time on the kernel threads of
+  :mod:`kegon.framework.workers` (the calling thread takes the first). Chunks write disjoint
   rows; a kernel that returns a value returns its chunk's part, and the parts are combined in chunk
   order by the decorator's ``reduce`` (``SUM``, ``MAX``), so a result depends on the thread count only
   through that order. A flat loop that could vectorise runs over the chunk's views, ``a = a[r0:r1]``
@@ -19,7 +20,8 @@ One way to write a kernel:
   index counts from the end) on every access, so a loop over ``range(r0, r1)`` stays scalar (a dot
   product of 551k items 10x slower, measured 20 Dec 2026); an index that starts at 0 needs no test,
   and neither does an unsigned one (the samplers here index with ``np.uint64`` indices they know to be
-  in range: the cloud's advection 10-30 % faster). One build per kernel, and no parallel build:
+  in range: the cloud's advection 10-30 % faster; a particle loop ``for i in range(np.uint64(r0),
+  np.uint64(r1))``, when ``i`` only indexes). One build per kernel, and no parallel build:
   numba's parallel passes cost seconds of compilation per loop, and numba's ``inline="always"`` helpers
   are inlined once per call site (keep them flat: a helper that inlines helpers multiplies);
 - shared operators (trilinear sampling, cells of a point) are ``inline`` helpers here.
