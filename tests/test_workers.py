@@ -71,3 +71,18 @@ def test_a_forked_child_starts_its_own_kernel_threads():
             os._exit(2)
     _, status = os.waitpid(pid, 0)
     assert os.waitstatus_to_exitcode(status) == 0
+
+
+def test_the_threads_bench_measures_every_size_on_one_and_two_threads(capsys):
+    """``kegon bench threads --json``: the handover and, per size, a positive time on one thread and
+    on two, for the streaming and the stencil kernel (the numbers numerics' thresholds come from)."""
+    import json
+
+    from kegon.framework import threadbench
+
+    assert threadbench.main(["--calls", "2", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["handoff_us"] > 0
+    assert len(out["streaming_us"]) == 4 and len(out["stencil_us"]) == 4
+    for times in (*out["streaming_us"].values(), *out["stencil_us"].values()):
+        assert len(times) == 2 and min(times) > 0
