@@ -357,3 +357,13 @@ def deposit(
         for a in range(3):
             momentum_acc[c, a] = 0.0
     return inside
+
+
+@njit(**JIT)
+def window_force(dair, m_air, window_cells, per, out):
+    """The window's mean force per volume on the air, out (cells, 3) = dair m_air · per in the cells the
+    window touched (``window_cells`` int8), 0 elsewhere: every cell written, so ``out`` may be empty."""
+    for c in range(window_cells.size):
+        f = m_air[c] * per if window_cells[c] != 0 else 0.0
+        for a in range(3):
+            out[c, a] = dair[c, a] * f if window_cells[c] != 0 else 0.0

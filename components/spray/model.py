@@ -481,9 +481,8 @@ class DragParticleSpray(Component):
         water /= np.float32(self.grid.cell_volume)
         # the mean force over the window: the air's momentum change m_air δ over (window · V)
         per = 1.0 / (max(self.window_time, 1e-300) * self.grid.cell_volume)
-        drag = np.zeros((*shape, 3), np.float32)
-        cells = np.flatnonzero(self.window_cells)
-        drag.reshape(-1, 3)[cells] = self.dair[cells] * (self.m_air[cells] * per)[:, None]
+        drag = np.empty((*shape, 3), np.float32)
+        kernels.window_force(self.dair, self.m_air, self.window_cells, per, drag.reshape(-1, 3))
         return {
             "spray_count": readonly(count, copy=False),
             "spray_velocity": readonly(mean_velocity, copy=False),
