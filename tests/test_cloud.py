@@ -199,6 +199,20 @@ def test_boundary_sweeps_keep_the_preconditioner_symmetric_and_save_iterations()
 
 
 @pytest.mark.jit_off
+def test_the_spray_box_is_that_of_the_counted_cells_where_there_is_air():
+    """set_inputs' one pass (count *= fluid, the box of count > 0) against numpy's nonzero."""
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        count = np.where(rng.random((20, 17, 13)) < 0.02, rng.random((20, 17, 13)), 0.0)
+        fluid = (rng.random(count.shape) > 0.2).astype(float)
+        want, lo, hi = count * fluid, np.zeros(3, np.int64), np.zeros(3, np.int64)
+        where = np.nonzero(want > 0)
+        assert K.mask_and_box(count, fluid, lo, hi) == where[0].size and where[0].size > 0
+        np.testing.assert_array_equal(count, want)
+        assert list(lo) == [w.min() for w in where] and list(hi) == [w.max() + 1 for w in where]
+
+
+@pytest.mark.jit_off
 def test_no_flow_into_solids_and_no_cloud_inside():
     comp = _make({"advection": "maccormack"})
     values = _spray_inputs()

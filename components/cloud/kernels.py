@@ -329,6 +329,26 @@ def cell_velocity(r0, r1, u, v, w, out):
                 out[i, j, k, 2] = 0.5 * (w[i, j, k] + w[i, j, k + 1])
 
 
+@njit(**JIT)
+def mask_and_box(count, fluid, lo, hi):
+    """count *= fluid in place (the spray's n only where there is air), and the box of the cells left
+    with count > 0 into lo, hi (int64 (3,), hi exclusive); returns how many cells those are."""
+    nx, ny, nz = count.shape
+    lo[0], lo[1], lo[2] = nx, ny, nz
+    hi[0], hi[1], hi[2] = 0, 0, 0
+    m = 0
+    for i in range(nx):
+        for j in range(ny):
+            for k in range(nz):
+                value = count[i, j, k] * fluid[i, j, k]
+                count[i, j, k] = value
+                if value > 0.0:
+                    m += 1
+                    lo[0], lo[1], lo[2] = min(lo[0], i), min(lo[1], j), min(lo[2], k)
+                    hi[0], hi[1], hi[2] = max(hi[0], i + 1), max(hi[1], j + 1), max(hi[2], k + 1)
+    return m
+
+
 # ------------------------------------------------------------------------------------------------
 # Setup helpers
 

@@ -226,14 +226,10 @@ class StableFluidsCloud(Component):
         shape = self.mac.shape
         if values.get("spray_count") is not None:
             self.count = self._field(values, "spray_count", shape)
-            self.count *= self.mac.fluid
-            where = np.nonzero(self.count > 0)
-            self.has_spray = where[0].size > 0
-            if self.has_spray:  # the box of spray voxels, where step 1 has work
-                self.spray_box = (
-                    np.array([w.min() for w in where], np.int64),
-                    np.array([w.max() + 1 for w in where], np.int64),
-                )
+            box = (np.zeros(3, np.int64), np.zeros(3, np.int64))  # of the spray voxels: where step 1 has work
+            self.has_spray = K.mask_and_box(self.count, self.mac.fluid, *box) > 0
+            if self.has_spray:
+                self.spray_box = box
         if values.get("spray_velocity") is not None and self.params.spray_velocity_rate > 0:  # else unread
             self.spray = self._field(values, "spray_velocity", (*shape, 3))
         if values.get("buoyancy") is not None:
@@ -451,6 +447,7 @@ class StableFluidsCloud(Component):
         zero = as_input(np.zeros((*self.mac.shape, 3)), np.float32)  # as the ports deliver the pushes
         self.forces = {"spray_drag": zero, "curtain_drag": zero}
         self.count, self.has_spray = np.zeros(self.mac.shape), True
+        K.mask_and_box(self.count, self.mac.fluid, np.zeros(3, np.int64), np.zeros(3, np.int64))  # set_inputs'
         self.spray_box = (np.zeros(3, np.int64), np.array(self.mac.shape, np.int64))
         # a buoyancy with divergence (a checkerboard), so that the pressure solve iterates
         i, j, k = np.indices(self.mac.shape)
