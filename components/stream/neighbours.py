@@ -149,7 +149,7 @@ def find_candidates(r0, r1, pos, cells, n_occ, cell_start, dims, box_lo, size, c
         m = cand_start[q]
         for r in range(9):
             a, b = block_run(key, r, cell_start, nx, ny, nz)
-            for p in range(a, b):
+            for p in range(np.uint64(a), np.uint64(b)):  # unsigned: no wraparound test (numerics)
                 gx = max(x0 - pos[0, p], pos[0, p] - (x0 + size), 0.0)
                 gy = max(y0 - pos[1, p], pos[1, p] - (y0 + size), 0.0)
                 gz = max(z0 - pos[2, p], pos[2, p] - (z0 + size), 0.0)
