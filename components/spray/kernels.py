@@ -328,9 +328,9 @@ def deposit(
     inside = 0
     m = 0
     for p in range(n):
-        c = cell[p]
-        if c < 0:
+        if cell[p] < 0:
             continue
+        c = np.uint64(cell[p])  # in the grid: unsigned, no wraparound test (numerics)
         if seen[c] == 0:
             seen[c] = 1
             touched[m] = c
@@ -345,7 +345,7 @@ def deposit(
     velocity_flat = velocity_out.reshape(-1, 3)
     water_flat = water_out.reshape(-1)
     for k in range(m):
-        c = touched[k]
+        c = np.uint64(touched[k])
         count_flat[c] = count_acc[c]
         water_flat[c] = mass_acc[c]
         if mass_acc[c] > 0.0:

@@ -345,9 +345,10 @@ def deposit_reaction(pos, n, a_drag, rate, weight, lo, inv_h, momentum, rate_sum
     mflat = momentum.reshape(-1, 3)
     rflat = rate_sum.reshape(-1)
     for i in range(n):
-        c = flat_cell(pos[0, i], pos[1, i], pos[2, i], lo, inv_h, nx, ny, nz)
-        if c < 0:
+        cell = flat_cell(pos[0, i], pos[1, i], pos[2, i], lo, inv_h, nx, ny, nz)
+        if cell < 0:
             continue
+        c = np.uint64(cell)  # in the grid: unsigned, no wraparound test (numerics)
         mflat[c, 0] -= weight * a_drag[0, i]
         mflat[c, 1] -= weight * a_drag[1, i]
         mflat[c, 2] -= weight * a_drag[2, i]
