@@ -54,10 +54,11 @@ def drag_factor(re, law, cd):
         return cd * re / 24.0
     if re <= RE_MIN:
         return 1.0
-    u = (math.log(re) - _LN_MIN) * _PER_LN
+    u = (math.log(re) - _LN_MIN) * _PER_LN  # > 0 here
     k = min(int(u), TABLE_SIZE - 2)
     t = u - k
-    return TABLE[k] + t * (TABLE[k + 1] - TABLE[k])
+    k0, k1 = np.uint64(k), np.uint64(k + 1)  # unsigned: indexed without numba's wraparound test
+    return TABLE[k0] + t * (TABLE[k1] - TABLE[k0])
 
 
 @njit(inline="always", **JIT)
