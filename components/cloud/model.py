@@ -447,7 +447,7 @@ class StableFluidsCloud(Component):
         zero = as_input(np.zeros((*self.mac.shape, 3)), np.float32)  # as the ports deliver the pushes
         self.forces = {"spray_drag": zero, "curtain_drag": zero}
         self.count, self.has_spray = np.zeros(self.mac.shape), True
-        K.mask_and_box(self.count, self.mac.fluid, np.zeros(3, np.int64), np.zeros(3, np.int64))  # set_inputs'
+        K.mask_and_box(self.count, self.mac.fluid, np.zeros(3, np.int64), np.zeros(3, np.int64))  # set_inputs' kernel
         self.spray_box = (np.zeros(3, np.int64), np.array(self.mac.shape, np.int64))
         # a buoyancy with divergence (a checkerboard), so that the pressure solve iterates
         i, j, k = np.indices(self.mac.shape)
