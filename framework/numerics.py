@@ -54,7 +54,7 @@ class _JitFlags(TypedDict):
 JIT: _JitFlags = {"cache": True}
 FAST = frozenset({"nsz", "reassoc", "contract"})
 PARALLEL_FROM = 16_384
-# Handing a chunk to the other kernel thread (``workers``) costs 10-25 µs; where a second thread pays,
+# Handing a chunk to the other kernel thread (``workers``) costs 16-35 µs; where a second thread pays,
 # measured with ``kegon bench threads`` (medians of 300 calls, one thread against two, 20 Dec 2026):
 # a kernel that streams through memory (a few ns per item: elementwise updates, sums, one-pass face or
 # cell loops) gains from about 300k items (CG's update 167 -> 122 µs at 300k, 52 -> 58 µs at 100k);

@@ -6,8 +6,9 @@ two Python threads: 54 µs the round trip, 20 Dec 2026), and a ThreadPoolExecuto
 cost 65-110 µs per call (median 80): more than a kernel of 300k items takes on one thread. So a worker
 here waits for its next chunk spinning, in compiled code that holds no GIL, for ``SPIN_TURNS`` polls
 (about 0.1-0.3 ms), and only then sleeps on a semaphore; the caller waits for the worker's chunk the same
-way. A chunk handed to a spinning worker starts within a few microseconds (4 µs the whole call of a
-two-chunk kernel on 64 items, against 81 µs with the executor).
+way. The whole call of a two-chunk kernel on 64 items then takes 16-35 µs (median; 81 µs with the
+executor), most of it the second numba dispatch waiting for the GIL while the first holds it (a bare
+three-argument prototype took 4 µs).
 
 One job at a time: :func:`run_chunks` takes the pool's lock without blocking, and a caller that finds
 the pool busy (another Python thread, e.g. a sweep's runs in threads) runs its chunks itself, one after
