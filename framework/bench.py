@@ -84,6 +84,18 @@ def bench_scene(
     }
 
 
+def median_seconds(fn, repeats: int) -> float:
+    """The median wall time of ``repeats`` calls of ``fn()`` [s], after one untimed call (which may
+    compile or load kernels)."""
+    fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
 def _phase_means(sim: Simulation, before: dict[str, dict[str, float]], steps: int) -> dict:
     """Each component's :meth:`timings` phases over the timed windows, in seconds per window."""
     return {

@@ -55,7 +55,9 @@ JIT: _JitFlags = {"cache": True}
 FAST = frozenset({"nsz", "reassoc", "contract"})
 PARALLEL_FROM = 16_384
 # Handing a chunk to the other kernel thread (``workers``) costs 16-35 µs; where a second thread pays,
-# measured with ``kegon bench threads`` (medians of 300 calls, one thread against two, 20 Dec 2026):
+# measured through the kernels' own dispatch (medians of 300 calls, one thread against two, 20 Dec
+# 2026; ``kegon bench threads`` times the chunks alone, a few µs less, and on a quieter host later that
+# night found two threads ahead from 100k items and 141k cells: the thresholds are on the safe side):
 # a kernel that streams through memory (a few ns per item: elementwise updates, sums, one-pass face or
 # cell loops) gains from about 300k items (CG's update 167 -> 122 µs at 300k, 52 -> 58 µs at 100k);
 # such kernels pass parallel_from=STREAMING_FROM.
@@ -248,6 +250,33 @@ def poisson7(x, d, i, j, k, cx, cy, cz):
     d x - cx (x₋ + x₊) - cy (...) - cz (...), subtracted in this order (A = -∇² with c = 1/h²).
     Negating a coupling is exact, so this is :func:`stencil7` with the couplings negated."""
     return stencil7(d * x[i, j, k], x, i, j, k, -cx, -cy, -cz)
+
+
+# -- two kernels of iterative solvers (the cloud's pressure solve; ``kegon bench threads`` times them) ------
+
+
+@threaded(rows=lambda x, *_: x.shape[0] - 2, parallel_from=STENCIL_FROM)
+def jacobi_sweep(r0, r1, x, b, inv_diag, cx, cy, cz, out):
+    """out = D⁻¹ (b + off-diagonal x) on the interior of padded arrays: one Jacobi sweep of the 7-point
+    operator (:func:`stencil7`; inv_diag = 0 keeps solid cells at 0). Rows: interior x planes."""
+    _, py, pz = x.shape
+    for i in range(r0 + 1, r1 + 1):
+        for j in range(1, py - 1):
+            for k in range(1, pz - 1):
+                out[i, j, k] = inv_diag[i, j, k] * stencil7(b[i, j, k], x, i, j, k, cx, cy, cz)
+
+
+@threaded(rows=lambda x, *_: x.size, reduce=SUM, fastmath=set(FAST), parallel_from=STREAMING_FROM)
+def cg_step(r0, r1, x, r, p, q, alpha):
+    """Conjugate gradients' update of flat arrays, x += α p, r -= α q; returns |r|²."""
+    x, r, p, q = x[r0:r1], r[r0:r1], p[r0:r1], q[r0:r1]
+    acc = 0.0
+    for n in range(x.size):
+        x[n] += alpha * p[n]
+        rn = r[n] - alpha * q[n]
+        r[n] = rn
+        acc += rn * rn
+    return acc
 
 
 # -- stream ------------------------------------------------------------------------------------------

@@ -26,6 +26,8 @@ import math
 
 import numpy as np
 
+from kegon.framework.numerics import cg_step, jacobi_sweep
+
 from . import pressure_kernels as K
 
 CHECK_EVERY = 10  # sweeps between residual checks of the stationary solvers (jacobi, sor)
@@ -290,7 +292,7 @@ class PoissonProblem:
         while it < cap:
             n = min(CHECK_EVERY, cap - it)
             for _ in range(n):
-                K.jacobi_sweep(lv.work, x, b, lv.inv_diag, *lv.c, tmp)
+                jacobi_sweep(lv.work, x, b, lv.inv_diag, *lv.c, tmp)
                 x, tmp = tmp, x
             it += n
             if self.residual(x, b, self.work["r"]) <= target:
@@ -339,7 +341,7 @@ class PoissonProblem:
             if pq <= 0.0 or not math.isfinite(pq):
                 break
             alpha = rz / pq
-            rr = K.cg_step(lv.work, xf, rf, pf, qf, alpha)
+            rr = cg_step(lv.work, xf, rf, pf, qf, alpha)
             it += 1
             if math.sqrt(rr) <= target:
                 break

@@ -6,7 +6,8 @@ boundary, solid cells keep the value 0 and have ``diag == 0``. A = -∇² with c
 (:func:`kegon.framework.numerics.poisson7`). The multigrid kernels take any float dtype: pass the
 couplings in the arrays' dtype (a float64 scalar would widen a float32 kernel).
 
-Every loop kernel is a :func:`~kegon.framework.numerics.threaded` kernel over the rows [r0, r1) of its
+The Jacobi sweep and CG's x, r update are numerics' (``jacobi_sweep``, ``cg_step``). Every loop kernel is a
+:func:`~kegon.framework.numerics.threaded` kernel over the rows [r0, r1) of its
 outer index (interior rows: padded row r0 + 1 first), called with its number of cells first.
 """
 
@@ -75,16 +76,6 @@ def mg_residual(r0, r1, x, b, diag, cx, cy, cz, r):
 
 
 # -- smoothers --------------------------------------------------------------------------------------
-
-
-@threaded(rows=_interior, parallel_from=STENCIL_FROM)
-def jacobi_sweep(r0, r1, x, b, inv_diag, cx, cy, cz, out):
-    """out = D⁻¹ (b + off-diagonal x): one Jacobi sweep (inv_diag = 0 keeps solids at 0)."""
-    _, py, pz = x.shape
-    for i in range(r0 + 1, r1 + 1):
-        for j in range(1, py - 1):
-            for k in range(1, pz - 1):
-                out[i, j, k] = inv_diag[i, j, k] * stencil7(b[i, j, k], x, i, j, k, cx, cy, cz)
 
 
 @threaded(rows=_interior, parallel_from=STENCIL_FROM)
@@ -169,19 +160,6 @@ def dot(r0, r1, a, b):
     acc = 0.0
     for n in range(a.size):
         acc += a[n] * b[n]
-    return acc
-
-
-@threaded(rows=lambda x, *_: x.size, reduce=SUM, fastmath=set(FAST), parallel_from=STREAMING_FROM)
-def cg_step(r0, r1, x, r, p, q, alpha):
-    """x += α p, r -= α q (flat arrays); returns |r|²."""
-    x, r, p, q = x[r0:r1], r[r0:r1], p[r0:r1], q[r0:r1]
-    acc = 0.0
-    for n in range(x.size):
-        x[n] += alpha * p[n]
-        rn = r[n] - alpha * q[n]
-        r[n] = rn
-        acc += rn * rn
     return acc
 
 

@@ -10,24 +10,18 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 
 import numba
 import numpy as np
 
+from kegon.framework.bench import median_seconds
 from kegon.framework.core import Context, Grid
 
 from . import BasinRockTerrain
 
 
 def _median_ms(fn, repeats: int) -> float:
-    fn()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return float(np.median(times) * 1e3)
+    return 1e3 * median_seconds(fn, repeats)
 
 
 def main(argv: list[str] | None = None) -> int:
