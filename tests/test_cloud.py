@@ -294,6 +294,49 @@ def _rotation_error(n, scheme, revolutions=1.0, cfl=1.5):
     return float(np.sqrt(np.mean((q - blob(0.5, 0.75)) ** 2)))
 
 
+def _staggered(shape, rng):
+    """Random smooth face velocities (u, v, w) on a MAC grid of ``shape`` cells."""
+    out = []
+    for axis in range(3):
+        s = list(shape)
+        s[axis] += 1
+        x, y, z = np.meshgrid(*(np.linspace(0.0, 3.0, m) for m in s), indexing="ij")
+        out.append(np.sin(x + 2 * y + rng.uniform()) * np.cos(z - y) + rng.normal(0.0, 0.1, s))
+    return out
+
+
+@pytest.mark.jit_off
+@pytest.mark.parametrize("dt", [0.3, -0.3, 2.0, -2.0])
+def test_advection_near_rows_agree_with_the_general_trace(dt):
+    """The vectorised sample of rows whose nodes move at most one cell (``advect``'s near rows) against
+    the general trace (which the limiter's bounds force), on every staggering, with and without clean
+    air entering; at |dt| = 2 most rows move farther (the general trace for both); a linear field moved
+    by a uniform flow is reproduced exactly (trilinear interpolation is exact for it)."""
+    from kegon.components.cloud import advection_kernels as A
+
+    rng = np.random.default_rng(3)
+    shape, h = (9, 8, 7), (1.5, 1.0, 0.8)
+    u, v, w = _staggered(shape, rng)
+    staggering = ((0.0, 0.5, 0.5), (0.5, 0.0, 0.5), (0.5, 0.5, 0.0), CELL)
+    for q, offsets in zip((u, v, w, rng.uniform(0.0, 1.0, shape)), staggering):
+        mask = (rng.uniform(size=q.shape) > 0.1).astype(float)
+        for outside_zero in (False, True):
+            near, far, lo, hi = (np.full_like(q, np.nan) for _ in range(4))
+            A.advect(q.size, q, *offsets, u, v, w, *h, dt, False, outside_zero, mask, near, lo, hi, False)
+            A.advect(q.size, q, *offsets, u, v, w, *h, dt, False, outside_zero, mask, far, lo, hi, True)
+            np.testing.assert_allclose(near, far, rtol=1e-12, atol=1e-12 * np.abs(far).max())
+    # a linear field in a uniform flow of 0.4 cells per unit dt along each axis
+    flow = [np.full(a.shape, 0.4 * hk) for a, hk in zip((u, v, w), h)]
+    i, j, k = np.meshgrid(*(np.arange(m) + 0.5 for m in shape), indexing="ij")
+    linear = lambda x, y, z: 1.0 + 2.0 * x - y + 0.5 * z  # noqa: E731
+    q = linear(i * h[0], j * h[1], k * h[2])
+    out, scratch = np.empty_like(q), np.empty_like(q)
+    A.advect(q.size, q, *CELL, *flow, *h, dt, False, False, np.ones_like(q), out, scratch, scratch, False)
+    moved = linear((i - 0.4 * dt) * h[0], (j - 0.4 * dt) * h[1], (k - 0.4 * dt) * h[2])
+    inner = (slice(2, -2),) * 3  # departure points inside the grid (no clamp at the walls)
+    np.testing.assert_allclose(out[inner], moved[inner], rtol=1e-12)
+
+
 def test_advection_rotation_maccormack_more_accurate_and_orders():
     errors = {s: [_rotation_error(n, s) for n in (32, 64)] for s in ("semi-lagrangian", "maccormack")}
     sl, mc = errors["semi-lagrangian"], errors["maccormack"]

@@ -30,29 +30,28 @@ def _velocity(u, v, w, px, py, pz, ihx, ihy, ihz):
 
 
 @njit(inline="always", **JIT)
-def _node_sample(q, i, j, k, dx, dy, dz):
-    """q averaged onto a grid node of another staggering: along each axis, offset 0 reads the node's own
-    sample, +1 the mean of samples (i, i+1), -1 of (i-1, i), clamped to the array (the 8 corners of that
-    box, repeated where an axis has offset 0)."""
-    nx, ny, nz = q.shape
+def _node_line(q, i, j, dx, dy, dz, ext, line):
+    """line[k] = q averaged onto the nodes (i, j, k) of another staggering, for k < line.size: along each
+    axis, offset 0 reads the node's own sample, +1 the mean of samples (i, i+1), -1 of (i-1, i), clamped
+    to the array (the mean of the 8 corners of that box, repeated where an axis has offset 0).
+
+    The four rows of the x and y pairs are summed into ``ext`` (one loop the compiler vectorises), padded
+    by their end values (the clamp along z), then the z pair is taken from two shifted views of it."""
+    nx, ny, nzq = q.shape
     i0 = max(i - 1, 0) if dx < 0 else i
     i1 = min(i + 1, nx - 1) if dx > 0 else min(i, nx - 1)
     j0 = max(j - 1, 0) if dy < 0 else j
     j1 = min(j + 1, ny - 1) if dy > 0 else min(j, ny - 1)
-    k0 = max(k - 1, 0) if dz < 0 else k
-    k1 = min(k + 1, nz - 1) if dz > 0 else min(k, nz - 1)
-    # never negative: unsigned, so that numba indexes without its wraparound test (numerics)
-    i0, i1, j0, j1, k0, k1 = np.uint64(i0), np.uint64(i1), np.uint64(j0), np.uint64(j1), np.uint64(k0), np.uint64(k1)
-    return 0.125 * (
-        q[i0, j0, k0]
-        + q[i1, j0, k0]
-        + q[i0, j1, k0]
-        + q[i1, j1, k0]
-        + q[i0, j0, k1]
-        + q[i1, j0, k1]
-        + q[i0, j1, k1]
-        + q[i1, j1, k1]
-    )
+    r00, r10, r01, r11 = q[i0, j0], q[i1, j0], q[i0, j1], q[i1, j1]
+    for k in range(nzq):
+        ext[k + 1] = (r00[k] + r10[k]) + (r01[k] + r11[k])
+    ext[0] = ext[1]
+    ext[nzq + 1] = ext[nzq]
+    e0 = 0 if dz < 0 else 1  # the pair (k - 1, k), (k, k + 1) or (k, k) in q, shifted by the pad
+    e1 = 2 if dz > 0 else 1
+    lo, hi = ext[e0 : e0 + line.size], ext[e1 : e1 + line.size]
+    for k in range(line.size):
+        line[k] = 0.125 * (lo[k] + hi[k])
 
 
 @njit(inline="always", **JIT)
@@ -61,6 +60,26 @@ def _offset(o, s):
     if o == s:
         return 0
     return 1 if o > s else -1
+
+
+@njit(inline="always", **JIT)
+def _lerp3(low, m, c, p, t):
+    """Linear interpolation at t between (m, c) when ``low``, else between (c, p). Both are computed and
+    one selected: a choice between two loads would be compiled as a load from a chosen address, which
+    does not vectorise (a gather)."""
+    a = m + (c - m) * t
+    b = c + (p - c) * t
+    return a if low else b
+
+
+@njit(inline="always", **JIT)
+def _far_nodes(la, lb, lc, sx, sy, sz):
+    """How many nodes of a row move more than one cell along an axis (|velocity| dt / h > 1; a NaN is not
+    counted: it gives NaN either way). A count, not a maximum: an integer sum vectorises."""
+    far = 0
+    for k in range(la.size):
+        far += (abs(la[k]) * sx > 1.0) | (abs(lb[k]) * sy > 1.0) | (abs(lc[k]) * sz > 1.0)
+    return far
 
 
 # ------------------------------------------------------------------------------------------------
@@ -77,49 +96,110 @@ def advect(r0, r1, q, ox, oy, oz, u, v, w, hx, hy, hz, dt, rk2, outside_zero, ma
     skips them: two stores per sample fewer).
     ``outside_zero``: a departure point outside the box samples 0 (clean air entering), else the
     nearest value (zero-gradient open boundary).
+
+    Per row (i, j) the velocity at its nodes is averaged first (:func:`_node_line`). Where no node of
+    the row moves more than one cell (Euler, no bounds: the paper's scheme at the usual steps), the
+    departure point lies between the neighbouring samples and the inner nodes are sampled by
+    :func:`_near_row`, which vectorises; the others by :func:`_far_sample`.
     """
     nx, ny, nz = q.shape
-    ihx, ihy, ihz = 1.0 / hx, 1.0 / hy, 1.0 / hz
-    # box extent: a face array has one more sample than cells along its own axis (offset 0)
-    lx = (nx - 1) * hx if ox == 0.0 else nx * hx
-    ly = (ny - 1) * hy if oy == 0.0 else ny * hy
+    lx = (nx - 1) * hx if ox == 0.0 else nx * hx  # box extent: a face array has one more sample along
+    ly = (ny - 1) * hy if oy == 0.0 else ny * hy  # its own axis (offset 0)
     lz = (nz - 1) * hz if oz == 0.0 else nz * hz
-    # how each velocity component is averaged onto this field's nodes (the Euler departure velocity)
-    ux, uy, uz = _offset(ox, 0.0), _offset(oy, 0.5), _offset(oz, 0.5)
-    vx, vy, vz = _offset(ox, 0.5), _offset(oy, 0.0), _offset(oz, 0.5)
-    wx, wy, wz = _offset(ox, 0.5), _offset(oy, 0.5), _offset(oz, 0.0)
+    box, o, h, uvw = (lx, ly, lz), (ox, oy, oz), (hx, hy, hz), (u, v, w)
+    ext = np.empty(max(u.shape[2], v.shape[2], w.shape[2]) + 2)
+    la, lb, lc = np.empty(nz), np.empty(nz), np.empty(nz)  # the velocity at the nodes of a row
+    flat = (q.reshape(-1), mask.reshape(-1), out.reshape(-1))  # views (the arrays are C-contiguous)
+    near_ok = not rk2 and not bounds and nz >= 3
     for i in range(r0, r1):
         for j in range(ny):
-            for k in range(nz):
-                if mask[i, j, k] == 0.0:  # a closed face or solid cell: 0, nothing to trace
-                    out[i, j, k] = 0.0
-                    if bounds:
-                        qmin[i, j, k] = 0.0
-                        qmax[i, j, k] = 0.0
-                    continue
-                px = (i + ox) * hx
-                py = (j + oy) * hy
-                pz = (k + oz) * hz
-                # departure point: x - u dt (the paper), or the midpoint rule when rk2
-                a = _node_sample(u, i, j, k, ux, uy, uz)
-                b = _node_sample(v, i, j, k, vx, vy, vz)
-                c = _node_sample(w, i, j, k, wx, wy, wz)
-                if rk2:
-                    a, b, c = _velocity(u, v, w, px - 0.5 * dt * a, py - 0.5 * dt * b, pz - 0.5 * dt * c, ihx, ihy, ihz)
-                dx = px - dt * a
-                dy = py - dt * b
-                dz = pz - dt * c
-                if outside_zero and (dx < 0.0 or dx > lx or dy < 0.0 or dy > ly or dz < 0.0 or dz > lz):
-                    out[i, j, k] = 0.0
-                    if bounds:
-                        qmin[i, j, k] = 0.0
-                        qmax[i, j, k] = 0.0
-                    continue
-                val, lo, hi = sample_index_bounds(q, dx * ihx - ox, dy * ihy - oy, dz * ihz - oz)
-                out[i, j, k] = val * mask[i, j, k]
-                if bounds:
-                    qmin[i, j, k] = lo
-                    qmax[i, j, k] = hi
+            # how each velocity component is averaged onto this field's nodes (the departure velocity)
+            _node_line(u, i, j, _offset(ox, 0.0), _offset(oy, 0.5), _offset(oz, 0.5), ext, la)
+            _node_line(v, i, j, _offset(ox, 0.5), _offset(oy, 0.0), _offset(oz, 0.5), ext, lb)
+            _node_line(w, i, j, _offset(ox, 0.5), _offset(oy, 0.5), _offset(oz, 0.0), ext, lc)
+            near = near_ok and _far_nodes(la, lb, lc, abs(dt) / hx, abs(dt) / hy, abs(dt) / hz) == 0
+            if near:
+                _near_row(q, flat, i, j, o, la, lb, lc, h, dt, outside_zero, box)
+            for k in range(0, nz, nz - 1 if near else 1):  # near: the two end nodes (nz >= 3)
+                vk = (la[k], lb[k], lc[k])
+                _far_sample(q, i, j, k, o, uvw, vk, h, dt, rk2, outside_zero, box, mask, out, qmin, qmax, bounds)
+
+
+@njit(inline="always", **JIT)
+def _far_sample(q, i, j, k, o, uvw, vk, h, dt, rk2, outside_zero, box, mask, out, qmin, qmax, bounds):
+    """One node of :func:`advect` by the general trace: any distance, the midpoint rule when ``rk2``,
+    the limiter's bounds when ``bounds``; ``vk`` the velocity at the node."""
+    if mask[i, j, k] == 0.0:  # a closed face or solid cell: 0, nothing to trace
+        out[i, j, k] = 0.0
+        if bounds:
+            qmin[i, j, k] = 0.0
+            qmax[i, j, k] = 0.0
+        return
+    (ox, oy, oz), (hx, hy, hz), (a, b, c) = o, h, vk
+    ihx, ihy, ihz = 1.0 / hx, 1.0 / hy, 1.0 / hz
+    px, py, pz = (i + ox) * hx, (j + oy) * hy, (k + oz) * hz
+    if rk2:  # departure point: x - u dt (the paper), or the midpoint rule
+        u, v, w = uvw
+        a, b, c = _velocity(u, v, w, px - 0.5 * dt * a, py - 0.5 * dt * b, pz - 0.5 * dt * c, ihx, ihy, ihz)
+    dx, dy, dz = px - dt * a, py - dt * b, pz - dt * c
+    if outside_zero and (dx < 0.0 or dx > box[0] or dy < 0.0 or dy > box[1] or dz < 0.0 or dz > box[2]):
+        out[i, j, k] = 0.0
+        if bounds:
+            qmin[i, j, k] = 0.0
+            qmax[i, j, k] = 0.0
+        return
+    val, lo, hi = sample_index_bounds(q, dx * ihx - ox, dy * ihy - oy, dz * ihz - oz)
+    out[i, j, k] = val * mask[i, j, k]
+    if bounds:
+        qmin[i, j, k] = lo
+        qmax[i, j, k] = hi
+
+
+@njit(inline="always", **JIT)
+def _near_row(q, flat, i, j, o, la, lb, lc, h, dt, outside_zero, box):
+    """The inner nodes k = 1 .. nz-2 of row (i, j) of :func:`advect` when every departure point lies
+    within one cell of its node: the trilinear sample reads the 3 x 3 x 3 samples around the node
+    (rows clamped to the array, as the general sample clamps) and interpolates along z, y, then x
+    between the lower or upper pair of each (:func:`_lerp3`): no gathers, so the loop vectorises.
+    ``flat``: flat views of q, the mask and out. Indices are unsigned and flat (numba tests a signed
+    index for wraparound, and a view per row costs more than the row's work)."""
+    nx, ny, nz = q.shape
+    U = np.uint64
+    one, sny, snz = U(1), U(ny), U(nz)
+    im, ip, jm, jp = U(max(i - 1, 0)), U(min(i + 1, nx - 1)), U(max(j - 1, 0)), U(min(j + 1, ny - 1))
+    ui, uj = U(i), U(j)
+    r0, r1, r2 = (im * sny + jm) * snz, (im * sny + uj) * snz, (im * sny + jp) * snz  # flat row starts
+    r3, r4, r5 = (ui * sny + jm) * snz, (ui * sny + uj) * snz, (ui * sny + jp) * snz
+    r6, r7, r8 = (ip * sny + jm) * snz, (ip * sny + uj) * snz, (ip * sny + jp) * snz
+    qf, mf, of = flat
+    (ox, oy, oz), (hx, hy, hz) = o, h
+    ihx, ihy, ihz = 1.0 / hx, 1.0 / hy, 1.0 / hz
+    fi, fj = float(i), float(j)
+    px, py = (fi + ox) * hx, (fj + oy) * hy
+    for n in range(one, U(nz - 1)):
+        fk = float(n)
+        dx, dy, dz = px - dt * la[n], py - dt * lb[n], (fk + oz) * hz - dt * lc[n]
+        fx, fy, fz = dx * ihx - ox, dy * ihy - oy, dz * ihz - oz
+        xl, yl, zl = fx < fi, fy < fj, fz < fk  # the departure point below the node along each axis
+        tx = fx - (fi - 1.0 if xl else fi)
+        ty = fy - (fj - 1.0 if yl else fj)
+        tz = fz - (fk - 1.0 if zl else fk)
+        m, p = n - one, n + one
+        s0 = _lerp3(zl, qf[r0 + m], qf[r0 + n], qf[r0 + p], tz)
+        s1 = _lerp3(zl, qf[r1 + m], qf[r1 + n], qf[r1 + p], tz)
+        s2 = _lerp3(zl, qf[r2 + m], qf[r2 + n], qf[r2 + p], tz)
+        s3 = _lerp3(zl, qf[r3 + m], qf[r3 + n], qf[r3 + p], tz)
+        s4 = _lerp3(zl, qf[r4 + m], qf[r4 + n], qf[r4 + p], tz)
+        s5 = _lerp3(zl, qf[r5 + m], qf[r5 + n], qf[r5 + p], tz)
+        s6 = _lerp3(zl, qf[r6 + m], qf[r6 + n], qf[r6 + p], tz)
+        s7 = _lerp3(zl, qf[r7 + m], qf[r7 + n], qf[r7 + p], tz)
+        s8 = _lerp3(zl, qf[r8 + m], qf[r8 + n], qf[r8 + p], tz)
+        val = _lerp3(xl, _lerp3(yl, s0, s1, s2, ty), _lerp3(yl, s3, s4, s5, ty), _lerp3(yl, s6, s7, s8, ty), tx)
+        if outside_zero:
+            gone = (dx < 0.0) | (dx > box[0]) | (dy < 0.0) | (dy > box[1]) | (dz < 0.0) | (dz > box[2])
+            val = 0.0 if gone else val
+        keep = mf[r4 + n]
+        of[r4 + n] = val * keep if keep != 0.0 else 0.0
 
 
 @threaded(rows=lambda forward, *_: forward.size, parallel_from=STREAMING_FROM)
