@@ -39,7 +39,7 @@ import math
 import numpy as np
 from numba import njit
 
-from kegon.framework.numerics import JIT, flat_cell, sample_scalar, sample_vector, threaded
+from kegon.framework.numerics import FAST, JIT, STREAMING_FROM, SUM, flat_cell, sample_scalar, sample_vector, threaded
 
 from .drag import relaxation_rate
 
@@ -367,3 +367,22 @@ def window_force(dair, m_air, window_cells, per, out):
         f = m_air[c] * per if window_cells[c] != 0 else 0.0
         for a in range(3):
             out[c, a] = dair[c, a] * f if window_cells[c] != 0 else 0.0
+
+
+@threaded(
+    rows=lambda dair, m_air, window_cells: window_cells.size,
+    reduce=SUM,
+    fastmath=set(FAST),
+    parallel_from=STREAMING_FROM,
+)
+def window_impulse(r0, r1, dair, m_air, window_cells):
+    """The momentum the air of the window's cells has taken, Σ_c m_air,c δ_c [kg m s-1]: a tuple of 3
+    (numpy's product and axis sum of the (cells, 3) arrays took 14 ms at 80³; this, a pass over flags)."""
+    px = py = pz = 0.0
+    for c in range(np.uint64(r0), np.uint64(r1)):  # unsigned: no wraparound test (numerics)
+        if window_cells[c] != 0:
+            m = m_air[c]
+            px += m * dair[c, 0]
+            py += m * dair[c, 1]
+            pz += m * dair[c, 2]
+    return px, py, pz

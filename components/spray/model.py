@@ -327,6 +327,7 @@ class DragParticleSpray(Component):
         self._compact(0, np.zeros_like(self.removed), np.zeros_like(self.removed_mass))
         kernels.cell_index(self.pos, 0, self.lo, self.inv_h, *self.grid.shape, self.cell)
         self._deposit_and_publish()
+        self.diagnostics()
 
     def diagnostics(self):
         """Cumulative budgets (droplets and kg): generated − Σ removed = present; the window's momentum
@@ -349,7 +350,7 @@ class DragParticleSpray(Component):
         for code, cause in _CAUSES.items():
             out[f"removed_{cause}"] = float(self.removed[code])
             out[f"removed_{cause}_mass"] = float(self.removed_mass[code])
-        impulse = (self.dair * self.m_air[:, None]).sum(axis=0)
+        impulse = kernels.window_impulse(self.dair.size, self.dair, self.m_air, self.window_cells)
         for a, axis in enumerate("xyz"):
             out[f"air_momentum_{axis}"] = float(impulse[a])
         return out
