@@ -337,6 +337,8 @@ def test_air_plus_droplets_conserve_momentum_to_round_off(water_over_air, dt, ex
     gravity = mass.sum() * comp.g_eff * dt
     scale = (mass[:, None] * np.abs(before)).sum() + np.abs(gravity).sum() + 1e-300
     np.testing.assert_allclose(droplets + air, gravity, rtol=0, atol=1e-12 * scale)
+    reported = [comp.diagnostics()[f"air_momentum_{axis}"] for axis in "xyz"]  # the window's, in kg m/s
+    np.testing.assert_allclose(reported, air, rtol=1e-12, atol=1e-12 * scale)
     # point-implicit, the air never overtakes the droplets: its new velocity lies within the range of
     # the air and the droplets (a 3 m/s wind, droplets up to about 40 m/s); explicit, it does once the
     # water outweighs the air (the mist responds within any step here)
