@@ -359,14 +359,24 @@ def deposit(
     return inside
 
 
-@njit(**JIT)
-def window_force(dair, m_air, window_cells, per, out):
+@threaded(rows=lambda dair, m_air, window_cells, per, out: window_cells.size, parallel_from=STREAMING_FROM)
+def window_force(r0, r1, dair, m_air, window_cells, per, out):
     """The window's mean force per volume on the air, out (cells, 3) = dair m_air · per in the cells the
     window touched (``window_cells`` int8), 0 elsewhere: every cell written, so ``out`` may be empty."""
-    for c in range(window_cells.size):
+    for c in range(np.uint64(r0), np.uint64(r1)):  # unsigned: no wraparound test (numerics)
         f = m_air[c] * per if window_cells[c] != 0 else 0.0
         for a in range(3):
             out[c, a] = dair[c, a] * f if window_cells[c] != 0 else 0.0
+
+
+@threaded(rows=lambda dair, window_cells: window_cells.size, parallel_from=STREAMING_FROM)
+def clear_window(r0, r1, dair, window_cells):
+    """A new window: dair and the flags back to 0 on the cells the last one touched."""
+    for c in range(np.uint64(r0), np.uint64(r1)):
+        if window_cells[c] != 0:
+            window_cells[c] = 0
+            for a in range(3):
+                dair[c, a] = 0.0
 
 
 @threaded(

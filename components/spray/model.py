@@ -150,9 +150,7 @@ class DragParticleSpray(Component):
             self.rho_air[:] = rho.ravel()  # into the component's own array: the kernels' types stay
             np.multiply(self.rho_air, self.grid.cell_volume, out=self.m_air)
         self.pending = True  # this window's isolated parcels and impacts are still to be used
-        was = np.flatnonzero(self.window_cells)
-        self.dair[was] = 0.0
-        self.window_cells[was] = 0
+        kernels.clear_window(self.window_cells.size, self.dair, self.window_cells)
         self.window_time = 0.0
         self._outputs = None
 
@@ -324,6 +322,7 @@ class DragParticleSpray(Component):
         self._move(0, 0.0, False)
         self._exchange(0, 0.0, True)
         kernels.clear_cells(self._touched, 0, self._dcell, self._seen)
+        kernels.clear_window(0, self.dair[:0], self.window_cells[:0])  # no cells: a restored window stays
         self._compact(0, np.zeros_like(self.removed), np.zeros_like(self.removed_mass))
         kernels.cell_index(self.pos, 0, self.lo, self.inv_h, *self.grid.shape, self.cell)
         self._deposit_and_publish()
@@ -483,7 +482,7 @@ class DragParticleSpray(Component):
         # the mean force over the window: the air's momentum change m_air δ over (window · V)
         per = 1.0 / (max(self.window_time, 1e-300) * self.grid.cell_volume)
         drag = np.empty((*shape, 3), np.float32)
-        kernels.window_force(self.dair, self.m_air, self.window_cells, per, drag.reshape(-1, 3))
+        kernels.window_force(self.window_cells.size, self.dair, self.m_air, self.window_cells, per, drag.reshape(-1, 3))
         return {
             "spray_count": readonly(count, copy=False),
             "spray_velocity": readonly(mean_velocity, copy=False),
