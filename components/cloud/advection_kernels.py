@@ -100,13 +100,13 @@ def advect(r0, r1, q, ox, oy, oz, u, v, w, hx, hy, hz, dt, rk2, outside_zero, ma
     Per row (i, j) the velocity at its nodes is averaged first (:func:`_node_line`). Where no node of
     the row moves more than one cell (Euler, no bounds: the paper's scheme at the usual steps), the
     departure point lies between the neighbouring samples and the inner nodes are sampled by
-    :func:`_near_row`, which vectorises; the others by :func:`_far_sample`.
+    :func:`_near_row`, which vectorises; the others by the general trace.
     """
     nx, ny, nz = q.shape
     lx = (nx - 1) * hx if ox == 0.0 else nx * hx  # box extent: a face array has one more sample along
     ly = (ny - 1) * hy if oy == 0.0 else ny * hy  # its own axis (offset 0)
     lz = (nz - 1) * hz if oz == 0.0 else nz * hz
-    box, o, h, uvw = (lx, ly, lz), (ox, oy, oz), (hx, hy, hz), (u, v, w)
+    box, o, h, ih = (lx, ly, lz), (ox, oy, oz), (hx, hy, hz), (1.0 / hx, 1.0 / hy, 1.0 / hz)
     ext = np.empty(max(u.shape[2], v.shape[2], w.shape[2]) + 2)
     la, lb, lc = np.empty(nz), np.empty(nz), np.empty(nz)  # the velocity at the nodes of a row
     flat = (q.reshape(-1), mask.reshape(-1), out.reshape(-1))  # views (the arrays are C-contiguous)
@@ -120,39 +120,22 @@ def advect(r0, r1, q, ox, oy, oz, u, v, w, hx, hy, hz, dt, rk2, outside_zero, ma
             near = near_ok and _far_nodes(la, lb, lc, abs(dt) / hx, abs(dt) / hy, abs(dt) / hz) == 0
             if near:
                 _near_row(q, flat, i, j, o, la, lb, lc, h, dt, outside_zero, box)
-            for k in range(0, nz, nz - 1 if near else 1):  # near: the two end nodes (nz >= 3)
-                vk = (la[k], lb[k], lc[k])
-                _far_sample(q, i, j, k, o, uvw, vk, h, dt, rk2, outside_zero, box, mask, out, qmin, qmax, bounds)
-
-
-@njit(inline="always", **JIT)
-def _far_sample(q, i, j, k, o, uvw, vk, h, dt, rk2, outside_zero, box, mask, out, qmin, qmax, bounds):
-    """One node of :func:`advect` by the general trace: any distance, the midpoint rule when ``rk2``,
-    the limiter's bounds when ``bounds``; ``vk`` the velocity at the node."""
-    if mask[i, j, k] == 0.0:  # a closed face or solid cell: 0, nothing to trace
-        out[i, j, k] = 0.0
-        if bounds:
-            qmin[i, j, k] = 0.0
-            qmax[i, j, k] = 0.0
-        return
-    (ox, oy, oz), (hx, hy, hz), (a, b, c) = o, h, vk
-    ihx, ihy, ihz = 1.0 / hx, 1.0 / hy, 1.0 / hz
-    px, py, pz = (i + ox) * hx, (j + oy) * hy, (k + oz) * hz
-    if rk2:  # departure point: x - u dt (the paper), or the midpoint rule
-        u, v, w = uvw
-        a, b, c = _velocity(u, v, w, px - 0.5 * dt * a, py - 0.5 * dt * b, pz - 0.5 * dt * c, ihx, ihy, ihz)
-    dx, dy, dz = px - dt * a, py - dt * b, pz - dt * c
-    if outside_zero and (dx < 0.0 or dx > box[0] or dy < 0.0 or dy > box[1] or dz < 0.0 or dz > box[2]):
-        out[i, j, k] = 0.0
-        if bounds:
-            qmin[i, j, k] = 0.0
-            qmax[i, j, k] = 0.0
-        return
-    val, lo, hi = sample_index_bounds(q, dx * ihx - ox, dy * ihy - oy, dz * ihz - oz)
-    out[i, j, k] = val * mask[i, j, k]
-    if bounds:
-        qmin[i, j, k] = lo
-        qmax[i, j, k] = hi
+            for k in range(0, nz, nz - 1 if near else 1):  # the general trace (near: the two end nodes)
+                val, lo, hi = 0.0, 0.0, 0.0  # a closed face or solid cell: 0, nothing to trace
+                if mask[i, j, k] != 0.0:
+                    a, b, c = la[k], lb[k], lc[k]
+                    px, py, pz = (i + ox) * hx, (j + oy) * hy, (k + oz) * hz
+                    if rk2:  # departure point: x - u dt (the paper), or the midpoint rule
+                        a, b, c = _velocity(u, v, w, px - 0.5 * dt * a, py - 0.5 * dt * b, pz - 0.5 * dt * c, *ih)
+                    dx, dy, dz = px - dt * a, py - dt * b, pz - dt * c
+                    gone = outside_zero and (dx < 0.0 or dx > lx or dy < 0.0 or dy > ly or dz < 0.0 or dz > lz)
+                    if not gone:
+                        val, lo, hi = sample_index_bounds(q, dx * ih[0] - ox, dy * ih[1] - oy, dz * ih[2] - oz)
+                        val *= mask[i, j, k]
+                out[i, j, k] = val
+                if bounds:
+                    qmin[i, j, k] = lo
+                    qmax[i, j, k] = hi
 
 
 @njit(inline="always", **JIT)
