@@ -574,14 +574,14 @@ def test_deposit_conserves_cross_section_water_and_momentum():
     diam = rng.uniform(1e-5, 1e-3, n)
     mass = rng.uniform(0.01, 1.0, n)
     cells = int(np.prod(grid.shape))
-    accs = np.zeros(cells), np.zeros(cells), np.zeros((cells, 3))
+    acc = np.zeros((cells, 5))
     seen, touched = np.zeros(cells, np.int8), np.zeros(cells, np.int64)
     count, water = np.zeros(grid.shape, np.float32), np.zeros(grid.shape, np.float32)
     mean = np.zeros((*grid.shape, 3), np.float32)
     cell = np.zeros(n, np.int64)
     kernels.cell_index(pos, n, np.asarray(grid.lo), 1 / np.asarray(grid.spacing), *grid.shape, cell)
     unit = 0.25
-    inside = kernels.deposit(vel, diam, mass, cell, n, RHO_P, 1 / unit, *accs, seen, touched, count, mean, water)
+    inside = kernels.deposit(vel, diam, mass, cell, n, RHO_P, 1 / unit, acc, seen, touched, count, mean, water)
     assert inside == n
     cross = 1.5 * mass / (RHO_P * diam)  # Σ over real drops of π D² / 4
     assert count.sum() == pytest.approx(cross.sum() / unit, rel=1e-5)
@@ -590,7 +590,7 @@ def test_deposit_conserves_cross_section_water_and_momentum():
     np.testing.assert_allclose(
         got, (mass[:, None] * vel).sum(axis=0), rtol=0, atol=1e-5 * (mass[:, None] * np.abs(vel)).sum()
     )
-    assert not any(a.any() for a in accs) and not seen.any()  # the accumulators are zero again
+    assert not acc.any() and not seen.any()  # the accumulators are zero again
     assert np.all(mean[count == 0] == 0.0)
 
 

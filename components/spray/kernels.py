@@ -148,8 +148,7 @@ def exchange(
     dt,
     m_air,
     implicit,
-    beta_sum,
-    s_sum,
+    sums,
     delta_cell,
     dair,
     seen,
@@ -165,8 +164,9 @@ def exchange(
     Σ β_p (w_p + dt g') / m_air,c: the same momentum exchange, explicit in the air, which overshoots once
     the water's β outweighs the air. ``touched`` (cells,) receives the cells holding droplets, ``seen``
     (cells,) int8 marks them and ``window_cells`` (cells,) int8 collects them over the window; returns
-    their count m. ``beta_sum`` and ``s_sum`` are zero on entry and on return; ``delta_cell`` and
-    ``seen`` are cleared by :func:`clear_cells` after the move.
+    their count m. ``sums`` (cells, 4): Σ β and Σ β (w + dt g') of a cell in one row (a droplet then
+    touches one cache line of it, not two), zero on entry and on return; ``delta_cell`` and ``seen`` are
+    cleared by :func:`clear_cells` after the move.
     """
     m = 0
     for i in range(n):
@@ -177,19 +177,19 @@ def exchange(
             m += 1
         x = lam[i] * dt
         b = mass[i] * x / (1.0 + x)
-        beta_sum[c] += b
+        sums[c, 0] += b
         for a in range(3):
-            s_sum[c, a] += b * (vel[i, a] - ua[i, a] + dt * g_eff[a])
+            sums[c, 1 + a] += b * (vel[i, a] - ua[i, a] + dt * g_eff[a])
     for k in range(m):
         c = np.uint64(touched[k])
-        inv = 1.0 / (m_air[c] + beta_sum[c]) if implicit else 1.0 / m_air[c]
+        inv = 1.0 / (m_air[c] + sums[c, 0]) if implicit else 1.0 / m_air[c]
         for a in range(3):
-            d = s_sum[c, a] * inv
+            d = sums[c, 1 + a] * inv
             dair[c, a] += d
             if implicit:
                 delta_cell[c, a] = d
-            s_sum[c, a] = 0.0
-        beta_sum[c] = 0.0
+            sums[c, 1 + a] = 0.0
+        sums[c, 0] = 0.0
         window_cells[c] = 1
     return m
 
@@ -306,9 +306,7 @@ def deposit(
     n,
     rho_p,
     inv_unit,
-    count_acc,
-    mass_acc,
-    momentum_acc,
+    acc,
     seen,
     touched,
     count_out,
@@ -321,8 +319,9 @@ def deposit(
     count_out (nx, ny, nz) receives eq 20's n: the droplets' cross-section Σ 1.5 M / (ρ_p D) [m2] times
     ``inv_unit`` (1 / the cross-section that counts as one particle); velocity_out (nx, ny, nz, 3) the
     mass-weighted mean droplet velocity [m s-1]; water_out (nx, ny, nz) the droplets' water mass [kg] per
-    voxel. All three must be zero on entry; the accumulators (cells,), (cells,), (cells, 3) and ``seen``
-    (cells,) int8 are zero on entry and on return; ``touched`` (cells,) is work space. Returns the number
+    voxel. All three must be zero on entry; ``acc`` (cells, 5), a cell's cross-section, water and
+    momentum in one row (a droplet then touches one cache line of it), and ``seen`` (cells,) int8 are
+    zero on entry and on return; ``touched`` (cells,) is work space. Returns the number
     of droplets deposited (cell >= 0).
     """
     inside = 0
@@ -336,26 +335,24 @@ def deposit(
             touched[m] = c
             m += 1
         w = mass[p]
-        count_acc[c] += 1.5 * w / (rho_p * diam[p]) * inv_unit
-        mass_acc[c] += w
+        acc[c, 0] += 1.5 * w / (rho_p * diam[p]) * inv_unit
+        acc[c, 1] += w
         for a in range(3):
-            momentum_acc[c, a] += w * vel[p, a]
+            acc[c, 2 + a] += w * vel[p, a]
         inside += 1
     count_flat = count_out.reshape(-1)
     velocity_flat = velocity_out.reshape(-1, 3)
     water_flat = water_out.reshape(-1)
     for k in range(m):
         c = np.uint64(touched[k])
-        count_flat[c] = count_acc[c]
-        water_flat[c] = mass_acc[c]
-        if mass_acc[c] > 0.0:
+        count_flat[c] = acc[c, 0]
+        water_flat[c] = acc[c, 1]
+        if acc[c, 1] > 0.0:
             for a in range(3):
-                velocity_flat[c, a] = momentum_acc[c, a] / mass_acc[c]
-        count_acc[c] = 0.0
-        mass_acc[c] = 0.0
+                velocity_flat[c, a] = acc[c, 2 + a] / acc[c, 1]
         seen[c] = 0
-        for a in range(3):
-            momentum_acc[c, a] = 0.0
+        for a in range(5):
+            acc[c, a] = 0.0
     return inside
 
 

@@ -108,8 +108,8 @@ class DragParticleSpray(Component):
         self.rho_air = np.full(cells, p.air_density)
         self.zero_air = as_input(np.zeros((*grid.shape, 3)), np.float32)
         self.air = self.zero_air
-        self._beta, self._s, self._dcell = np.zeros(cells), np.zeros((cells, 3)), np.zeros((cells, 3))
-        self._count_acc, self._mass_acc, self._mom_acc = np.zeros(cells), np.zeros(cells), np.zeros((cells, 3))
+        self._sums, self._dcell = np.zeros((cells, 4)), np.zeros((cells, 3))  # exchange: Σβ, Σβ(w + dt g')
+        self._acc = np.zeros((cells, 5))  # deposit: cross-section, water, momentum (a row per cell)
         self._seen, self._touched = np.zeros(cells, np.int8), np.zeros(cells, np.int64)
         self.dair = np.zeros((cells, 3))  # the window's air velocity change per cell [m s-1]
         self.window_cells = np.zeros(cells, np.int8)  # the cells where dair may be nonzero
@@ -219,8 +219,7 @@ class DragParticleSpray(Component):
             dt,
             self.m_air,
             implicit,
-            self._beta,
-            self._s,
+            self._sums,
             self._dcell,
             self.dair,
             self._seen,
@@ -464,9 +463,7 @@ class DragParticleSpray(Component):
             n,
             p.particle_density,
             1.0 / p.count_cross_section,
-            self._count_acc,
-            self._mass_acc,
-            self._mom_acc,
+            self._acc,
             self._seen,
             self._touched,
             count,
