@@ -322,8 +322,8 @@ def test_advection_near_rows_agree_with_the_general_trace(dt):
         mask = (rng.uniform(size=q.shape) > 0.1).astype(float)
         for outside_zero in (False, True):
             near, far, lo, hi = (np.full_like(q, np.nan) for _ in range(4))
-            A.advect(q.size, q, *offsets, u, v, w, *h, dt, False, outside_zero, mask, near, lo, hi, False)
-            A.advect(q.size, q, *offsets, u, v, w, *h, dt, False, outside_zero, mask, far, lo, hi, True)
+            A.advect(q.size, q, *offsets, u, v, w, *h, dt, outside_zero, mask, near, lo, hi, False)
+            A.advect(q.size, q, *offsets, u, v, w, *h, dt, outside_zero, mask, far, lo, hi, True)
             np.testing.assert_allclose(near, far, rtol=1e-12, atol=1e-12 * np.abs(far).max())
     # a linear field in a uniform flow of 0.4 cells per unit dt along each axis
     flow = [np.full(a.shape, 0.4 * hk) for a, hk in zip((u, v, w), h)]
@@ -331,10 +331,39 @@ def test_advection_near_rows_agree_with_the_general_trace(dt):
     linear = lambda x, y, z: 1.0 + 2.0 * x - y + 0.5 * z  # noqa: E731
     q = linear(i * h[0], j * h[1], k * h[2])
     out, scratch = np.empty_like(q), np.empty_like(q)
-    A.advect(q.size, q, *CELL, *flow, *h, dt, False, False, np.ones_like(q), out, scratch, scratch, False)
+    A.advect(q.size, q, *CELL, *flow, *h, dt, False, np.ones_like(q), out, scratch, scratch, False)
     moved = linear((i - 0.4 * dt) * h[0], (j - 0.4 * dt) * h[1], (k - 0.4 * dt) * h[2])
     inner = (slice(2, -2),) * 3  # departure points inside the grid (no clamp at the walls)
     np.testing.assert_allclose(out[inner], moved[inner], rtol=1e-12)
+
+
+@pytest.mark.jit_off
+def test_midpoint_backtrace_finds_the_departure_point_of_a_rotation_to_third_order():
+    """One step of a solid-body rotation (ω dt = 0.2) carrying the field q = x: trilinear interpolation is
+    exact for both (linear) fields inside the grid, so the only error is the departure point's: the Euler
+    trace's is ω² dt² r / 2 (radial), the midpoint rule's (``backtrace: rk2``) ω³ dt³ r / 6 (along the
+    circle): for the 1/6 the midpoint velocity must be sampled where the rule says, half a step back."""
+    from kegon.components.cloud import advection_kernels as A
+
+    n, h, omega, dt = 24, 1.0, 1.0, 0.2
+    c = n * h / 2
+    u = np.zeros((n + 1, n, 5))
+    v = np.zeros((n, n + 1, 5))
+    w = np.zeros((n, n, 6))
+    u[...] = -omega * ((np.arange(n) + 0.5) * h - c)[None, :, None]  # u = -ω (y - c) at (i h, (j+.5) h)
+    v[...] = omega * ((np.arange(n) + 0.5) * h - c)[:, None, None]  # v = ω (x - c)
+    x, y = np.meshgrid((np.arange(n) + 0.5) * h, (np.arange(n) + 0.5) * h, indexing="ij")
+    q = np.repeat(x[:, :, None], 5, axis=2)
+    exact = c + np.cos(omega * dt) * (x - c) + np.sin(omega * dt) * (y - c)  # x of the point rotated back
+    inner = (np.hypot(x - c, y - c) < 0.4 * n * h) & (np.hypot(x - c, y - c) > 2 * h)
+    errors = {}
+    for name, kernel in (("euler", A.advect), ("midpoint", A.advect_midpoint)):
+        out, scratch = np.empty_like(q), np.empty_like(q)
+        kernel(q.size, q, *CELL, u, v, w, h, h, h, dt, False, np.ones_like(q), out, scratch, scratch, False)
+        r = np.hypot(x - c, y - c)[inner]
+        errors[name] = np.abs(out[:, :, 2][inner] - exact[inner]) / r
+    assert np.allclose(errors["euler"].max(), (omega * dt) ** 2 / 2, rtol=0.05), errors["euler"].max()
+    assert np.allclose(errors["midpoint"].max(), (omega * dt) ** 3 / 6, rtol=0.1), errors["midpoint"].max()
 
 
 def test_advection_rotation_maccormack_more_accurate_and_orders():

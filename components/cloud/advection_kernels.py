@@ -87,8 +87,9 @@ def _far_nodes(la, lb, lc, sx, sy, sz):
 
 
 @threaded(rows=lambda q, *_: q.shape[0], fastmath=set(FAST))
-def advect(r0, r1, q, ox, oy, oz, u, v, w, hx, hy, hz, dt, rk2, outside_zero, mask, out, qmin, qmax, bounds):
-    """Semi-Lagrangian advection of ``q`` stored at local positions ((i+ox)hx, (j+oy)hy, (k+oz)hz).
+def advect(r0, r1, q, ox, oy, oz, u, v, w, hx, hy, hz, dt, outside_zero, mask, out, qmin, qmax, bounds):
+    """Semi-Lagrangian advection of ``q`` stored at local positions ((i+ox)hx, (j+oy)hy, (k+oz)hz),
+    departure points x - u dt (the paper's; :func:`advect_midpoint` for the midpoint rule).
 
     out = mask q(departure point) (``mask``: q's shape, 1.0 / 0.0, the open faces or fluid cells: no
     separate masking pass, and masked samples are not traced, 0 as a multiplication would give);
@@ -98,44 +99,159 @@ def advect(r0, r1, q, ox, oy, oz, u, v, w, hx, hy, hz, dt, rk2, outside_zero, ma
     nearest value (zero-gradient open boundary).
 
     Per row (i, j) the velocity at its nodes is averaged first (:func:`_node_line`). Where no node of
-    the row moves more than one cell (Euler, no bounds: the paper's scheme at the usual steps), the
-    departure point lies between the neighbouring samples and the inner nodes are sampled by
-    :func:`_near_row`, which vectorises; the others by the general trace.
+    the row moves more than one cell (no bounds asked: the usual steps), the departure point lies
+    between the neighbouring samples and the inner nodes are sampled by :func:`_near_row`, which
+    vectorises; the others by the general trace (:func:`_trace_row`).
     """
     nx, ny, nz = q.shape
     lx = (nx - 1) * hx if ox == 0.0 else nx * hx  # box extent: a face array has one more sample along
     ly = (ny - 1) * hy if oy == 0.0 else ny * hy  # its own axis (offset 0)
     lz = (nz - 1) * hz if oz == 0.0 else nz * hz
-    box, o, h, ih = (lx, ly, lz), (ox, oy, oz), (hx, hy, hz), (1.0 / hx, 1.0 / hy, 1.0 / hz)
     ext = np.empty(max(u.shape[2], v.shape[2], w.shape[2]) + 2)
     la, lb, lc = np.empty(nz), np.empty(nz), np.empty(nz)  # the velocity at the nodes of a row
     flat = (q.reshape(-1), mask.reshape(-1), out.reshape(-1))  # views (the arrays are C-contiguous)
-    near_ok = not rk2 and not bounds and nz >= 3
+    near_ok = not bounds and nz >= 3
     for i in range(r0, r1):
         for j in range(ny):
-            # how each velocity component is averaged onto this field's nodes (the departure velocity)
-            _node_line(u, i, j, _offset(ox, 0.0), _offset(oy, 0.5), _offset(oz, 0.5), ext, la)
-            _node_line(v, i, j, _offset(ox, 0.5), _offset(oy, 0.0), _offset(oz, 0.5), ext, lb)
-            _node_line(w, i, j, _offset(ox, 0.5), _offset(oy, 0.5), _offset(oz, 0.0), ext, lc)
+            _node_lines(u, v, w, i, j, ox, oy, oz, ext, la, lb, lc)
             near = near_ok and _far_nodes(la, lb, lc, abs(dt) / hx, abs(dt) / hy, abs(dt) / hz) == 0
             if near:
-                _near_row(q, flat, i, j, o, la, lb, lc, h, dt, outside_zero, box)
-            for k in range(0, nz, nz - 1 if near else 1):  # the general trace (near: the two end nodes)
-                val, lo, hi = 0.0, 0.0, 0.0  # a closed face or solid cell: 0, nothing to trace
-                if mask[i, j, k] != 0.0:
-                    a, b, c = la[k], lb[k], lc[k]
-                    px, py, pz = (i + ox) * hx, (j + oy) * hy, (k + oz) * hz
-                    if rk2:  # departure point: x - u dt (the paper), or the midpoint rule
-                        a, b, c = _velocity(u, v, w, px - 0.5 * dt * a, py - 0.5 * dt * b, pz - 0.5 * dt * c, *ih)
-                    dx, dy, dz = px - dt * a, py - dt * b, pz - dt * c
-                    gone = outside_zero and (dx < 0.0 or dx > lx or dy < 0.0 or dy > ly or dz < 0.0 or dz > lz)
-                    if not gone:
-                        val, lo, hi = sample_index_bounds(q, dx * ih[0] - ox, dy * ih[1] - oy, dz * ih[2] - oz)
-                        val *= mask[i, j, k]
-                out[i, j, k] = val
-                if bounds:
-                    qmin[i, j, k] = lo
-                    qmax[i, j, k] = hi
+                _near_row(q, flat, i, j, (ox, oy, oz), la, lb, lc, (hx, hy, hz), dt, outside_zero, (lx, ly, lz))
+            step = nz - 1 if near else 1  # near: the two end nodes
+            _trace_row(
+                q,
+                i,
+                j,
+                step,
+                ox,
+                oy,
+                oz,
+                u,
+                v,
+                w,
+                la,
+                lb,
+                lc,
+                hx,
+                hy,
+                hz,
+                dt,
+                False,
+                outside_zero,
+                lx,
+                ly,
+                lz,
+                mask,
+                out,
+                qmin,
+                qmax,
+                bounds,
+            )
+
+
+@threaded(rows=lambda q, *_: q.shape[0], fastmath=set(FAST))
+def advect_midpoint(r0, r1, q, ox, oy, oz, u, v, w, hx, hy, hz, dt, outside_zero, mask, out, qmin, qmax, bounds):
+    """:func:`advect` with the departure point by the midpoint rule (``backtrace: rk2``): the velocity at
+    x - u dt / 2 traced back. A kernel of its own, so that a scene without it does not compile it."""
+    nx, ny, nz = q.shape
+    lx = (nx - 1) * hx if ox == 0.0 else nx * hx
+    ly = (ny - 1) * hy if oy == 0.0 else ny * hy
+    lz = (nz - 1) * hz if oz == 0.0 else nz * hz
+    ext = np.empty(max(u.shape[2], v.shape[2], w.shape[2]) + 2)
+    la, lb, lc = np.empty(nz), np.empty(nz), np.empty(nz)
+    for i in range(r0, r1):
+        for j in range(ny):
+            _node_lines(u, v, w, i, j, ox, oy, oz, ext, la, lb, lc)
+            _trace_row(
+                q,
+                i,
+                j,
+                1,
+                ox,
+                oy,
+                oz,
+                u,
+                v,
+                w,
+                la,
+                lb,
+                lc,
+                hx,
+                hy,
+                hz,
+                dt,
+                True,
+                outside_zero,
+                lx,
+                ly,
+                lz,
+                mask,
+                out,
+                qmin,
+                qmax,
+                bounds,
+            )
+
+
+@njit(inline="always", **JIT)
+def _node_lines(u, v, w, i, j, ox, oy, oz, ext, la, lb, lc):
+    """The three velocity components averaged onto the nodes of row (i, j) of a field stored at offsets
+    (ox, oy, oz) (the departure velocity; :func:`_node_line`)."""
+    _node_line(u, i, j, _offset(ox, 0.0), _offset(oy, 0.5), _offset(oz, 0.5), ext, la)
+    _node_line(v, i, j, _offset(ox, 0.5), _offset(oy, 0.0), _offset(oz, 0.5), ext, lb)
+    _node_line(w, i, j, _offset(ox, 0.5), _offset(oy, 0.5), _offset(oz, 0.0), ext, lc)
+
+
+@njit(inline="always", **JIT)
+def _trace_row(
+    q,
+    i,
+    j,
+    step,
+    ox,
+    oy,
+    oz,
+    u,
+    v,
+    w,
+    la,
+    lb,
+    lc,
+    hx,
+    hy,
+    hz,
+    dt,
+    midpoint,
+    outside_zero,
+    lx,
+    ly,
+    lz,
+    mask,
+    out,
+    qmin,
+    qmax,
+    bounds,
+):
+    """The general trace of the nodes k = 0, step, 2 step, ... of row (i, j): any distance, the midpoint
+    rule when ``midpoint`` (a constant at each call: numba drops the other branch, and with it the
+    compilation of :func:`_velocity` where it is False), the limiter's bounds when ``bounds``."""
+    ihx, ihy, ihz = 1.0 / hx, 1.0 / hy, 1.0 / hz
+    for k in range(0, q.shape[2], step):
+        val, lo, hi = 0.0, 0.0, 0.0  # a closed face or solid cell: 0, nothing to trace
+        if mask[i, j, k] != 0.0:
+            a, b, c = la[k], lb[k], lc[k]
+            px, py, pz = (i + ox) * hx, (j + oy) * hy, (k + oz) * hz
+            if midpoint:
+                a, b, c = _velocity(u, v, w, px - 0.5 * dt * a, py - 0.5 * dt * b, pz - 0.5 * dt * c, ihx, ihy, ihz)
+            dx, dy, dz = px - dt * a, py - dt * b, pz - dt * c
+            gone = outside_zero and (dx < 0.0 or dx > lx or dy < 0.0 or dy > ly or dz < 0.0 or dz > lz)
+            if not gone:
+                val, lo, hi = sample_index_bounds(q, dx * ihx - ox, dy * ihy - oy, dz * ihz - oz)
+                val *= mask[i, j, k]
+        out[i, j, k] = val
+        if bounds:
+            qmin[i, j, k] = lo
+            qmax[i, j, k] = hi
 
 
 @njit(inline="always", **JIT)

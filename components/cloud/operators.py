@@ -112,9 +112,8 @@ class Advector:
     def _trace(self, q, offsets, velocity, dt, outside_zero, mask, out, qmin, qmax, bounds) -> None:
         """One semi-Lagrangian pass: out = q at the departure points, times ``mask``; with ``bounds`` the
         min and max of the samples each value blends go into qmin, qmax."""
-        A.advect(
-            q.size, q, *offsets, *velocity, *self.spacing, dt, self.rk2, outside_zero, mask, out, qmin, qmax, bounds
-        )
+        kernel = A.advect_midpoint if self.rk2 else A.advect
+        kernel(q.size, q, *offsets, *velocity, *self.spacing, dt, outside_zero, mask, out, qmin, qmax, bounds)
 
 
 @dataclasses.dataclass(frozen=True)
