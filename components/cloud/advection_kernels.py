@@ -29,14 +29,16 @@ def _velocity(u, v, w, px, py, pz, ihx, ihy, ihz):
     return a, b, c
 
 
-@njit(inline="always", **JIT)
+@njit(**JIT)
 def _node_line(q, i, j, dx, dy, dz, ext, line):
     """line[k] = q averaged onto the nodes (i, j, k) of another staggering, for k < line.size: along each
     axis, offset 0 reads the node's own sample, +1 the mean of samples (i, i+1), -1 of (i-1, i), clamped
     to the array (the mean of the 8 corners of that box, repeated where an axis has offset 0).
 
     The four rows of the x and y pairs are summed into ``ext`` (one loop the compiler vectorises), padded
-    by their end values (the clamp along z), then the z pair is taken from two shifted views of it."""
+    by their end values (the clamp along z), then the z pair is taken from two shifted views of it.
+    Called, not inlined: its three call sites inlined took 1.5 s more to compile, a call per row costs
+    under 5 % of the row's work."""
     nx, ny, nzq = q.shape
     i0 = max(i - 1, 0) if dx < 0 else i
     i1 = min(i + 1, nx - 1) if dx > 0 else min(i, nx - 1)
