@@ -65,6 +65,18 @@ def _offset(o, s):
 
 
 @njit(inline="always", **JIT)
+def _extent(q, ox, oy, oz, hx, hy, hz):
+    """The box spanned by a field's samples [m]: a face array has one more sample along its own axis
+    (offset 0) than there are cells."""
+    nx, ny, nz = q.shape
+    return (
+        (nx - 1) * hx if ox == 0.0 else nx * hx,
+        (ny - 1) * hy if oy == 0.0 else ny * hy,
+        (nz - 1) * hz if oz == 0.0 else nz * hz,
+    )
+
+
+@njit(inline="always", **JIT)
 def _lerp3(low, m, c, p, t):
     """Linear interpolation at t between (m, c) when ``low``, else between (c, p). Both are computed and
     one selected: a choice between two loads would be compiled as a load from a chosen address, which
@@ -105,10 +117,7 @@ def advect(r0, r1, q, ox, oy, oz, u, v, w, hx, hy, hz, dt, outside_zero, mask, o
     between the neighbouring samples and the inner nodes are sampled by :func:`_near_row`, which
     vectorises; the others by the general trace (:func:`_trace_row`).
     """
-    nx, ny, nz = q.shape
-    lx = (nx - 1) * hx if ox == 0.0 else nx * hx  # box extent: a face array has one more sample along
-    ly = (ny - 1) * hy if oy == 0.0 else ny * hy  # its own axis (offset 0)
-    lz = (nz - 1) * hz if oz == 0.0 else nz * hz
+    ny, nz = q.shape[1], q.shape[2]
     ext = np.empty(max(u.shape[2], v.shape[2], w.shape[2]) + 2)
     la, lb, lc = np.empty(nz), np.empty(nz), np.empty(nz)  # the velocity at the nodes of a row
     flat = (q.reshape(-1), mask.reshape(-1), out.reshape(-1))  # views (the arrays are C-contiguous)
@@ -118,7 +127,7 @@ def advect(r0, r1, q, ox, oy, oz, u, v, w, hx, hy, hz, dt, outside_zero, mask, o
             _node_lines(u, v, w, i, j, ox, oy, oz, ext, la, lb, lc)
             near = near_ok and _far_nodes(la, lb, lc, abs(dt) / hx, abs(dt) / hy, abs(dt) / hz) == 0
             if near:
-                _near_row(q, flat, i, j, (ox, oy, oz), la, lb, lc, (hx, hy, hz), dt, outside_zero, (lx, ly, lz))
+                _near_row(q, flat, i, j, (ox, oy, oz), la, lb, lc, (hx, hy, hz), dt, outside_zero)
             step = nz - 1 if near else 1  # near: the two end nodes
             _trace_row(
                 q,
@@ -140,9 +149,6 @@ def advect(r0, r1, q, ox, oy, oz, u, v, w, hx, hy, hz, dt, outside_zero, mask, o
                 dt,
                 False,
                 outside_zero,
-                lx,
-                ly,
-                lz,
                 mask,
                 out,
                 qmin,
@@ -155,10 +161,7 @@ def advect(r0, r1, q, ox, oy, oz, u, v, w, hx, hy, hz, dt, outside_zero, mask, o
 def advect_midpoint(r0, r1, q, ox, oy, oz, u, v, w, hx, hy, hz, dt, outside_zero, mask, out, qmin, qmax, bounds):
     """:func:`advect` with the departure point by the midpoint rule (``backtrace: rk2``): the velocity at
     x - u dt / 2 traced back. A kernel of its own, so that a scene without it does not compile it."""
-    nx, ny, nz = q.shape
-    lx = (nx - 1) * hx if ox == 0.0 else nx * hx
-    ly = (ny - 1) * hy if oy == 0.0 else ny * hy
-    lz = (nz - 1) * hz if oz == 0.0 else nz * hz
+    ny, nz = q.shape[1], q.shape[2]
     ext = np.empty(max(u.shape[2], v.shape[2], w.shape[2]) + 2)
     la, lb, lc = np.empty(nz), np.empty(nz), np.empty(nz)
     for i in range(r0, r1):
@@ -184,9 +187,6 @@ def advect_midpoint(r0, r1, q, ox, oy, oz, u, v, w, hx, hy, hz, dt, outside_zero
                 dt,
                 True,
                 outside_zero,
-                lx,
-                ly,
-                lz,
                 mask,
                 out,
                 qmin,
@@ -225,9 +225,6 @@ def _trace_row(
     dt,
     midpoint,
     outside_zero,
-    lx,
-    ly,
-    lz,
     mask,
     out,
     qmin,
@@ -238,6 +235,7 @@ def _trace_row(
     rule when ``midpoint`` (a constant at each call: numba drops the other branch, and with it the
     compilation of :func:`_velocity` where it is False), the limiter's bounds when ``bounds``."""
     ihx, ihy, ihz = 1.0 / hx, 1.0 / hy, 1.0 / hz
+    lx, ly, lz = _extent(q, ox, oy, oz, hx, hy, hz)
     for k in range(0, q.shape[2], step):
         val, lo, hi = 0.0, 0.0, 0.0  # a closed face or solid cell: 0, nothing to trace
         if mask[i, j, k] != 0.0:
@@ -257,7 +255,7 @@ def _trace_row(
 
 
 @njit(inline="always", **JIT)
-def _near_row(q, flat, i, j, o, la, lb, lc, h, dt, outside_zero, box):
+def _near_row(q, flat, i, j, o, la, lb, lc, h, dt, outside_zero):
     """The inner nodes k = 1 .. nz-2 of row (i, j) of :func:`advect` when every departure point lies
     within one cell of its node: the trilinear sample reads the 3 x 3 x 3 samples around the node
     (rows clamped to the array, as the general sample clamps) and interpolates along z, y, then x
@@ -274,6 +272,7 @@ def _near_row(q, flat, i, j, o, la, lb, lc, h, dt, outside_zero, box):
     r6, r7, r8 = (ip * sny + jm) * snz, (ip * sny + uj) * snz, (ip * sny + jp) * snz
     qf, mf, of = flat
     (ox, oy, oz), (hx, hy, hz) = o, h
+    lx, ly, lz = _extent(q, ox, oy, oz, hx, hy, hz)
     ihx, ihy, ihz = 1.0 / hx, 1.0 / hy, 1.0 / hz
     fi, fj = float(i), float(j)
     px, py = (fi + ox) * hx, (fj + oy) * hy
@@ -297,7 +296,7 @@ def _near_row(q, flat, i, j, o, la, lb, lc, h, dt, outside_zero, box):
         s8 = _lerp3(zl, qf[r8 + m], qf[r8 + n], qf[r8 + p], tz)
         val = _lerp3(xl, _lerp3(yl, s0, s1, s2, ty), _lerp3(yl, s3, s4, s5, ty), _lerp3(yl, s6, s7, s8, ty), tx)
         if outside_zero:
-            gone = (dx < 0.0) | (dx > box[0]) | (dy < 0.0) | (dy > box[1]) | (dz < 0.0) | (dz > box[2])
+            gone = (dx < 0.0) | (dx > lx) | (dy < 0.0) | (dy > ly) | (dz < 0.0) | (dz > lz)
             val = 0.0 if gone else val
         keep = mf[r4 + n]
         of[r4 + n] = val * keep if keep != 0.0 else 0.0
