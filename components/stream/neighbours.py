@@ -134,27 +134,42 @@ def candidate_counts(r0, r1, cells, n_occ, cell_start, dims, counts):
 
 
 @threaded(rows=lambda pos, cells, n_occ, *_: n_occ)
-def find_candidates(r0, r1, pos, cells, n_occ, cell_start, dims, box_lo, size, cand_start, cand_count, cand):
+def find_candidates(r0, r1, pos, cells, n_occ, cell_start, dims, box_lo, size, widest, cand_start, cand_count, cand):
     """Each occupied cell's candidates (module docstring): the particles of its 27 cells closer than
-    size·(1 + 1e-5) to its box [box_lo + (i, j, k) size, + size), in walk order."""
+    size·(1 + 1e-5) to its box [box_lo + (i, j, k) size, + size), in walk order.
+
+    Two loops per cell: the distance test of the whole block into a flag per particle (a loop without
+    a carried dependency, which vectorises), then the compaction of the flagged indices (scalar, but a
+    load, a store and an add). The test and the compaction in one loop took 1.6x as long."""
     nx, ny, nz = dims[0], dims[1], dims[2]
     reach = size * (1.0 + 1e-5)
     reach2 = reach * reach
+    px, py, pz = pos[0], pos[1], pos[2]
+    keep = np.empty(widest, np.int32)  # the chunk's flags and indices of one block (in L1)
+    index = np.empty(widest, np.int32)
     for q in range(r0, r1):
         key = cells[q]
         i, j, k = cell_of(key, nx, ny)
         x0 = box_lo[0] + i * size
         y0 = box_lo[1] + j * size
         z0 = box_lo[2] + k * size
-        m = cand_start[q]
+        x1, y1, z1 = x0 + size, y0 + size, z0 + size
+        length = 0
         for r in range(9):
             a, b = block_run(key, r, cell_start, nx, ny, nz)
-            for p in range(np.uint64(a), np.uint64(b)):  # unsigned: no wraparound test (numerics)
-                gx = max(x0 - pos[0, p], pos[0, p] - (x0 + size), 0.0)
-                gy = max(y0 - pos[1, p], pos[1, p] - (y0 + size), 0.0)
-                gz = max(z0 - pos[2, p], pos[2, p] - (z0 + size), 0.0)
-                cand[m] = p
-                m += 1 if gx * gx + gy * gy + gz * gz < reach2 else 0
+            rx, ry, rz = px[a:b], py[a:b], pz[a:b]
+            flag, at = keep[length : length + b - a], index[length : length + b - a]
+            for t in range(b - a):
+                gx = max(x0 - rx[t], rx[t] - x1, 0.0)
+                gy = max(y0 - ry[t], ry[t] - y1, 0.0)
+                gz = max(z0 - rz[t], rz[t] - z1, 0.0)
+                flag[t] = 1 if gx * gx + gy * gy + gz * gz < reach2 else 0
+                at[t] = a + t
+            length += b - a
+        m = cand_start[q]
+        for t in range(length):
+            cand[m] = index[t]
+            m += keep[t]
         cand_count[q] = m - cand_start[q]
 
 
@@ -236,8 +251,8 @@ class CellSearch:
         return int(widest)
 
     def _find_candidates(self, work, pos, n_occ):
-        args = (self.cell_start, self.dims, self.box_lo, self.size, self.cand_start, self.cand_count, self.cand)
-        find_candidates(work, pos, self.cells, n_occ, *args)
+        args = (self.cell_start, self.dims, self.box_lo, self.size, self.widest)
+        find_candidates(work, pos, self.cells, n_occ, *args, self.cand_start, self.cand_count, self.cand)
 
     def compile(self, pos) -> None:
         """Every kernel of :meth:`sort` and :meth:`find_candidates` on no particles, with this search's
