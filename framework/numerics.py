@@ -10,9 +10,10 @@ One way to write a kernel:
   and called with the size of its work first, ``kernel(work, *args)``; from its ``parallel_from`` items
   (``PARALLEL_FROM`` by default; ``STREAMING_FROM`` for kernels that stream through memory and
   ``STENCIL_FROM`` for stencil sweeps, each measured: below it handing a chunk to a thread costs more
-  than it saves on a loaded 2-core machine) the range is split into one equal chunk per thread
-  (``numba.get_num_threads()``) and the chunks run at the same time on the kernel threads of
-  :mod:`kegon.framework.workers` (the calling thread takes the first). Chunks write disjoint
+  than it saves on a loaded 2-core machine) the range is split into one chunk per thread
+  (``numba.get_num_threads()``; equal rows, or equal work where the kernel's ``split`` says) and the
+  chunks run at the same time on the kernel threads of :mod:`kegon.framework.workers` (the calling
+  thread takes the first). Chunks write disjoint
   rows; a kernel that returns a value returns its chunk's part, and the parts are combined in chunk
   order by the decorator's ``reduce`` (``SUM``, ``MAX``), so a result depends on the thread count only
   through that order. A flat loop that could vectorise runs over the chunk's views, ``a = a[r0:r1]``
@@ -72,12 +73,13 @@ class Threaded:
     """A kernel ``fn(r0, r1, *args)`` over the rows [r0, r1) of its outer index (module docstring).
 
     ``rows(*args)`` gives the outer extent from the arguments; ``reduce`` combines the chunks' returns
-    (None: the kernel returns nothing). ``threaded(work, *args)`` runs it; ``.build`` is the compiled
-    function (the Python function with the JIT off)."""
+    (None: the kernel returns nothing); ``split(threads, *args)``, if given, the threads + 1 bounds of
+    the chunks, for rows of unequal work (by default, equal numbers of rows). ``threaded(work, *args)``
+    runs it; ``.build`` is the compiled function (the Python function with the JIT off)."""
 
-    def __init__(self, fn, rows, reduce=None, parallel_from: int = PARALLEL_FROM, **flags):
+    def __init__(self, fn, rows, reduce=None, parallel_from: int = PARALLEL_FROM, split=None, **flags):
         self.build = fn if config.DISABLE_JIT else njit(**JIT, nogil=True, **flags)(fn)  # type: ignore[attr-defined]
-        self.rows, self.reduce, self.parallel_from = rows, reduce, parallel_from
+        self.rows, self.reduce, self.parallel_from, self.split = rows, reduce, parallel_from, split
         self.__doc__, self.__name__, self.__wrapped__ = fn.__doc__, fn.__name__, fn
 
     def __call__(self, work: int, *args):
@@ -85,16 +87,18 @@ class Threaded:
         threads = 1 if work < self.parallel_from or config.DISABLE_JIT else min(get_num_threads(), n)  # type: ignore[attr-defined]
         if threads <= 1:
             return self.build(0, n, *args)
-        parts = run_chunks(self.build, [n * c // threads for c in range(threads + 1)], args)
+        cuts = [n * c // threads for c in range(threads + 1)] if self.split is None else self.split(threads, *args)
+        parts = run_chunks(self.build, cuts, args)
         return self.reduce(parts) if self.reduce is not None else None
 
 
-def threaded(fn=None, *, rows, reduce=None, parallel_from: int = PARALLEL_FROM, **flags):
+def threaded(fn=None, *, rows, reduce=None, parallel_from: int = PARALLEL_FROM, split=None, **flags):
     """Decorator: ``@threaded(rows=lambda q, *_: q.shape[0])``, with ``reduce=SUM`` or ``MAX`` for a
-    kernel that returns a number or a tuple of numbers, ``fastmath=FAST`` etc.; see the module docstring."""
+    kernel that returns a number or a tuple of numbers, ``split`` for rows of unequal work,
+    ``fastmath=FAST`` etc.; see the module docstring and :class:`Threaded`."""
     if fn is None:
-        return lambda f: Threaded(f, rows, reduce, parallel_from, **flags)
-    return Threaded(fn, rows, reduce, parallel_from, **flags)
+        return lambda f: Threaded(f, rows, reduce, parallel_from, split, **flags)
+    return Threaded(fn, rows, reduce, parallel_from, split, **flags)
 
 
 def _combine(parts, op):

@@ -308,3 +308,20 @@ def test_signed_distance_sample_and_its_gradient():
     assert beyond[0] == pytest.approx(field[0, 0, 0]) and beyond[1:] == pytest.approx(inside[1:])
     flat = numerics.sample_scalar_gradient(field[:, :, :1], 2.0, 0.0, 0.7, lo, inv_h)
     assert flat[3] == 0.0 and flat[1] != 0.0
+
+
+@pytest.mark.jit_off
+def test_work_cuts_give_chunks_of_equal_work_within_one_row():
+    """neighbours.work_cuts: the chunks cover the rows in order, and each holds the total work over the
+    chunk count to within the largest row's work (rows of very unequal work, and rows of none)."""
+    rng = np.random.default_rng(3)
+    work = rng.pareto(1.5, 500).astype(np.int64) * 10
+    work[100:200] = 0
+    prefix = np.concatenate([[0], np.cumsum(work)])
+    for parts in (1, 2, 3, 7):
+        cuts = neighbours.work_cuts(prefix, len(work), parts)
+        assert cuts[0] == 0 and cuts[-1] == len(work) and np.all(np.diff(cuts) >= 0)
+        chunk = np.diff(prefix[cuts])
+        assert chunk.sum() == prefix[-1]
+        assert np.all(np.abs(chunk - prefix[-1] / parts) <= work.max()), (parts, chunk)
+    assert list(neighbours.work_cuts(np.zeros(5, np.int64), 4, 2)) == [0, 0, 4]  # no work: one chunk takes all

@@ -35,6 +35,8 @@ from kegon.framework.numerics import (
     threaded,
 )
 
+from .neighbours import pair_cuts
+
 PAIR_FLAGS = {"fastmath": set(FAST), "error_model": "numpy"}  # numba takes a set, not numerics' frozenset
 
 # -- boundary from the terrain's signed distance -----------------------------------------------------
@@ -185,7 +187,11 @@ def reorder(r0, r1, order, n, pos, vel, ids, wall_d, wall_n, pos_to, vel_to, ids
 # -- density (eq 11) and classification (eqs 1–3) -----------------------------------------------------
 
 
-@threaded(rows=lambda pos, lists, *_: lists[1], **PAIR_FLAGS)
+@threaded(
+    rows=lambda pos, lists, *_: lists[1],
+    split=lambda threads, pos, lists, *_: pair_cuts(threads, lists),
+    **PAIR_FLAGS,
+)
 def density(r0, r1, pos, lists, mass, re, c_density, rho0, wall_d, rho, n_neighbours):
     """eq 11: ρ_i = Σ_j m W_d(x_i − x_j) (self included), plus the wall's share ρ0 Ψ(d_i); n_neighbours
     counts j ≠ i within r_e. ``lists`` are the candidate lists of :class:`.neighbours.CellSearch`; the
@@ -240,7 +246,11 @@ def pressure_terms(rho, n, gas_k, rho0, inv_rho, p_over_rho):
         p_over_rho[i] = gas_k * max(r - rho0, 0.0) / r
 
 
-@threaded(rows=lambda pos, vel, inv_rho, p_over_rho, lists, *_: lists[1], **PAIR_FLAGS)
+@threaded(
+    rows=lambda pos, vel, inv_rho, p_over_rho, lists, *_: lists[1],
+    split=lambda threads, pos, vel, inv_rho, p_over_rho, lists, *_: pair_cuts(threads, lists),
+    **PAIR_FLAGS,
+)
 def sph_acceleration(r0, r1, pos, vel, inv_rho, p_over_rho, lists, mass, re, c_grad, nu, gravity, wall_d, wall_n, acc):
     """a_i = −∇p_i/ρ_i + ν∇²u_i + f_i, with (p and 1/ρ from :func:`pressure_terms`)
     eq 12: ∇p_i = Σ_j m (p_i + p_j)/(2 ρ_j) ∇W_p(x_i − x_j)  (the averaged pressure);

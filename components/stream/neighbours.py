@@ -30,6 +30,12 @@ from numba import njit
 from kegon.framework.core import SimulationError
 from kegon.framework.numerics import JIT, MAX, threaded
 
+# A particle's work in a pair pass beyond its loop over the candidates, counted in pairs: the chunks of
+# :func:`pair_cuts` balance cells x (candidates + PER_PARTICLE). At paper scale the upper half of the
+# occupied cells holds 62 % of the pairs but took 56 % of the time; 64 balanced the two chunks of the
+# density pass within the noise (6.5 and 6.3 ms; equal cells: 5.6 and 7.0 ms).
+PER_PARTICLE = 64
+
 
 @njit(inline="always", **JIT)
 def cell_of(key, nx, ny):
@@ -133,7 +139,44 @@ def candidate_counts(r0, r1, cells, n_occ, cell_start, dims, counts):
     return widest
 
 
-@threaded(rows=lambda pos, cells, n_occ, *_: n_occ)
+@njit(**JIT)
+def work_cuts(prefix, n, parts):
+    """parts + 1 bounds cutting rows 0..n, whose work up to row q is prefix[q] (prefix[0] = 0), into
+    runs of about equal work."""
+    cuts = np.empty(parts + 1, np.int64)
+    q = 0
+    for p in range(parts):
+        goal = prefix[n] * p / parts
+        while q < n and prefix[q] < goal:
+            q += 1
+        cuts[p] = q
+    cuts[parts] = n
+    return cuts
+
+
+@njit(**JIT)
+def _pair_cuts(cells, n_occ, cell_start, cand_count, parts):
+    prefix = np.empty(n_occ + 1, np.int64)
+    prefix[0] = 0
+    for q in range(n_occ):
+        c = cells[q]
+        prefix[q + 1] = prefix[q] + (cell_start[c + 1] - cell_start[c]) * (cand_count[q] + PER_PARTICLE)
+    return work_cuts(prefix, n_occ, parts)
+
+
+def pair_cuts(threads: int, lists: tuple) -> np.ndarray:
+    """The chunks of a pair pass over the occupied cells of ``lists`` (:meth:`CellSearch.lists`), of
+    about equal work: a cell's particles times its candidates plus ``PER_PARTICLE``."""
+    cells, n_occ, cell_start, _, cand_count = lists[:5]
+    return _pair_cuts(cells, n_occ, cell_start, cand_count, threads)
+
+
+@threaded(
+    rows=lambda pos, cells, n_occ, *_: n_occ,
+    split=lambda threads, pos, cells, n_occ, cell_start, dims, box_lo, size, widest, cand_start, *_: work_cuts(
+        cand_start, n_occ, threads
+    ),
+)
 def find_candidates(r0, r1, pos, cells, n_occ, cell_start, dims, box_lo, size, widest, cand_start, cand_count, cand):
     """Each occupied cell's candidates (module docstring): the particles of its 27 cells closer than
     size·(1 + 1e-5) to its box [box_lo + (i, j, k) size, + size), in walk order.
@@ -264,6 +307,8 @@ class CellSearch:
         occupied_cells(self.cell_start, 0, self.cells)
         candidate_counts(0, self.cells, 0, self.cell_start, self.dims, self.cand_start[1:1])
         self._find_candidates(0, pos, 0)
+        work_cuts(self.cand_start, 0, 2)  # the threads' chunks (called only where the work is threaded)
+        pair_cuts(2, self.lists())
 
     def lists(self) -> tuple:
         """(cells, n_occ, cell_start, cand_start, cand_count, cand, widest): the pair kernels' view."""
