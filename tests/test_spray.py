@@ -407,6 +407,17 @@ def test_each_isolated_parcel_sheds_once_with_its_velocity_and_mass_share():
     comp.do_step(0.0, 0.001)  # a second substep of the same window sheds nothing more
     d = comp.diagnostics()
     assert d["generated"] == 9 and d["spent_sources"] == 3 and d["generated_shed_mass"] == pytest.approx(9.0)
+    state = comp.get_state()
+    assert list(state["spent"]) == [5, 9, 11]  # the state lists the ids that have shed, ascending
+    again = make(grid, droplets_per_particle=3, jitter=0.0, gravity=0.0, shed_mass_fraction=0.03)
+    again.set_state(state)
+    again.set_inputs(isolated([11, 5000, 9], (4.0, 4.0, 4.0), (0.0, 0.0, 0.0), mass=100.0))  # only 5000 is new
+    again.do_step(0.0, 0.0)
+    assert again.n == 12 and again.diagnostics()["spent_sources"] == 4
+    for bad in (-1, 2**40):
+        again.set_inputs(isolated([bad], (4.0, 4.0, 4.0), (0.0, 0.0, 0.0), mass=100.0))
+        with pytest.raises(SimulationError, match=r"isolated_id holds .*must lie in \[0, 1073741824\)"):
+            again.do_step(0.0, 0.0)
 
 
 def test_jitter_and_log_normal_diameters_have_the_stated_statistics_and_are_seeded():

@@ -96,7 +96,8 @@ class DragParticleSpray(Component):
         self.cause = np.zeros(cap, np.int8)
         self._ua, self._lam = np.zeros((cap, 3)), np.zeros(cap)
         self.head, self.n = 0, 0
-        self.spent = np.zeros(0, np.int64)  # sorted ids of isolated parcels that have shed
+        self.shed = np.zeros(1024, np.uint8)  # 1 at the id of each isolated parcel that has shed (grown)
+        self.spent = 0  # how many have
         self.generated = np.zeros(3, np.int64)  # per kind (shed, splash, mist)
         self.generated_mass = np.zeros(3)
         self.removed = np.zeros(kernels.N_CAUSES, np.int64)
@@ -277,7 +278,7 @@ class DragParticleSpray(Component):
     def get_state(self):
         state = {name: getattr(self, name).copy() for name in _ARRAYS}
         state.update(
-            spent=self.spent.copy(),
+            spent=np.flatnonzero(self.shed).astype(np.int64),  # the ids that have shed, ascending
             generated=self.generated.copy(),
             generated_mass=self.generated_mass.copy(),
             removed=self.removed.copy(),
@@ -302,7 +303,10 @@ class DragParticleSpray(Component):
         for name in _ARRAYS:
             getattr(self, name)[...] = state[name]
         kernels.cell_index(self.pos, n, self.lo, self.inv_h, *self.grid.shape, self.cell)
-        self.spent = np.array(state["spent"], np.int64)
+        spent = np.array(state["spent"], np.int64)
+        self.shed = sources.flag_room(np.zeros(0, np.uint8), spent, self.name)
+        self.shed[spent] = 1
+        self.spent = int(spent.size)
         for name in ("generated", "generated_mass", "removed", "removed_mass", "dair"):
             setattr(self, name, np.array(state[name], copy=True))
         self.window_cells = (self.dair != 0.0).any(axis=1).astype(np.int8)
@@ -338,7 +342,7 @@ class DragParticleSpray(Component):
             "present_mass": mass,
             "removed_cap": float(self.removed_cap),
             "removed_cap_mass": float(self.removed_cap_mass),
-            "spent_sources": float(self.spent.size),
+            "spent_sources": float(self.spent),
             "splashed_mass": self.splashed,
         }
         for code, kind in _KINDS.items():
@@ -382,10 +386,12 @@ class DragParticleSpray(Component):
                 f"{self.name}: the isolated group's arrays have {len(ids)}, {len(position)}, "
                 f"{len(velocity)} rows (id, position, velocity); they must agree"
             )
-        new_ids, first, at = sources.new_sources(ids, self.spent)
+        self.shed = sources.flag_room(self.shed, ids, self.name)
+        new_ids, first = sources.new_sources(ids, self.shed)
         if new_ids.size == 0:
             return sources.Batch.empty()
-        self.spent = np.insert(self.spent, at, new_ids)  # stays sorted
+        self.shed[new_ids] = 1
+        self.spent += int(new_ids.size)
         parcel_mass = None if mass is None else np.asarray(mass, float).ravel()[first]
         return sources.shed(self.params, self.rng, position[first], velocity[first], parcel_mass)
 

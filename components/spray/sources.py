@@ -32,6 +32,8 @@ import math
 
 import numpy as np
 
+from kegon.framework.core import SimulationError
+
 SHED, SPLASH, MIST = 0, 1, 2  # the droplet kinds
 
 
@@ -150,16 +152,37 @@ def splash(p, rng, impact_position, impact_velocity, impact_mass) -> tuple[Batch
     return Batch.concat(batches), float(water.sum())
 
 
-def new_sources(ids, spent):
-    """The isolated parcels that shed now: ids not in ``spent`` (sorted), each once, in id order (so
-    independent of the stream's ordering). Returns (new ids, the index of each one's first row in
-    ``ids``, where each goes into ``spent`` to keep it sorted)."""
-    order = np.argsort(ids, kind="stable")
-    sorted_ids = ids[order]
-    first_of_id = np.ones(ids.size, bool)
-    first_of_id[1:] = sorted_ids[1:] != sorted_ids[:-1]
-    new_ids, first = sorted_ids[first_of_id], order[first_of_id]
-    at = np.searchsorted(spent, new_ids)
-    seen = at < spent.size
-    seen[seen] = spent[at[seen]] == new_ids[seen]
-    return new_ids[~seen], first[~seen], at[~seen]
+MAX_SOURCE_ID = 2**30  # the isolated parcels' ids index a bitmap of those that have shed (1 byte per id)
+
+
+def flag_room(shed, ids, name):
+    """``shed`` (uint8 flags by id), grown by doubling if needed to hold every id of ``ids``; ids must lie
+    in [0, MAX_SOURCE_ID)."""
+    if ids.size == 0:
+        return shed
+    low, high = int(ids.min()), int(ids.max())
+    if low < 0 or high >= MAX_SOURCE_ID:
+        raise SimulationError(
+            f"{name}: isolated_id holds {low if low < 0 else high}; the ids of isolated parcels must lie "
+            f"in [0, {MAX_SOURCE_ID}) (the spray flags the parcels that have shed by id)"
+        )
+    if high < shed.size:
+        return shed
+    grown = np.zeros(max(2 * shed.size, high + 1, 1024), np.uint8)
+    grown[: shed.size] = shed
+    return grown
+
+
+def new_sources(ids, shed):
+    """The isolated parcels that shed now: ids whose flag in ``shed`` (uint8, indexed by id) is 0, each
+    once, in id order (so independent of the stream's ordering). Returns (new ids, the index of each
+    one's first row in ``ids``); the caller sets their flags. A flag per id instead of a search in the
+    sorted ids that have shed: at paper scale 120k isolated ids against 180k spent took 7.6 ms a window
+    (two sorts and a search), the gather of their flags 0.3 ms."""
+    rows = np.flatnonzero(shed[ids] == 0)  # only the few new ones are sorted
+    fresh = ids[rows]
+    order = np.argsort(fresh, kind="stable")
+    fresh, rows = fresh[order], rows[order]
+    first_of_id = np.ones(fresh.size, bool)
+    first_of_id[1:] = fresh[1:] != fresh[:-1]
+    return fresh[first_of_id], rows[first_of_id]
