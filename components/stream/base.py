@@ -404,6 +404,7 @@ class StreamBase(Component):
         kernels.kick(s.vel, s.acc, z, 0.0)
         kernels.drift(s.pos, s.vel, z, 0.0)
         kernels.max_norms(s.vel, s.acc, z)
+        kernels.gather_class(s.pos, s.vel, s.ids, s.cls, z, ISOLATED, *ports.class_buffers(0))
         kernels.deposit_reaction(
             s.pos, z, s.a_drag, s.drag_rate, 0.0, self.air_lo, self.air_inv_h, self.reaction, self.reaction_rate
         )

@@ -365,6 +365,22 @@ def deposit_reaction(pos, n, a_drag, rate, weight, lo, inv_h, momentum, rate_sum
         rflat[c] += weight * rate[i]
 
 
+@njit(**JIT)
+def gather_class(pos, vel, ids, cls, n, which, out_ids, out_pos, out_vel):
+    """The parcels of class ``which`` among the first n, in their order: ids, and positions and
+    velocities as (m, 3) rows (from the (3, n) columns); returns m. One pass instead of numpy's masked
+    copies and transposes (7.7 ms at paper scale, 120k isolated parcels of 259k, for the stream's outputs)."""
+    m = 0
+    for i in range(n):
+        if cls[i] == which:
+            out_ids[m] = ids[i]
+            for a in range(3):
+                out_pos[m, a] = pos[a, i]
+                out_vel[m, a] = vel[a, i]
+            m += 1
+    return m
+
+
 # -- time integration (velocity Verlet: kick, drift, forces, kick) ------------------------------------
 
 

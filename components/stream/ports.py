@@ -7,6 +7,7 @@ import numpy as np
 
 from kegon.framework.core import Display, geometry, grid_field, particles, readonly
 
+from . import kernels
 from .params import ISOLATED, MAIN, SURFACE
 
 _F32 = np.float32
@@ -95,9 +96,17 @@ COUPLING_OUTPUTS = (
 )
 
 
+def class_buffers(m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Fresh ids (m,), positions and velocities (m, 3) for :func:`kernels.gather_class`."""
+    return np.empty(m, np.int64), np.empty((m, 3), _F32), np.empty((m, 3), _F32)
+
+
 def values(stream) -> dict:
     """The output ports' values from a stream's state: fresh read-only arrays."""
-    iso = stream.cls == ISOLATED
+    s = stream.store  # the whole arrays, so that the kernel's argument types are those of compile()
+    m = int(np.count_nonzero(stream.cls == ISOLATED))
+    iso_id, iso_pos, iso_vel = class_buffers(m)
+    kernels.gather_class(s.pos, s.vel, s.ids, s.cls, s.n, ISOLATED, iso_id, iso_pos, iso_vel)
 
     def rows(a):  # (3, n) -> a fresh (n, 3), a column at a time (6x faster than copying the transpose)
         out = np.empty((a.shape[1], 3), a.dtype)
@@ -111,10 +120,10 @@ def values(stream) -> dict:
         "water_velocity": rows(stream.vel),
         "water_density": readonly(stream.rho),
         "water_class": readonly(stream.cls),
-        "isolated_id": readonly(stream.ids[iso], copy=False),
-        "isolated_position": rows(stream.pos[:, iso]),
-        "isolated_velocity": rows(stream.vel[:, iso]),
-        "isolated_mass": readonly(np.full(int(iso.sum()), stream.mass, _F32), copy=False),
+        "isolated_id": readonly(iso_id, copy=False),
+        "isolated_position": readonly(iso_pos, copy=False),
+        "isolated_velocity": readonly(iso_vel, copy=False),
+        "isolated_mass": readonly(np.full(m, stream.mass, _F32), copy=False),
         "impact_position": readonly(stream.impacts["position"]),
         "impact_velocity": readonly(stream.impacts["velocity"]),
         "impact_mass": readonly(np.full(len(stream.impacts["position"]), stream.mass, _F32), copy=False),
