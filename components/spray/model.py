@@ -96,8 +96,7 @@ class DragParticleSpray(Component):
         self.cause = np.zeros(cap, np.int8)
         self._ua, self._lam = np.zeros((cap, 3)), np.zeros(cap)
         self.head, self.n = 0, 0
-        self.shed = np.zeros(1024, np.uint8)  # 1 at the id of each isolated parcel that has shed (grown)
-        self.spent = 0  # how many have
+        self.shed, self.spent = np.zeros(1024, np.uint8), 0  # 1 at the id of each parcel that has shed; count
         self.generated = np.zeros(3, np.int64)  # per kind (shed, splash, mist)
         self.generated_mass = np.zeros(3)
         self.removed = np.zeros(kernels.N_CAUSES, np.int64)
@@ -378,8 +377,8 @@ class DragParticleSpray(Component):
         ids = np.asarray(values.get("isolated_id", np.zeros(0, np.int64)), np.int64).ravel()
         if ids.size == 0:
             return sources.Batch.empty()
-        position = np.asarray(values["isolated_position"], float).reshape(-1, 3)
-        velocity = np.asarray(values["isolated_velocity"], float).reshape(-1, 3)
+        position = np.asarray(values["isolated_position"]).reshape(-1, 3)  # cast below: the new rows only
+        velocity = np.asarray(values["isolated_velocity"]).reshape(-1, 3)
         mass = values.get("isolated_mass")
         if not (len(position) == len(velocity) == len(ids)) or (mass is not None and len(mass) != len(ids)):
             raise SimulationError(
@@ -393,7 +392,8 @@ class DragParticleSpray(Component):
         self.shed[new_ids] = 1
         self.spent += int(new_ids.size)
         parcel_mass = None if mass is None else np.asarray(mass, float).ravel()[first]
-        return sources.shed(self.params, self.rng, position[first], velocity[first], parcel_mass)
+        new_position, new_velocity = position[first].astype(float), velocity[first].astype(float)
+        return sources.shed(self.params, self.rng, new_position, new_velocity, parcel_mass)
 
     def _insert(self, batch):
         """Append droplets (age 0) after the live ones, applying the cap policy; droplets born outside
