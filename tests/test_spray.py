@@ -711,27 +711,9 @@ def test_one_chunk_and_threads_agree_bit_for_bit():
         cell = np.zeros(n, np.int64)
         kernels.cell_index(pos, n, lo, inv_h, *shape, cell)
         ua, lam, delta = np.zeros((n, 3)), np.zeros(n), delta0.copy()  # the air's change per cell
-        kernels.rates(
-            work,
-            pos,
-            vel,
-            diam,
-            cell,
-            n,
-            air,
-            np.zeros((cells, 3)),
-            np.full(cells, 1.2),
-            lo,
-            inv_h,
-            1.8e-5,
-            1000.0,
-            0,
-            0.47,
-            np.array([0, 0, -9.8]),
-            0.01,
-            ua,
-            lam,
-        )
+        kernels.air_at_droplets(work, pos, cell, n, air, np.zeros((cells, 3)), lo, inv_h, ua)
+        drag = (np.full(cells, 1.2), 1.8e-5, 1000.0, 0, 0.47, np.array([0, 0, -9.8]), 0.01)
+        kernels.rates(work, vel, diam, cell, n, ua, *drag, lam)
         cause = np.zeros(n, np.int8)
         kernels.move(
             work,

@@ -101,26 +101,31 @@ def sample_velocity(field, points, lo, inv_h):
 # array and droplet (move ran 3x slower with one) and its own inlining pass to the compilation.
 
 
-@threaded(rows=lambda pos, vel, diam, cell, n, *_: n, error_model="numpy")
-def rates(r0, r1, pos, vel, diam, cell, n, air, dair, rho_air, lo, inv_h, mu, rho_p, law, cd, g_eff, dt, ua, lam):
-    """λ_p and the air velocity u_a(x_p) + δ of its cell (ua) for the first ``n`` droplets.
-
-    air (nx, ny, nz, 3) [m s-1] at the cloud's cell centres; dair (cells, 3) the window's δ so far;
-    rho_air (cells,) [kg m-3]; mu [Pa s]; rho_p [kg m-3]; law, cd: the drag law (``drag``)."""
+@threaded(rows=lambda pos, cell, n, *_: n, error_model="numpy")
+def air_at_droplets(r0, r1, pos, cell, n, air, dair, lo, inv_h, ua):
+    """u_a(x_p) + δ of its cell (ua) for the first ``n`` droplets: air (nx, ny, nz, 3) [m s-1] at the
+    cloud's cell centres, trilinear; dair (cells, 3) the window's δ so far. A loop of its own: with the
+    drag law in the same loop, one droplet's long chain of dependent operations (sample, speed, rate)
+    left the core idle; apart, the two loops took 20 % less (bit-identical)."""
     for i in range(np.uint64(r0), np.uint64(r1)):  # unsigned indices: no wraparound test (numerics)
         c = np.uint64(cell[i])
         a0, a1, a2 = sample_vector(air, pos[i, 0], pos[i, 1], pos[i, 2], lo, inv_h, True)
-        a0 += dair[c, 0]
-        a1 += dair[c, 1]
-        a2 += dair[c, 2]
-        ua[i, 0] = a0
-        ua[i, 1] = a1
-        ua[i, 2] = a2
-        w0 = vel[i, 0] - a0
-        w1 = vel[i, 1] - a1
-        w2 = vel[i, 2] - a2
+        ua[i, 0] = a0 + dair[c, 0]
+        ua[i, 1] = a1 + dair[c, 1]
+        ua[i, 2] = a2 + dair[c, 2]
+
+
+@threaded(rows=lambda vel, diam, cell, n, *_: n, error_model="numpy")
+def rates(r0, r1, vel, diam, cell, n, ua, rho_air, mu, rho_p, law, cd, g_eff, dt, lam):
+    """λ_p of the first ``n`` droplets against their air ua (:func:`air_at_droplets`).
+
+    rho_air (cells,) [kg m-3]; mu [Pa s]; rho_p [kg m-3]; law, cd: the drag law (``drag``)."""
+    for i in range(np.uint64(r0), np.uint64(r1)):  # unsigned indices: no wraparound test (numerics)
+        w0 = vel[i, 0] - ua[i, 0]
+        w1 = vel[i, 1] - ua[i, 1]
+        w2 = vel[i, 2] - ua[i, 2]
         d = diam[i]
-        rho = rho_air[c]
+        rho = rho_air[np.uint64(cell[i])]
         s0 = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
         l0 = relaxation_rate(s0, d, rho, mu, rho_p, law, cd)
         inv = 1.0 / (1.0 + l0 * dt)

@@ -183,28 +183,10 @@ class DragParticleSpray(Component):
 
     def _rates(self, n, dt):
         """Eqs 17–19: each droplet's air velocity u_a and relaxation rate λ (into _ua, _lam)."""
-        p = self.params
-        kernels.rates(
-            n,
-            self.pos,
-            self.vel,
-            self.diam,
-            self.cell,
-            n,
-            self.air,
-            self.dair,
-            self.rho_air,
-            self.lo,
-            self.inv_h,
-            p.air_viscosity,
-            p.particle_density,
-            self.law,
-            p.drag_coefficient,
-            self.g_eff,
-            dt,
-            self._ua[:n],
-            self._lam[:n],
-        )
+        p, ua = self.params, self._ua[:n]
+        kernels.air_at_droplets(n, self.pos, self.cell, n, self.air, self.dair, self.lo, self.inv_h, ua)
+        args = (self.rho_air, p.air_viscosity, p.particle_density, self.law, p.drag_coefficient, self.g_eff, dt)
+        kernels.rates(n, self.vel, self.diam, self.cell, n, ua, *args, self._lam[:n])
 
     def _exchange(self, n, dt, implicit):
         """The droplets and the air of each voxel advanced together; returns the number of voxels touched."""
