@@ -715,29 +715,9 @@ def test_one_chunk_and_threads_agree_bit_for_bit():
         drag = (np.full(cells, 1.2), 1.8e-5, 1000.0, 0, 0.47, np.array([0, 0, -9.8]), 0.01)
         kernels.rates(work, vel, diam, cell, n, ua, *drag, lam)
         cause = np.zeros(n, np.int8)
-        kernels.move(
-            work,
-            pos,
-            vel,
-            age,
-            kind,
-            n,
-            ua,
-            lam,
-            delta,
-            sdf,
-            kernels.terrain_cells(sdf),
-            True,
-            lo,
-            inv_h,
-            shape,
-            np.array([0, 0, -9.8]),
-            0.01,
-            np.array([0.5, 0.5, 0.5]),
-            2.0,
-            cell,
-            cause,
-        )
+        kernels.move(work, pos, vel, age, n, ua, lam, delta, cell, np.array([0, 0, -9.8]), 0.01)
+        lifetimes, terrain = np.array([0.5, 0.5, 0.5]), (sdf, kernels.terrain_cells(sdf), True, lo, inv_h, shape)
+        kernels.removal_causes(work, pos, age, kind, n, *terrain, lifetimes, 2.0, cell, cause)
         out.append((pos, vel, age, cause, cell, lam))
     for a, b in zip(*out):
         assert np.array_equal(a, b)

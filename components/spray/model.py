@@ -212,23 +212,20 @@ class DragParticleSpray(Component):
     def _move(self, n, dt, terrain_on_grid):
         """The droplets moved with the air's change of their voxel; aged; each removal cause marked."""
         kernels.move(
+            n, self.pos, self.vel, self.age, n, self._ua[:n], self._lam[:n], self._dcell, self.cell, self.g_eff, dt
+        )
+        kernels.removal_causes(
             n,
             self.pos,
-            self.vel,
             self.age,
             self.kind_of,
             n,
-            self._ua[:n],
-            self._lam[:n],
-            self._dcell,
             self.sdf,
             self.sdf_cells,
             terrain_on_grid,
             self.lo,
             self.inv_h,
             self.shape,
-            self.g_eff,
-            dt,
             self.lifetimes,
             self.pool_level,
             self.cell,
