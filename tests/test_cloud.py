@@ -625,3 +625,26 @@ def test_compile_loads_every_kernel_a_step_calls_and_leaves_the_state():
     """)
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=900)
     assert out.returncode == 0, out.stderr[-3000:]
+
+
+@pytest.mark.jit_off
+def test_restriction_is_the_transpose_of_the_prolongation_on_every_level():
+    """<R r, c> (fx fy fz) = <r, P c> between each multigrid level and the next, on fluid cells, for odd and
+    even sizes and for axes coarsened or not (an anisotropic spacing semi-coarsens), to float32 round-off:
+    the V-cycle's symmetry rests on it."""
+    from kegon.components.cloud import pressure_kernels as PK
+
+    rng = np.random.default_rng(5)
+    fluid = rng.random((13, 10, 11)) > 0.15
+    poisson = PoissonProblem(fluid, (1.0, 1.0, 2.5))  # z twice as coarse: the first level keeps it
+    pairs = list(zip(poisson.levels[:-1], poisson.levels[1:]))
+    assert {lv.factors[2] for lv, _ in pairs} == {1, 2} and len(pairs) >= 2
+    for lv, coarse in pairs:
+        r = np.where(lv.mdiag > 0, rng.standard_normal(lv.mdiag.shape), 0.0).astype(lv.mdiag.dtype)
+        c = np.where(coarse.mdiag > 0, rng.standard_normal(coarse.mdiag.shape), 0.0).astype(lv.mdiag.dtype)
+        rc, pc = np.zeros_like(c), np.zeros_like(r)
+        PK.restrict(0, r, rc, coarse.mdiag, *lv.factors)
+        PK.prolong_add(0, c, pc, lv.mdiag, *lv.factors)
+        left = np.vdot(rc.astype(np.float64), c) * np.prod(lv.factors)
+        right = np.vdot(r.astype(np.float64), pc)
+        assert abs(left - right) <= 1e-5 * np.linalg.norm(r) * np.linalg.norm(pc), (lv.factors, left, right)

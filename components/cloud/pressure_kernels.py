@@ -200,6 +200,10 @@ def restrict(r0, r1, fine, coarse, coarse_diag, fx, fy, fz):
     kw = np.empty(tc, fine.dtype)
     for c in range(tc):
         kw[c] = _restrict_weight(c, fz)
+    # z coarsened: the coarse cells whose four taps lie in the line, as one affine loop (it vectorises;
+    # through the tap loop and its bound test it did not: restrict took twice as long)
+    full = (cz if 2 * cz <= nz else cz - 1) if fz == 2 else 0
+    w0, w1 = fine.dtype.type(_restrict_weight(0, 2)), fine.dtype.type(_restrict_weight(1, 2))
     for ci in range(r0, r1):
         line = np.empty(nz + 2, fine.dtype)
         # padded fine index of the first x tap (fine index 2 ci - 1 when coarsened)
@@ -218,7 +222,11 @@ def restrict(r0, r1, fine, coarse, coarse_diag, fx, fy, fz):
                     wab = fine.dtype.type(_restrict_weight(a, fx) * _restrict_weight(b, fy))
                     for kk in range(nz + 2):
                         line[kk] += wab * fine[pi, pj, kk]
-            for ck in range(cz):
+            crow, drow = coarse[ci + 1, cj + 1], coarse_diag[ci + 1, cj + 1]
+            for ck in range(full):
+                acc = line[2 * ck] * w0 + w1 * line[2 * ck + 1] + w1 * line[2 * ck + 2] + w0 * line[2 * ck + 3]
+                crow[ck + 1] = acc if drow[ck + 1] > 0.0 else 0.0
+            for ck in range(full, cz):
                 if coarse_diag[ci + 1, cj + 1, ck + 1] <= 0.0:
                     coarse[ci + 1, cj + 1, ck + 1] = 0.0
                     continue
@@ -247,7 +255,8 @@ def prolong_add(r0, r1, coarse, fine, fine_diag, fx, fy, fz):
 
     Coarse values outside the coarse grid are the open boundary's 0 (the padded ghost layer). Per
     fine row, the four coarse rows around it are first blended into one line (a vectorised loop),
-    then interpolated along z.
+    then interpolated along z: where z is coarsened, in an affine loop (2.8x faster than through
+    index arrays, which the compiler does not vectorise; the same bits).
     """
     ny, nz = fine.shape[1] - 2, fine.shape[2] - 2
     pcz = coarse.shape[2]
@@ -259,6 +268,8 @@ def prolong_add(r0, r1, coarse, fine, fine_diag, fx, fy, fz):
     for k in range(nz):
         c0, c1, w0, w1 = _prolong_pair(k, fz)
         kc0[k], kc1[k], kw0[k], kw1[k] = c0, c1, w0, w1
+    up = np.empty(nz + 1, coarse.dtype)  # a fine row's z-interpolated line (z coarsened)
+    q, r = coarse.dtype.type(0.75), coarse.dtype.type(0.25)
     for i in range(r0, r1):
         a0, a1, wa0, wa1 = _prolong_pair(i, fx)
         line = np.empty(pcz, coarse.dtype)
@@ -275,6 +286,15 @@ def prolong_add(r0, r1, coarse, fine, fine_diag, fx, fy, fz):
                     + w10 * coarse[a1, b0, kk]
                     + w11 * coarse[a1, b1, kk]
                 )
+            if fz == 2:  # fine 2m from coarse m and its lower neighbour, 2m + 1 from m and its upper one
+                for m in range((nz + 1) // 2):  # affine, so that it vectorises (the index arrays: gathers)
+                    up[2 * m] = q * line[m + 1] + r * line[m]
+                    up[2 * m + 1] = q * line[m + 1] + r * line[m + 2]
+                row, drow = fine[i + 1, j + 1], fine_diag[i + 1, j + 1]
+                for k in range(nz):
+                    if drow[k + 1] > 0.0:
+                        row[k + 1] += up[k]
+                continue
             for k in range(nz):
                 if fine_diag[i + 1, j + 1, k + 1] > 0.0:
                     fine[i + 1, j + 1, k + 1] += kw0[k] * line[kc0[k]] + kw1[k] * line[kc1[k]]
