@@ -325,3 +325,27 @@ def test_work_cuts_give_chunks_of_equal_work_within_one_row():
         assert chunk.sum() == prefix[-1]
         assert np.all(np.abs(chunk - prefix[-1] / parts) <= work.max()), (parts, chunk)
     assert list(neighbours.work_cuts(np.zeros(5, np.int64), 4, 2)) == [0, 0, 4]  # no work: one chunk takes all
+
+
+@pytest.mark.jit_off
+def test_wall_distance_skips_only_cells_where_the_sampled_distance_exceeds_the_reach():
+    """kernels.far_cells flags an interpolation cell when all its corners are ≥ reach; wall_distance then
+    stores the reach and a zero normal. Everywhere else it is the full trilinear sample; where it
+    skipped, the full sample is indeed ≥ reach (points inside, outside and beyond the grid)."""
+    rng = np.random.default_rng(8)
+    centres = [np.arange(n) + 0.5 for n in (9, 7, 8)]
+    x, y, z = np.meshgrid(*centres, indexing="ij")
+    sdf = (np.sqrt((x - 3.0) ** 2 + (y - 4.0) ** 2 + (z - 2.0) ** 2) - 2.0).astype(np.float32)
+    lo, inv_h, reach = np.zeros(3), np.ones(3), 1.5
+    far = kernels.far_cells(sdf, reach)
+    assert far.shape == (8, 6, 7) and 0 < far.sum() < far.size
+    pos = rng.uniform(-1.0, 10.0, (3, 2000)).astype(np.float32)
+    d, nrm = np.zeros(2000, np.float32), np.zeros((3, 2000), np.float32)
+    d_all, nrm_all = d.copy(), nrm.copy()
+    kernels.wall_distance(0, pos, 2000, sdf, far, reach, lo, inv_h, d, nrm)
+    kernels.wall_distance(0, pos, 2000, sdf, np.zeros_like(far), reach, lo, inv_h, d_all, nrm_all)
+    skipped = d == np.float32(reach)
+    assert 100 < skipped.sum() < 1900
+    assert np.all(d_all[skipped] >= np.float32(reach)) and np.all(nrm[:, skipped] == 0.0)
+    np.testing.assert_array_equal(d[~skipped], d_all[~skipped])
+    np.testing.assert_array_equal(nrm[:, ~skipped], nrm_all[:, ~skipped])

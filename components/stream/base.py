@@ -110,6 +110,9 @@ class StreamBase(Component):
         self.sdf_inv_h = 1.0 / np.asarray(grid.spacing, np.float64)
         # |interpolated − true distance| ≤ the cell diagonal (the distance is 1-Lipschitz)
         self.sdf_error = float(np.linalg.norm(grid.spacing))
+        # beyond this sampled distance a parcel feels no wall (r_e) and needs no exact query
+        self.wall_reach = max(self.re, self.d_min + self.sdf_error)
+        self.sdf_far = kernels.far_cells(self.sdf_grid, self.wall_reach)
 
     def _setup_air(self, grid):
         """The air the parcels drag (eq 16): the cloud's grid when coupled two-way, else still air."""
@@ -282,6 +285,9 @@ class StreamBase(Component):
         self.vmax, self.amax = kernels.max_norms(self.store.vel, self.store.acc, self.store.n)
 
     # -- boundaries and removal --------------------------------------------------------------------
+    def _sdf_args(self):
+        return self.sdf_grid, self.sdf_far, self.wall_reach, self.sdf_lo, self.sdf_inv_h
+
     def _enforce_boundaries(self):
         """No parcel ends a step inside the solid. The sampled signed distance gives every parcel its
         wall distance and normal (for the wall terms of eqs 11–12); parcels that may touch the solid
@@ -289,7 +295,7 @@ class StreamBase(Component):
         along the terrain's normal (up to three times, for corners). Returns the parcels still inside
         after that (removed with cause 'solid')."""
         s, n = self.store, self.store.n
-        kernels.wall_distance(n, s.pos, n, self.sdf_grid, self.sdf_lo, self.sdf_inv_h, s.wall_d, s.wall_n)
+        kernels.wall_distance(n, s.pos, n, *self._sdf_args(), s.wall_d, s.wall_n)
         k = kernels.near_wall(s.wall_d, n, self.d_min + self.sdf_error, self.re, s.band)
         idx = s.band[:k]
         for _ in range(3):
@@ -390,7 +396,7 @@ class StreamBase(Component):
         argument types): one build per kernel, whether the step runs it on one thread or several."""
         s, z = self.store, 0
         idx, d, normal = s.band[:0], np.zeros(0), np.zeros((0, 3))
-        kernels.wall_distance(z, s.pos, z, self.sdf_grid, self.sdf_lo, self.sdf_inv_h, s.wall_d, s.wall_n)
+        kernels.wall_distance(z, s.pos, z, *self._sdf_args(), s.wall_d, s.wall_n)
         kernels.reorder(z, self.search.order, z, *s.sort_buffers())
         self.search.compile(s.pos)
         self._density(z)

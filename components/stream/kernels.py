@@ -30,6 +30,7 @@ from kegon.framework.numerics import (
     FAST,
     JIT,
     flat_cell,
+    point_weights,
     sample_scalar_gradient,
     sample_vector,
     threaded,
@@ -42,13 +43,43 @@ PAIR_FLAGS = {"fastmath": set(FAST), "error_model": "numpy"}  # numba takes a se
 # -- boundary from the terrain's signed distance -----------------------------------------------------
 
 
+@njit(**JIT)
+def far_cells(sdf, reach):
+    """int8 flags of the interpolation cells of the cell-centred grid ``sdf`` (between centres i and
+    i + 1: n − 1 per axis, 1 on an axis of one centre): 1 where all eight corners are ≥ ``reach``. The
+    trilinear distance is a convex combination of them, so it is ≥ reach throughout such a cell (and
+    beyond the outer centres, where it is held)."""
+    nx, ny, nz = sdf.shape
+    far = np.zeros((max(nx - 1, 1), max(ny - 1, 1), max(nz - 1, 1)), np.int8)
+    for i in range(far.shape[0]):
+        for j in range(far.shape[1]):
+            for k in range(far.shape[2]):
+                low = np.inf
+                for a in range(i, min(i + 2, nx)):
+                    for b in range(j, min(j + 2, ny)):
+                        for c in range(k, min(k + 2, nz)):
+                            low = min(low, sdf[a, b, c])
+                far[i, j, k] = 1 if low >= reach else 0
+    return far
+
+
 @threaded(rows=lambda pos, n, *_: n)
-def wall_distance(r0, r1, pos, n, sdf, lo, inv_h, wall_d, wall_n):
+def wall_distance(r0, r1, pos, n, sdf, far, reach, lo, inv_h, wall_d, wall_n):
     """Signed distance of the first n particles, trilinear in the cell-centred grid ``sdf`` (corner ``lo``,
     inverse spacing ``inv_h``), and the normalised gradient of that interpolant (the wall normal; 0 where
-    the gradient vanishes)."""
+    the gradient vanishes). In the cells that :func:`far_cells` flags (``far``) the distance is at least
+    ``reach``, where the wall has no effect: there ``reach`` and a zero normal are stored without the
+    sample (most of a waterfall's parcels are far from the rock: 3.1 -> x ms at paper scale)."""
     for i in range(np.uint64(r0), np.uint64(r1)):  # unsigned: no wraparound test (numerics)
-        d, gx, gy, gz = sample_scalar_gradient(sdf, pos[0, i], pos[1, i], pos[2, i], lo, inv_h)
+        x, y, z = pos[0, i], pos[1, i], pos[2, i]
+        i0, _, _, j0, _, _, k0, _, _ = point_weights(sdf, x, y, z, lo, inv_h, True)
+        if far[np.uint64(i0), np.uint64(j0), np.uint64(k0)] != 0:
+            wall_d[i] = reach
+            wall_n[0, i] = 0.0
+            wall_n[1, i] = 0.0
+            wall_n[2, i] = 0.0
+            continue
+        d, gx, gy, gz = sample_scalar_gradient(sdf, x, y, z, lo, inv_h)
         wall_d[i] = d
         norm = math.sqrt(gx * gx + gy * gy + gz * gz)
         if norm > 0.0:
