@@ -69,7 +69,7 @@ def wall_distance(r0, r1, pos, n, sdf, far, reach, lo, inv_h, wall_d, wall_n):
     inverse spacing ``inv_h``), and the normalised gradient of that interpolant (the wall normal; 0 where
     the gradient vanishes). In the cells that :func:`far_cells` flags (``far``) the distance is at least
     ``reach``, where the wall has no effect: there ``reach`` and a zero normal are stored without the
-    sample (most of a waterfall's parcels are far from the rock: 3.1 -> x ms at paper scale)."""
+    sample (most of a fall's parcels: 3.1 -> 1.8 ms a step at paper scale)."""
     for i in range(np.uint64(r0), np.uint64(r1)):  # unsigned: no wraparound test (numerics)
         x, y, z = pos[0, i], pos[1, i], pos[2, i]
         i0, _, _, j0, _, _, k0, _, _ = point_weights(sdf, x, y, z, lo, inv_h, True)
