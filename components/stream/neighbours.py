@@ -46,10 +46,11 @@ def cell_of(key, nx, ny):
 
 
 @njit(inline="always", **JIT)
-def block_run(key, r, cell_start, nx, ny, nz):
-    """[start, end) in sorted order of run r (0..8) of the 27 cells around cell ``key``: the x-run of up
-    to 3 cells at (j + r % 3 − 1, k + r // 3 − 1); an empty range where that row leaves the grid."""
-    i, j, k = cell_of(key, nx, ny)
+def block_run(i, j, k, r, cell_start, nx, ny, nz):
+    """[start, end) in sorted order of run r (0..8) of the 27 cells around cell (i, j, k): the x-run of up
+    to 3 cells at (j + r % 3 − 1, k + r // 3 − 1); an empty range where that row leaves the grid. The
+    caller splits the key once (:func:`cell_of`: two integer divisions, which per run took most of the
+    candidate count's time)."""
     cy = j + r % 3 - 1
     cz = k + r // 3 - 1
     if cy < 0 or cy >= ny or cz < 0 or cz >= nz:
@@ -131,8 +132,9 @@ def candidate_counts(r0, r1, cells, n_occ, cell_start, dims, counts):
     widest = 0
     for q in range(r0, r1):
         m = 0
+        i, j, k = cell_of(cells[q], nx, ny)
         for r in range(9):
-            a, b = block_run(cells[q], r, cell_start, nx, ny, nz)
+            a, b = block_run(i, j, k, r, cell_start, nx, ny, nz)
             m += b - a
         widest = max(widest, m)
         counts[q] = m
@@ -199,7 +201,7 @@ def find_candidates(r0, r1, pos, cells, n_occ, cell_start, dims, box_lo, size, w
         x1, y1, z1 = x0 + size, y0 + size, z0 + size
         length = 0
         for r in range(9):
-            a, b = block_run(key, r, cell_start, nx, ny, nz)
+            a, b = block_run(i, j, k, r, cell_start, nx, ny, nz)
             rx, ry, rz = px[a:b], py[a:b], pz[a:b]
             flag, at = keep[length : length + b - a], index[length : length + b - a]
             for t in range(b - a):
