@@ -43,24 +43,17 @@ PAIR_FLAGS = {"fastmath": set(FAST), "error_model": "numpy"}  # numba takes a se
 # -- boundary from the terrain's signed distance -----------------------------------------------------
 
 
-@njit(**JIT)
 def far_cells(sdf, reach):
     """int8 flags of the interpolation cells of the cell-centred grid ``sdf`` (between centres i and
     i + 1: n − 1 per axis, 1 on an axis of one centre): 1 where all eight corners are ≥ ``reach``. The
     trilinear distance is a convex combination of them, so it is ≥ reach throughout such a cell (and
-    beyond the outer centres, where it is held)."""
-    nx, ny, nz = sdf.shape
-    far = np.zeros((max(nx - 1, 1), max(ny - 1, 1), max(nz - 1, 1)), np.int8)
-    for i in range(far.shape[0]):
-        for j in range(far.shape[1]):
-            for k in range(far.shape[2]):
-                low = np.inf
-                for a in range(i, min(i + 2, nx)):
-                    for b in range(j, min(j + 2, ny)):
-                        for c in range(k, min(k + 2, nz)):
-                            low = min(low, sdf[a, b, c])
-                far[i, j, k] = 1 if low >= reach else 0
-    return far
+    beyond the outer centres, where it is held). numpy: it runs once, at setup."""
+    low = np.asarray(sdf)
+    for axis in range(3):
+        if low.shape[axis] > 1:
+            n = low.shape[axis]
+            low = np.minimum(low.take(range(n - 1), axis), low.take(range(1, n), axis))
+    return (low >= reach).astype(np.int8)
 
 
 @threaded(rows=lambda pos, n, *_: n)

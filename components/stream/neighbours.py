@@ -141,36 +141,30 @@ def candidate_counts(r0, r1, cells, n_occ, cell_start, dims, counts):
     return widest
 
 
-@njit(**JIT)
-def work_cuts(prefix, n, parts):
+def work_cuts(prefix, n: int, parts: int) -> np.ndarray:
     """parts + 1 bounds cutting rows 0..n, whose work up to row q is prefix[q] (prefix[0] = 0), into
-    runs of about equal work."""
-    cuts = np.empty(parts + 1, np.int64)
-    q = 0
-    for p in range(parts):
-        goal = prefix[n] * p / parts
-        while q < n and prefix[q] < goal:
-            q += 1
-        cuts[p] = q
-    cuts[parts] = n
+    runs of about equal work: the first row at which each share of the total is reached."""
+    cuts = np.searchsorted(prefix[: n + 1], prefix[n] * np.arange(parts + 1) / parts)
+    cuts[-1] = n
     return cuts
 
 
 @njit(**JIT)
-def _pair_cuts(cells, n_occ, cell_start, cand_count, parts):
+def _pair_work(cells, n_occ, cell_start, cand_count):
+    """The pair passes' work up to each occupied cell (n_occ + 1,): see :func:`pair_cuts`."""
     prefix = np.empty(n_occ + 1, np.int64)
     prefix[0] = 0
     for q in range(n_occ):
         c = cells[q]
         prefix[q + 1] = prefix[q] + (cell_start[c + 1] - cell_start[c]) * (cand_count[q] + PER_PARTICLE)
-    return work_cuts(prefix, n_occ, parts)
+    return prefix
 
 
 def pair_cuts(threads: int, lists: tuple) -> np.ndarray:
     """The chunks of a pair pass over the occupied cells of ``lists`` (:meth:`CellSearch.lists`), of
     about equal work: a cell's particles times its candidates plus ``PER_PARTICLE``."""
     cells, n_occ, cell_start, _, cand_count = lists[:5]
-    return _pair_cuts(cells, n_occ, cell_start, cand_count, threads)
+    return work_cuts(_pair_work(cells, n_occ, cell_start, cand_count), n_occ, threads)
 
 
 @threaded(
@@ -309,8 +303,7 @@ class CellSearch:
         occupied_cells(self.cell_start, 0, self.cells)
         candidate_counts(0, self.cells, 0, self.cell_start, self.dims, self.cand_start[1:1])
         self._find_candidates(0, pos, 0)
-        work_cuts(self.cand_start, 0, 2)  # the threads' chunks (called only where the work is threaded)
-        pair_cuts(2, self.lists())
+        pair_cuts(2, self.lists())  # the threads' chunks (called only where the work is threaded)
 
     def lists(self) -> tuple:
         """(cells, n_occ, cell_start, cand_start, cand_count, cand, widest): the pair kernels' view."""
