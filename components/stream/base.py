@@ -110,8 +110,10 @@ class StreamBase(Component):
         self.sdf_inv_h = 1.0 / np.asarray(grid.spacing, np.float64)
         # |interpolated − true distance| ≤ the cell diagonal (the distance is 1-Lipschitz)
         self.sdf_error = float(np.linalg.norm(grid.spacing))
-        # beyond this sampled distance a parcel feels no wall (r_e) and needs no exact query
-        self.wall_reach = max(self.re, self.d_min + self.sdf_error)
+        # beyond this sampled distance a parcel feels no wall (r_e) and needs no exact query; a float32
+        # (the parcels' wall_d) rounded up, so that a parcel given it stays beyond both
+        reach = max(self.re, self.d_min + self.sdf_error)
+        self.wall_reach = float(np.nextafter(_F32(reach), _F32(np.inf)) if _F32(reach) < reach else _F32(reach))
         self.sdf_far = kernels.far_cells(self.sdf_grid, self.wall_reach)
 
     def _setup_air(self, grid):

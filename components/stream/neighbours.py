@@ -167,12 +167,12 @@ def pair_cuts(threads: int, lists: tuple) -> np.ndarray:
     return work_cuts(_pair_work(cells, n_occ, cell_start, cand_count), n_occ, threads)
 
 
-@threaded(
-    rows=lambda pos, cells, n_occ, *_: n_occ,
-    split=lambda threads, pos, cells, n_occ, cell_start, dims, box_lo, size, widest, cand_start, *_: work_cuts(
-        cand_start, n_occ, threads
-    ),
-)
+def _room_cuts(threads, pos, cells, n_occ, cell_start, dims, box_lo, size, widest, cand_start, *_):
+    """find_candidates' chunks: equal room (the particles of the cells' blocks, ``cand_start``)."""
+    return work_cuts(cand_start, n_occ, threads)
+
+
+@threaded(rows=lambda pos, cells, n_occ, *_: n_occ, split=_room_cuts)
 def find_candidates(r0, r1, pos, cells, n_occ, cell_start, dims, box_lo, size, widest, cand_start, cand_count, cand):
     """Each occupied cell's candidates (module docstring): the particles of its 27 cells closer than
     size·(1 + 1e-5) to its box [box_lo + (i, j, k) size, + size), in walk order.
