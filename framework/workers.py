@@ -8,7 +8,10 @@ here waits for its next chunk spinning, in compiled code that holds no GIL, for 
 (about 0.1-0.3 ms), and only then sleeps on a semaphore; the caller waits for the worker's chunk the same
 way. The whole call of a two-chunk kernel on 64 items then takes 16-35 µs (median; 81 µs with the
 executor), most of it the second numba dispatch waiting for the GIL while the first holds it (a bare
-three-argument prototype took 4 µs).
+three-argument prototype took 4 µs). A caller that has finished its own chunk before a worker has
+taken its one runs that chunk too (a compare-and-swap claims each chunk for one thread): on a loaded
+host a sleeping vCPU can take a millisecond to wake, and the paper-scale coupled step then ran 6-17 %
+faster (medians, alternating in one process, 20 Dec 2026).
 
 One job at a time: :func:`run_chunks` takes the pool's lock without blocking, and a caller that finds
 the pool busy (another Python thread, e.g. a sweep's runs in threads) runs its chunks itself, one after
@@ -52,6 +55,37 @@ def _spin_until(counter, target, turns):
     return counter[0] >= target
 
 
+@intrinsic
+def _compare_and_swap(typingctx, counter, expected, new):
+    """Atomically: if counter[0] == expected, set it to new; True if it was set (sequentially consistent)."""
+
+    def codegen(context, builder, signature, args):
+        array = context.make_array(signature.args[0])(context, builder, args[0])
+        pair = builder.cmpxchg(array.data, args[1], args[2], "seq_cst", "seq_cst")
+        return builder.extract_value(pair, 1)
+
+    return types.boolean(counter, types.int64, types.int64), codegen
+
+
+@njit(cache=True, nogil=True)
+def _claim_compiled(counter, expected, new):
+    return _compare_and_swap(counter, expected, new)
+
+
+_CLAIM_LOCK = threading.Lock()
+
+
+def _claim_python(counter, expected, new):  # the JIT off: the same, under a lock
+    with _CLAIM_LOCK:
+        if counter[0] != expected:
+            return False
+        counter[0] = new
+        return True
+
+
+_claim = _claim_python if config.DISABLE_JIT else _claim_compiled  # type: ignore[attr-defined]
+
+
 class _Signal:
     """A count that one thread raises and another waits for: spinning, then asleep on a semaphore."""
 
@@ -75,11 +109,18 @@ class _Signal:
 
 
 class _Worker:
-    """One kernel thread: runs the chunks posted to it, one at a time, in order."""
+    """One kernel thread: runs the chunks posted to it, one at a time, in order.
+
+    A posted chunk is claimed before it runs, by the worker or by the caller (``claimed`` holds the
+    last job claimed; an atomic compare-and-swap decides): a caller that has finished its own chunk
+    before the worker took the posted one runs it itself rather than wait for the worker to wake (25-40
+    µs on a quiet VM, up to a millisecond when the host is loaded, for chunks of 50-500 µs). The worker
+    then skips that job when it wakes."""
 
     def __init__(self, name: str):
         self.posted, self.finished = _Signal(), _Signal()
         self.jobs = 0
+        self.claimed = np.zeros(1, np.int64)
         self.task: tuple[Callable, tuple] | None = None
         self.outcome: tuple[bool, object] = (True, None)
         threading.Thread(target=self._loop, name=name, daemon=True).start()
@@ -90,8 +131,12 @@ class _Worker:
         self.posted.raise_to(self.jobs)
 
     def result(self):
-        """The posted chunk's return value, once it has ended (its exception raised here). An interrupt
-        (Ctrl-C) while waiting is raised only after the chunk has ended: no chunk outlives the call."""
+        """The posted chunk's return value, once it has ended (its exception raised here): run here if
+        the worker has not taken it yet. An interrupt (Ctrl-C) while waiting is raised only after the
+        chunk has ended: no chunk outlives the call."""
+        if _claim(self.claimed, self.jobs - 1, self.jobs):
+            fn, args = self.task
+            return fn(*args)
         interrupted = None
         while True:
             try:
@@ -111,10 +156,12 @@ class _Worker:
         while True:
             self.posted.wait_for(done + 1)
             fn, args = self.task  # type: ignore[misc]
-            try:
-                self.outcome = (True, fn(*args))
-            except BaseException as exc:  # handed to the caller, which raises it
-                self.outcome = (False, exc)
+            # (the next job's task, if the caller took this one: then it is not ours to run)
+            if _claim(self.claimed, done, done + 1):
+                try:
+                    self.outcome = (True, fn(*args))
+                except BaseException as exc:  # handed to the caller, which raises it
+                    self.outcome = (False, exc)
             done += 1
             self.finished.raise_to(done)
 

@@ -18,11 +18,38 @@ def _where(r0, r1, tag):
     return (r0, r1, tag, threading.current_thread().name)
 
 
+def _where_slow_first(r0, r1, tag):
+    """As _where, the first chunk (the caller's) taking 50 ms: the workers take theirs meanwhile."""
+    if r0 == 0:
+        time.sleep(0.05)
+    return _where(r0, r1, tag)
+
+
 def test_chunks_run_on_the_kernel_threads_and_come_back_in_order():
-    parts = workers.run_chunks(_where, [0, 3, 7, 10], ("a",))
+    workers.run_chunks(_where, [0, 3, 7, 10], ("warm-up",))  # the threads started, their kernels loaded
+    parts = workers.run_chunks(_where_slow_first, [0, 3, 7, 10], ("a",))
     assert [p[:3] for p in parts] == [(0, 3, "a"), (3, 7, "a"), (7, 10, "a")]
     assert parts[0][3] == threading.current_thread().name
     assert parts[1][3] == "kegon-kernel-1" and parts[2][3] == "kegon-kernel-2"
+
+
+def test_a_caller_done_first_runs_the_chunks_no_worker_has_taken(monkeypatch):
+    """Workers asleep (no spinning, a pause before each call): the caller, done with its own chunk at
+    once, runs posted chunks that no worker has claimed yet. Each chunk runs exactly once, on one
+    thread or the other, and the results come back in order."""
+    monkeypatch.setattr(workers, "SPIN_TURNS", 1)
+    runs = []
+
+    def chunk(r0, r1):
+        runs.append((r0, threading.current_thread().name))  # list.append: atomic under the GIL
+        return r0
+
+    for _ in range(200):
+        time.sleep(0.0005)  # long enough for the workers to fall asleep
+        assert workers.run_chunks(chunk, [0, 1, 2, 3], ()) == [0, 1, 2]
+    assert sorted(r0 for r0, _ in runs) == [0] * 200 + [1] * 200 + [2] * 200
+    caller = threading.current_thread().name
+    assert any(r0 > 0 and name == caller for r0, name in runs)  # taken over from a sleeping worker
 
 
 def test_a_busy_pool_runs_the_chunks_in_the_caller():
@@ -65,7 +92,7 @@ def test_a_forked_child_starts_its_own_kernel_threads():
     pid = os.fork()
     if pid == 0:  # the child: none of the parent's threads; a kernel still runs on two
         try:
-            parts = workers.run_chunks(_where, [0, 1, 2], ("child",))
+            parts = workers.run_chunks(_where_slow_first, [0, 1, 2], ("child",))
             os._exit(0 if parts[1][:3] == (1, 2, "child") and parts[1][3] == "kegon-kernel-1" else 1)
         except BaseException:
             os._exit(2)
