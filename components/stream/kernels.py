@@ -50,9 +50,11 @@ def far_cells(sdf, reach):
     beyond the outer centres, where it is held). numpy: it runs once, at setup."""
     low = np.asarray(sdf)
     for axis in range(3):
-        if low.shape[axis] > 1:
-            n = low.shape[axis]
-            low = np.minimum(low.take(range(n - 1), axis), low.take(range(1, n), axis))
+        n = low.shape[axis]
+        if n > 1:  # the lower of each pair of neighbours along the axis (views: one new array a pass)
+            below = tuple(slice(0, n - 1) if a == axis else slice(None) for a in range(3))
+            above = tuple(slice(1, n) if a == axis else slice(None) for a in range(3))
+            low = np.minimum(low[below], low[above])
     return (low >= reach).astype(np.int8)
 
 
