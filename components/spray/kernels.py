@@ -239,8 +239,8 @@ def move(r0, r1, pos, vel, age, n, ua, lam, delta_cell, cell, g_eff, dt):
 def removal_causes(
     r0, r1, pos, age, kind, n, sdf, sdf_cells, use_sdf, lo, inv_h, shape, lifetimes, pool_level, cell, cause
 ):
-    """The cell of each of the first ``n`` droplets (cell[i]) and whether it is removed (cause[i]), tested
-    in order: KEEP, DOMAIN, TERRAIN, POOL, LIFETIME.
+    """The cell of each of the first ``n`` droplets (cell[i]) and why it is removed (cause[i]), tested in
+    this order: DOMAIN, TERRAIN, POOL, LIFETIME (KEEP if none).
 
     sdf (nx, ny, nz) [m] the terrain's signed distance at cell centres, sampled (when ``use_sdf``) only
     in the cells flagged by :func:`terrain_cells`; lifetimes (kinds,) [s]; pool_level [m] (-inf: off)."""
