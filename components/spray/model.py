@@ -96,7 +96,7 @@ class DragParticleSpray(Component):
         self.cause = np.zeros(cap, np.int8)
         self._ua, self._lam = np.zeros((cap, 3)), np.zeros(cap)
         self.head, self.n = 0, 0
-        self.shed, self.spent = np.zeros(1024, np.uint8), 0  # 1 at the id of each parcel that has shed; count
+        self.shed = np.zeros(1024, np.uint8)  # 1 at the id of each isolated parcel that has shed (grown)
         self.generated = np.zeros(3, np.int64)  # per kind (shed, splash, mist)
         self.generated_mass = np.zeros(3)
         self.removed = np.zeros(kernels.N_CAUSES, np.int64)
@@ -284,7 +284,6 @@ class DragParticleSpray(Component):
         spent = np.array(state["spent"], np.int64)
         self.shed = sources.flag_room(np.zeros(0, np.uint8), spent, self.name)
         self.shed[spent] = 1
-        self.spent = int(spent.size)
         for name in ("generated", "generated_mass", "removed", "removed_mass", "dair"):
             setattr(self, name, np.array(state[name], copy=True))
         self.window_cells = (self.dair != 0.0).any(axis=1).astype(np.int8)
@@ -320,7 +319,7 @@ class DragParticleSpray(Component):
             "present_mass": mass,
             "removed_cap": float(self.removed_cap),
             "removed_cap_mass": float(self.removed_cap_mass),
-            "spent_sources": float(self.spent),
+            "spent_sources": float(np.count_nonzero(self.shed)),
             "splashed_mass": self.splashed,
         }
         for code, kind in _KINDS.items():
@@ -369,7 +368,6 @@ class DragParticleSpray(Component):
         if new_ids.size == 0:
             return sources.Batch.empty()
         self.shed[new_ids] = 1
-        self.spent += int(new_ids.size)
         parcel_mass = None if mass is None else np.asarray(mass, float).ravel()[first]
         new_position, new_velocity = position[first].astype(float), velocity[first].astype(float)
         return sources.shed(self.params, self.rng, new_position, new_velocity, parcel_mass)
