@@ -41,7 +41,10 @@ from __future__ import annotations
 from typing import TypedDict
 
 import numpy as np
-from numba import config, get_num_threads, njit
+from llvmlite import ir
+from numba import config, get_num_threads, njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from .workers import run_chunks
 
@@ -163,6 +166,52 @@ def point_weights(field, x, y, z, lo, inv_h, clamp):
     j0, j1, ty = axis_weights((y - lo[1]) * inv_h[1] - 0.5, field.shape[1], clamp)
     k0, k1, tz = axis_weights((z - lo[2]) * inv_h[2] - 0.5, field.shape[2], clamp)
     return i0, i1, tx, j0, j1, ty, k0, k1, tz
+
+
+# -- prefetching
+# The spray's droplets read and write the cloud grid at random places: each access misses the caches,
+# and a droplet's chain of operations waits for it. A hint PREFETCH_AHEAD droplets ahead brings the lines
+# in while the core works on the droplets between (llvm.prefetch; values unchanged, and it cannot fault).
+PREFETCH_AHEAD = 16
+
+_I8P = ir.IntType(8).as_pointer()
+_PREFETCH = ir.FunctionType(ir.VoidType(), [_I8P, ir.IntType(32), ir.IntType(32), ir.IntType(32)])
+
+
+@intrinsic
+def _prefetch_compiled(typingctx, array, offset):
+    """Hint: fetch the cache line ``offset`` bytes into ``array``'s data (a read, kept in every level)."""
+    if not isinstance(array, types.Array) or not isinstance(offset, types.Integer):
+        return None
+
+    def codegen(context, builder, signature, args):
+        data = context.make_array(signature.args[0])(context, builder, args[0]).data
+        address = builder.gep(builder.bitcast(data, _I8P), [args[1]])
+        flags = [ir.Constant(ir.IntType(32), v) for v in (0, 3, 1)]  # read, high locality, data cache
+        builder.call(cgutils.get_or_insert_function(builder.module, _PREFETCH, "llvm.prefetch.p0"), [address, *flags])
+        return context.get_dummy_value()
+
+    return types.void(array, offset), codegen
+
+
+def _prefetch_python(array, offset):  # the JIT off: a hint has nothing to do
+    return None
+
+
+prefetch = _prefetch_python if config.DISABLE_JIT else _prefetch_compiled  # type: ignore[attr-defined]
+
+
+@njit(inline="always", **JIT)
+def prefetch_sample(field, x, y, z, lo, inv_h):
+    """Prefetch what a trilinear sample of the cell-centred ``field`` (nx, ny, nz[, items]) at (x, y, z)
+    reads: the two nodes along z at each of the four (i, j) columns around the point."""
+    i0, _, _, j0, _, _, k0, _, _ = point_weights(field, x, y, z, lo, inv_h, True)
+    s0, s1, s2 = field.strides[0], field.strides[1], field.strides[2]
+    base = i0 * s0 + j0 * s1 + k0 * s2
+    last = 2 * s2 - 1  # the last byte of the upper node along z
+    for offset in (base, base + s0, base + s1, base + s0 + s1):
+        prefetch(field, offset)
+        prefetch(field, offset + last)
 
 
 @njit(inline="always", **JIT)

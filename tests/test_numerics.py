@@ -82,3 +82,27 @@ def test_flat_cell_and_axis_weights_at_the_edges():
     assert numerics.axis_weights(-math.inf, 4, True) == (0, 1, 0.0)
     i0, i1, t = numerics.axis_weights(math.nan, 4, True)
     assert (i0, i1) == (0, 1) and math.isnan(t)
+
+
+def _sample_first_items(field, points, lo, inv_h, hint, out):
+    """out[i] = the first item of the trilinear sample at points[i], hinting the point 3 ahead."""
+    for i in range(points.shape[0]):
+        if hint and i + 3 < points.shape[0]:
+            numerics.prefetch_sample(field, points[i + 3, 0], points[i + 3, 1], points[i + 3, 2], lo, inv_h)
+            numerics.prefetch(out, np.int64(1) << 40)  # a terabyte past the array: a hint never faults
+        out[i] = numerics.sample_vector(field, points[i, 0], points[i, 1], points[i, 2], lo, inv_h, True)[0]
+
+
+@pytest.mark.skipif(numba.config.DISABLE_JIT, reason="the machine code of a compiled kernel")
+def test_a_prefetch_reaches_the_machine_code_and_changes_no_value():
+    rng = np.random.default_rng(3)
+    field = rng.normal(size=(6, 7, 8, 3)).astype(np.float32)
+    points = rng.uniform(-1.0, 9.0, (50, 3))
+    lo, inv_h = np.zeros(3), np.ones(3)
+    kernel = numba.njit(cache=False)(_sample_first_items)
+    hinted, plain = np.empty(50), np.empty(50)
+    kernel(field, points, lo, inv_h, True, hinted)
+    kernel(field, points, lo, inv_h, False, plain)
+    assert np.array_equal(hinted, plain)
+    assert np.array_equal(plain[:5], [numerics.sample_vector(field, *p, lo, inv_h, True)[0] for p in points[:5]])
+    assert "prefetcht0" in kernel.inspect_asm(kernel.signatures[0])

@@ -39,7 +39,19 @@ import math
 import numpy as np
 from numba import njit
 
-from kegon.framework.numerics import FAST, JIT, STREAMING_FROM, SUM, flat_cell, sample_scalar, sample_vector, threaded
+from kegon.framework.numerics import (
+    FAST,
+    JIT,
+    PREFETCH_AHEAD,
+    STREAMING_FROM,
+    SUM,
+    flat_cell,
+    prefetch,
+    prefetch_sample,
+    sample_scalar,
+    sample_vector,
+    threaded,
+)
 
 from .drag import relaxation_rate
 
@@ -107,7 +119,12 @@ def air_at_droplets(r0, r1, pos, cell, n, air, dair, lo, inv_h, ua):
     cloud's cell centres, trilinear; dair (cells, 3) the window's δ so far. A loop of its own: with the
     drag law in the same loop, one droplet's long chain of dependent operations (sample, speed, rate)
     left the core idle; apart, the two loops took 20 % less (bit-identical)."""
-    for i in range(np.uint64(r0), np.uint64(r1)):  # unsigned indices: no wraparound test (numerics)
+    end = np.uint64(r1)
+    for i in range(np.uint64(r0), end):  # unsigned indices: no wraparound test (numerics)
+        j = i + np.uint64(PREFETCH_AHEAD)
+        if j < end:
+            prefetch_sample(air, pos[j, 0], pos[j, 1], pos[j, 2], lo, inv_h)
+            prefetch(dair, np.uint64(cell[j]) * np.uint64(dair.strides[0]))
         c = np.uint64(cell[i])
         a0, a1, a2 = sample_vector(air, pos[i, 0], pos[i, 1], pos[i, 2], lo, inv_h, True)
         ua[i, 0] = a0 + dair[c, 0]
@@ -120,7 +137,10 @@ def rates(r0, r1, vel, diam, cell, n, ua, rho_air, mu, rho_p, law, cd, g_eff, dt
     """λ_p of the first ``n`` droplets against their air ua (:func:`air_at_droplets`).
 
     rho_air (cells,) [kg m-3]; mu [Pa s]; rho_p [kg m-3]; law, cd: the drag law (``drag``)."""
-    for i in range(np.uint64(r0), np.uint64(r1)):  # unsigned indices: no wraparound test (numerics)
+    end = np.uint64(r1)
+    for i in range(np.uint64(r0), end):  # unsigned indices: no wraparound test (numerics)
+        if i + np.uint64(PREFETCH_AHEAD) < end:
+            prefetch(rho_air, np.uint64(cell[i + np.uint64(PREFETCH_AHEAD)]) * np.uint64(rho_air.strides[0]))
         w0 = vel[i, 0] - ua[i, 0]
         w1 = vel[i, 1] - ua[i, 1]
         w2 = vel[i, 2] - ua[i, 2]
@@ -175,6 +195,8 @@ def exchange(
     """
     m = 0
     for i in range(n):
+        if i + PREFETCH_AHEAD < n:
+            prefetch(sums, np.uint64(cell[i + PREFETCH_AHEAD]) * np.uint64(sums.strides[0]))
         c = np.uint64(cell[i])  # inside the grid: unsigned, no wraparound test (numerics)
         if seen[c] == 0:
             seen[c] = 1
@@ -216,7 +238,10 @@ def move(r0, r1, pos, vel, age, n, ua, lam, delta_cell, cell, g_eff, dt):
     one: a droplet's motion and its tests are two chains of dependent operations, and apart the
     core overlaps more droplets (20 % less time at paper scale, bit-identical). Droplets are independent
     here, so one chunk and several give the same bits."""
-    for i in range(np.uint64(r0), np.uint64(r1)):  # unsigned indices: no wraparound test (numerics)
+    end = np.uint64(r1)
+    for i in range(np.uint64(r0), end):  # unsigned indices: no wraparound test (numerics)
+        if i + np.uint64(PREFETCH_AHEAD) < end:
+            prefetch(delta_cell, np.uint64(cell[i + np.uint64(PREFETCH_AHEAD)]) * np.uint64(delta_cell.strides[0]))
         l = lam[i]
         x = l * dt
         if x < 1e-4:  # series of ln(1+x) avoids the cancellation
@@ -320,6 +345,8 @@ def deposit(
     inside = 0
     m = 0
     for p in range(n):
+        if p + PREFETCH_AHEAD < n:
+            prefetch(acc, np.uint64(cell[p + PREFETCH_AHEAD]) * np.uint64(acc.strides[0]))
         if cell[p] < 0:
             continue
         c = np.uint64(cell[p])  # in the grid: unsigned, no wraparound test (numerics)
