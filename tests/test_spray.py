@@ -592,7 +592,7 @@ def test_deposit_conserves_cross_section_water_and_momentum():
     cell = np.zeros(n, np.int64)
     kernels.cell_index(pos, n, np.asarray(grid.lo), 1 / np.asarray(grid.spacing), *grid.shape, cell)
     unit = 0.25
-    inside = kernels.deposit(n, vel, diam, mass, cell, n, RHO_P, 1 / unit, acc, seen, touched, count, mean, water)
+    inside = kernels.deposit(vel, diam, mass, cell, n, RHO_P, 1 / unit, acc, seen, touched, count, mean, water)
     assert inside == n
     cross = 1.5 * mass / (RHO_P * diam)  # Σ over real drops of π D² / 4
     assert count.sum() == pytest.approx(cross.sum() / unit, rel=1e-5)
@@ -702,7 +702,7 @@ def test_one_chunk_and_threads_agree_bit_for_bit():
     lo, inv_h, shape = np.zeros(3), np.ones(3) * 0.6, np.array(grid.shape)
     pos0, vel0 = rng.uniform(0, 10, (n, 3)), rng.normal(0, 5, (n, 3))
     diam, kind = rng.uniform(1e-6, 1e-3, n), rng.integers(0, 3, n).astype(np.int8)
-    delta0, mass = rng.normal(0, 1, (cells, 3)), rng.uniform(0.1, 1.0, n)
+    delta0 = rng.normal(0, 1, (cells, 3))
     out = []
     if numba.get_num_threads() < 2:
         pytest.skip("needs 2 numba threads")
@@ -714,25 +714,35 @@ def test_one_chunk_and_threads_agree_bit_for_bit():
         kernels.air_at_droplets(work, pos, cell, n, air, np.zeros((cells, 3)), lo, inv_h, ua)
         drag = (np.full(cells, 1.2), 1.8e-5, 1000.0, 0, 0.47, np.array([0, 0, -9.8]), 0.01)
         kernels.rates(work, vel, diam, cell, n, ua, *drag, lam)
-        sums, dcell, dair = np.zeros((cells, 4)), np.zeros((cells, 3)), delta0.copy()
-        seen, touched, window = np.zeros(cells, np.int8), np.zeros(cells, np.int64), np.zeros(cells, np.int8)
-        exchanged = (vel, mass, cell, n, ua, lam, np.array([0, 0, -9.8]), 0.01, np.full(cells, 0.7), True)
-        kernels.exchange(work, *exchanged, sums, dcell, dair, seen, touched, window)
-        assert not sums.any() and seen.sum() == window.sum() == len(np.unique(cell)) > 100
-        exchange = (dair, dcell.copy(), window)
-        kernels.clear_cells(work, seen, dcell)
-        assert not seen.any() and not dcell.any()
-        acc, fields = np.zeros((cells, 5)), (np.zeros(grid.shape), np.zeros((*grid.shape, 3)), np.zeros(grid.shape))
-        assert kernels.deposit(work, vel, diam, mass, cell, n, 1000.0, 2.0, acc, seen, touched, *fields) == n
-        assert not acc.any() and not seen.any()
         cause = np.zeros(n, np.int8)
         kernels.move(work, pos, vel, age, n, ua, lam, delta, cell, np.array([0, 0, -9.8]), 0.01)
         lifetimes, terrain = np.array([0.5, 0.5, 0.5]), (sdf, kernels.terrain_cells(sdf), True, lo, inv_h, shape)
         kernels.removal_causes(work, pos, age, kind, n, *terrain, lifetimes, 2.0, cell, cause)
-        out.append((pos, vel, age, cause, cell, lam, *exchange, *fields))
+        out.append((pos, vel, age, cause, cell, lam))
     for a, b in zip(*out):
         assert np.array_equal(a, b)
     assert set(np.unique(out[0][3])) >= {kernels.KEEP, kernels.DOMAIN, kernels.TERRAIN, kernels.POOL}
+
+
+@pytest.mark.jit_off
+@pytest.mark.parametrize("exchange", ["point-implicit", "explicit"])
+def test_the_air_change_of_cells_without_droplets_is_never_read(exchange):
+    """The exchange writes the air's change δ only in the cells holding droplets, and leaves its work
+    arrays zero; the move reads δ only there: stale values elsewhere (NaN here) change nothing."""
+    grid = Grid.over_box((0, 0, 0), (10, 10, 10), (6, 6, 6))
+    air = np.random.default_rng(2).normal(0, 3, (*grid.shape, 3)).astype(np.float32)
+    outputs = []
+    for stale in (0.0, np.nan):
+        comp = make(grid, seed=5, droplets_per_particle=8, exchange=exchange)
+        comp.set_inputs({**isolated(np.arange(50), (5, 5, 5), (2, 1, 0), mass=30.0), "air_velocity": air})
+        comp.do_step(0.0, 0.01)
+        comp._dcell[:] = stale
+        run(comp, 0.01, 5)
+        assert not comp._sums.any() and not comp._seen.any()
+        outputs.append(comp.get_outputs())
+    assert comp.n > 100 and np.isnan(comp._dcell).any()  # the cells left behind kept the stale value
+    for key in outputs[0]:
+        assert np.array_equal(outputs[0][key], outputs[1][key]), key
 
 
 # -- errors --------------------------------------------------------------------------------------------

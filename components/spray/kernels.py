@@ -122,7 +122,7 @@ def air_at_droplets(r0, r1, pos, cell, n, air, dair, lo, inv_h, ua):
     end = np.uint64(r1)
     for i in range(np.uint64(r0), end):  # unsigned indices: no wraparound test (numerics)
         j = i + np.uint64(PREFETCH_AHEAD)
-        if j < end:
+        if j < end and cell[j] != cell[j - np.uint64(1)]:  # droplets shed together share their lines
             prefetch_sample(air, pos[j, 0], pos[j, 1], pos[j, 2], lo, inv_h)
             prefetch(dair, np.uint64(cell[j]) * np.uint64(dair.strides[0]))
         c = np.uint64(cell[i])
@@ -137,10 +137,7 @@ def rates(r0, r1, vel, diam, cell, n, ua, rho_air, mu, rho_p, law, cd, g_eff, dt
     """λ_p of the first ``n`` droplets against their air ua (:func:`air_at_droplets`).
 
     rho_air (cells,) [kg m-3]; mu [Pa s]; rho_p [kg m-3]; law, cd: the drag law (``drag``)."""
-    end = np.uint64(r1)
-    for i in range(np.uint64(r0), end):  # unsigned indices: no wraparound test (numerics)
-        if i + np.uint64(PREFETCH_AHEAD) < end:
-            prefetch(rho_air, np.uint64(cell[i + np.uint64(PREFETCH_AHEAD)]) * np.uint64(rho_air.strides[0]))
+    for i in range(np.uint64(r0), np.uint64(r1)):  # unsigned indices: no wraparound test (numerics)
         w0 = vel[i, 0] - ua[i, 0]
         w1 = vel[i, 1] - ua[i, 1]
         w2 = vel[i, 2] - ua[i, 2]
@@ -161,10 +158,8 @@ def rates(r0, r1, vel, diam, cell, n, ua, rho_air, mu, rho_p, law, cd, g_eff, dt
             lam[i] = l0 + 0.5 * (l1 - l0) * x / (1.0 + x)
 
 
-@threaded(rows=lambda vel, mass, cell, n, ua, lam, g_eff, dt, m_air, *_: m_air.shape[0])
+@njit(**JIT)
 def exchange(
-    r0,
-    r1,
     vel,
     mass,
     cell,
@@ -182,34 +177,29 @@ def exchange(
     touched,
     window_cells,
 ):
-    """The air's side of the step (module docstring) in the cells [r0, r1): one pass over the droplets,
-    taking those in these cells in droplet order, then one over the cells they are in. Chunks of cells
-    write disjoint rows, and each cell sums its droplets in the same order whatever the chunks: the
-    same bits for any thread count.
+    """The air's side of the step (module docstring): one serial pass over the droplets, then one over
+    the cells they are in.
 
     Per cell: δ_c = Σ β_p (w_p + dt g') / (m_air,c + Σ β_p), added to ``dair`` (cells, 3) and kept in
     ``delta_cell`` (cells, 3), which the droplets of the cell relax to (:func:`move`). With ``implicit``
-    False the droplets relax to the air as it was (``delta_cell`` stays 0) and the air takes
+    False the droplets relax to the air as it was (``delta_cell`` 0 in their cells) and the air takes
     Σ β_p (w_p + dt g') / m_air,c: the same momentum exchange, explicit in the air, which overshoots once
-    the water's β outweighs the air. ``seen`` (cells,) int8 marks the cells holding droplets and
-    ``window_cells`` (cells,) int8 collects them over the window; ``touched`` (cells,) is work space (a
-    chunk lists its cells from touched[r0]). ``sums`` (cells, 4): Σ β and Σ β (w + dt g') of a cell in
-    one row (a droplet then touches one cache line of it, not two), zero on entry and on return;
-    ``delta_cell`` and ``seen`` are cleared by :func:`clear_cells` after the move.
+    the water's β outweighs the air. ``delta_cell`` is written in the cells holding droplets only (the
+    cells :func:`move` reads: those its droplets start in); elsewhere it keeps older values.
+    ``window_cells`` (cells,) int8 collects the cells over the window. ``sums`` (cells, 4): Σ β and
+    Σ β (w + dt g') of a cell in one row (a droplet then touches one cache line of it, not two), and
+    ``seen`` (cells,) int8 are zero on entry and on return; ``touched`` (cells,) is work space.
+    (In parallel by ranges of cells, each thread scanning every droplet, it was faster on the uniform
+    bench but not in the paper-scale scene, whose droplets lie in fewer cells.)
     """
-    lo, hi = np.int64(r0), np.int64(r1)
     m = 0
     for i in range(n):
         if i + PREFETCH_AHEAD < n:
-            ahead = cell[i + PREFETCH_AHEAD]
-            if lo <= ahead < hi:
-                prefetch(sums, np.uint64(ahead) * np.uint64(sums.strides[0]))
-        if not lo <= cell[i] < hi:
-            continue
+            prefetch(sums, np.uint64(cell[i + PREFETCH_AHEAD]) * np.uint64(sums.strides[0]))
         c = np.uint64(cell[i])  # inside the grid: unsigned, no wraparound test (numerics)
         if seen[c] == 0:
             seen[c] = 1
-            touched[r0 + m] = c
+            touched[m] = c
             m += 1
         x = lam[i] * dt
         b = mass[i] * x / (1.0 + x)
@@ -217,26 +207,16 @@ def exchange(
         for a in range(3):
             sums[c, 1 + a] += b * (vel[i, a] - ua[i, a] + dt * g_eff[a])
     for k in range(m):
-        c = np.uint64(touched[r0 + k])
+        c = np.uint64(touched[k])
         inv = 1.0 / (m_air[c] + sums[c, 0]) if implicit else 1.0 / m_air[c]
         for a in range(3):
             d = sums[c, 1 + a] * inv
             dair[c, a] += d
-            if implicit:
-                delta_cell[c, a] = d
+            delta_cell[c, a] = d if implicit else 0.0
             sums[c, 1 + a] = 0.0
         sums[c, 0] = 0.0
+        seen[c] = 0
         window_cells[c] = 1
-
-
-@threaded(rows=lambda seen, delta_cell: seen.shape[0], parallel_from=STREAMING_FROM)
-def clear_cells(r0, r1, seen, delta_cell):
-    """Zero ``delta_cell`` and ``seen`` where ``seen`` marks a cell (a pass over the flags)."""
-    for c in range(np.uint64(r0), np.uint64(r1)):  # unsigned: no wraparound test (numerics)
-        if seen[c] != 0:
-            seen[c] = 0
-            for a in range(3):
-                delta_cell[c, a] = 0.0
 
 
 @threaded(rows=lambda pos, vel, age, n, *_: n, error_model="numpy")
@@ -323,10 +303,8 @@ def compact(pos, vel, age, diam, mass, kind, cell, n, cause, removed, removed_ma
     return j
 
 
-@threaded(rows=lambda vel, diam, mass, cell, n, rho_p, inv_unit, acc, *_: acc.shape[0], reduce=SUM)
+@njit(**JIT)
 def deposit(
-    r0,
-    r1,
     vel,
     diam,
     mass,
@@ -341,32 +319,28 @@ def deposit(
     velocity_out,
     water_out,
 ):
-    """Nearest-cell deposit of the first ``n`` droplets onto the cells [r0, r1) of the cloud grid: one
-    pass over the droplets, taking those in these cells in droplet order, one over the voxels they are
-    in (the same bits for any thread count, as in :func:`exchange`).
+    """Nearest-cell deposit of the first ``n`` droplets onto the cloud grid, serial in droplet order
+    (the same bits for any thread count): one pass over the droplets, one over the voxels they are in.
 
     count_out (nx, ny, nz) receives eq 20's n: the droplets' cross-section Σ 1.5 M / (ρ_p D) [m2] times
     ``inv_unit`` (1 / the cross-section that counts as one particle); velocity_out (nx, ny, nz, 3) the
     mass-weighted mean droplet velocity [m s-1]; water_out (nx, ny, nz) the droplets' water mass [kg] per
     voxel. All three must be zero on entry; ``acc`` (cells, 5), a cell's cross-section, water and
     momentum in one row (a droplet then touches one cache line of it), and ``seen`` (cells,) int8 are
-    zero on entry and on return; ``touched`` (cells,) is work space (a chunk lists its cells from
-    touched[r0]). Returns the number of droplets deposited (cell >= 0).
+    zero on entry and on return; ``touched`` (cells,) is work space. Returns the number of droplets
+    deposited (cell >= 0).
     """
-    lo, hi = np.int64(r0), np.int64(r1)
     inside = 0
     m = 0
     for p in range(n):
         if p + PREFETCH_AHEAD < n:
-            ahead = cell[p + PREFETCH_AHEAD]
-            if lo <= ahead < hi:
-                prefetch(acc, np.uint64(ahead) * np.uint64(acc.strides[0]))
-        if not lo <= cell[p] < hi:  # also a droplet outside the grid (cell -1)
+            prefetch(acc, np.uint64(cell[p + PREFETCH_AHEAD]) * np.uint64(acc.strides[0]))
+        if cell[p] < 0:
             continue
         c = np.uint64(cell[p])  # in the grid: unsigned, no wraparound test (numerics)
         if seen[c] == 0:
             seen[c] = 1
-            touched[r0 + m] = c
+            touched[m] = c
             m += 1
         w = mass[p]
         acc[c, 0] += 1.5 * w / (rho_p * diam[p]) * inv_unit
@@ -378,7 +352,7 @@ def deposit(
     velocity_flat = velocity_out.reshape(-1, 3)
     water_flat = water_out.reshape(-1)
     for k in range(m):
-        c = np.uint64(touched[r0 + k])
+        c = np.uint64(touched[k])
         count_flat[c] = acc[c, 0]
         water_flat[c] = acc[c, 1]
         if acc[c, 1] > 0.0:

@@ -175,7 +175,6 @@ class DragParticleSpray(Component):
         if p.air_coupling == "two-way":
             self._exchange(n, dt, p.exchange == "point-implicit")
         self._move(n, dt, self.solid is not None and p.terrain_test == "grid")
-        kernels.clear_cells(self._seen.size, self._seen, self._dcell)
         if self.solid is not None and p.terrain_test == "exact":
             d, _ = self.solid.signed_distance(self.pos)
             hit = (np.asarray(d) < 0.0) & (self.cause[:n] == kernels.KEEP)
@@ -192,7 +191,6 @@ class DragParticleSpray(Component):
     def _exchange(self, n, dt, implicit):
         """The droplets and the air of each voxel advanced together."""
         kernels.exchange(
-            n,
             self.vel,
             self.mass,
             self.cell,
@@ -303,7 +301,6 @@ class DragParticleSpray(Component):
         self._rates(0, 0.0)
         self._move(0, 0.0, False)
         self._exchange(0, 0.0, True)
-        kernels.clear_cells(0, self._seen, self._dcell)
         kernels.clear_window(0, self.dair[:0], self.window_cells[:0])  # no cells: a restored window stays
         self._compact(0, np.zeros_like(self.removed), np.zeros_like(self.removed_mass))
         kernels.cell_index(self.pos, 0, self.lo, self.inv_h, *self.grid.shape, self.cell)
@@ -441,7 +438,6 @@ class DragParticleSpray(Component):
         count, water = np.zeros(shape, np.float32), np.zeros(shape, np.float32)
         mean_velocity = np.zeros((*shape, 3), np.float32)
         inside = kernels.deposit(
-            n,
             self.vel,
             self.diam,
             self.mass,
