@@ -85,12 +85,18 @@ class Threaded:
         self.rows, self.reduce, self.parallel_from, self.split = rows, reduce, parallel_from, split
         self.__doc__, self.__name__, self.__wrapped__ = fn.__doc__, fn.__name__, fn
 
-    def __call__(self, work: int, *args):
+    def cuts(self, work: int, *args) -> list[int]:
+        """The bounds of the chunks a call with these arguments runs: [0, rows] for one chunk."""
         n = self.rows(*args)
         threads = 1 if work < self.parallel_from or config.DISABLE_JIT else min(get_num_threads(), n)  # type: ignore[attr-defined]
         if threads <= 1:
-            return self.build(0, n, *args)
-        cuts = [n * c // threads for c in range(threads + 1)] if self.split is None else self.split(threads, *args)
+            return [0, n]
+        return [n * c // threads for c in range(threads + 1)] if self.split is None else self.split(threads, *args)
+
+    def __call__(self, work: int, *args):
+        cuts = self.cuts(work, *args)
+        if len(cuts) == 2:
+            return self.build(cuts[0], cuts[1], *args)
         parts = run_chunks(self.build, cuts, args)
         return self.reduce(parts) if self.reduce is not None else None
 

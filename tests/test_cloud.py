@@ -6,6 +6,7 @@ spray and buoyancy arrays are fed directly. Sizes are small so that the default 
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -648,3 +649,30 @@ def test_restriction_is_the_transpose_of_the_prolongation_on_every_level():
         left = np.vdot(rc.astype(np.float64), c) * np.prod(lv.factors)
         right = np.vdot(r.astype(np.float64), pc)
         assert abs(left - right) <= 1e-5 * np.linalg.norm(r) * np.linalg.norm(pc), (lv.factors, left, right)
+
+
+@pytest.mark.jit_off
+@pytest.mark.parametrize("cuts", [[0, 9], [0, 4, 9], [0, 1, 2, 9], [0, 3, 4, 6, 9]])
+def test_the_fused_pair_of_half_sweeps_equals_the_two_half_sweeps_for_any_chunks(cuts):
+    """redblack_pair over chunks, run in either order, then sweep_planes on their edge planes: the same
+    bits as a half sweep of one colour over every plane and then one of the other (chunks of one plane
+    leave it whole to the edges)."""
+    from kegon.components.cloud import pressure_kernels as PK
+
+    rng = np.random.default_rng(6)
+    fluid = rng.random((9, 7, 6)) > 0.2
+    lv = PoissonProblem(fluid, (1.0, 1.0, 1.0)).levels[0]
+    b = rng.standard_normal(lv.mdiag.shape).astype(lv.mdiag.dtype) * (lv.mdiag > 0)
+    x0 = rng.standard_normal(lv.mdiag.shape).astype(lv.mdiag.dtype) * (lv.mdiag > 0)
+    one = lv.mdiag.dtype.type(1.0)
+    for first in (0, 1):
+        expected = x0.copy()
+        PK.redblack_sweep(0, expected, b, lv.minv, *lv.mc, first, one)
+        PK.redblack_sweep(0, expected, b, lv.minv, *lv.mc, 1 - first, one)
+        for order in (1, -1):  # a chunk may run before or after its neighbours
+            x = x0.copy()
+            for r0, r1 in list(itertools.pairwise(cuts))[::order]:
+                PK.redblack_pair.build(r0, r1, x, b, lv.minv, *lv.mc, first, one)
+            PK.sweep_planes(x, b, lv.minv, *lv.mc, 1 - first, one, PK.pair_edges(tuple(cuts)))
+            assert np.array_equal(x, expected), (first, order)
+    assert not np.array_equal(expected, x0)

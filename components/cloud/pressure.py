@@ -229,6 +229,13 @@ class PoissonProblem:
         """A Gauss-Seidel half sweep of the multigrid smoother on the level's own arrays."""
         K.redblack_sweep(lv.work, lv.x, lv.b, lv.minv, *lv.mc, color, MG_DTYPE(1.0))
 
+    def _mg_pair(self, lv: Level, first: int) -> None:
+        """Half sweeps of colour ``first`` then of the other, fused (:func:`~.pressure_kernels.redblack_pair`)."""
+        args = (lv.x, lv.b, lv.minv, *lv.mc)
+        edges = K.pair_edges(tuple(K.redblack_pair.cuts(lv.work, *args, first, MG_DTYPE(1.0))))
+        K.redblack_pair(lv.work, *args, first, MG_DTYPE(1.0))
+        K.sweep_planes(*args, 1 - first, MG_DTYPE(1.0), edges)
+
     def _boundary_sweeps(self, lv: Level, backward: bool) -> None:
         """Gauss–Seidel on the level's band next to solids (module docstring): forward after the
         pre-smoothing, backward before the post-smoothing (its adjoint: the V-cycle stays symmetric)."""
@@ -257,8 +264,7 @@ class PoissonProblem:
         K.first_half_sweep(lv.work, source, lv.b, lv.x, lv.minv, 0)
         self._mg_rb(lv, 1)
         for _ in range(self.smoothing - 1):
-            self._mg_rb(lv, 0)
-            self._mg_rb(lv, 1)
+            self._mg_pair(lv, 0)
         self._boundary_sweeps(lv, backward=False)
         K.mg_residual(lv.work, lv.x, lv.b, lv.mdiag, *lv.mc, lv.r)
         nxt = self.levels[level + 1]
@@ -267,8 +273,7 @@ class PoissonProblem:
         K.prolong_add(lv.work, nxt.x, lv.x, lv.mdiag, *lv.factors)
         self._boundary_sweeps(lv, backward=True)
         for _ in range(self.smoothing):
-            self._mg_rb(lv, 1)
-            self._mg_rb(lv, 0)
+            self._mg_pair(lv, 1)
 
     # -- solvers -----------------------------------------------------------------------------------
     def solve(self, method: str, b: np.ndarray, x: np.ndarray, tol: float, max_iterations: int) -> SolveResult:

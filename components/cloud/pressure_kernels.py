@@ -13,6 +13,9 @@ outer index (interior rows: padded row r0 + 1 first), called with its number of 
 
 from __future__ import annotations
 
+import functools
+import itertools
+
 import numpy as np
 from numba import njit
 
@@ -78,23 +81,63 @@ def mg_residual(r0, r1, x, b, diag, cx, cy, cz, r):
 # -- smoothers --------------------------------------------------------------------------------------
 
 
-@threaded(rows=_interior, parallel_from=STENCIL_FROM)
-def redblack_sweep(r0, r1, x, b, inv_diag, cx, cy, cz, color, omega):
-    """Over-relaxed Gauss-Seidel on the cells of one colour ((i+j+k) % 2 == color).
+@njit(inline="always", **JIT)
+def _sweep_plane(i, x, b, inv_diag, cx, cy, cz, color, omega, line):
+    """Over-relaxed Gauss-Seidel on the cells of one colour ((i+j+k) % 2 == color) of the plane i.
 
-    Each line is computed whole into a buffer (a loop the compiler vectorises; a cell of one colour
+    Each line is computed whole into ``line`` (a loop the compiler vectorises; a cell of one colour
     reads only the other colour), then stored on its colour's cells through a select, which
     vectorises too."""
     _, py, pz = x.shape
+    for j in range(1, py - 1):
+        for k in range(1, pz - 1):
+            line[k] = inv_diag[i, j, k] * stencil7(b[i, j, k], x, i, j, k, cx, cy, cz)
+        parity = (color + i + j) % 2
+        for k in range(1, pz - 1):
+            if k % 2 == parity:
+                x[i, j, k] += omega * (line[k] - x[i, j, k])
+
+
+@threaded(rows=_interior, parallel_from=STENCIL_FROM)
+def redblack_sweep(r0, r1, x, b, inv_diag, cx, cy, cz, color, omega):
+    """Over-relaxed Gauss-Seidel on the cells of one colour ((i+j+k) % 2 == color), plane by plane."""
+    line = np.empty(x.shape[2], x.dtype)
     for i in range(r0 + 1, r1 + 1):
-        line = np.empty(pz, x.dtype)
-        for j in range(1, py - 1):
-            for k in range(1, pz - 1):
-                line[k] = inv_diag[i, j, k] * stencil7(b[i, j, k], x, i, j, k, cx, cy, cz)
-            parity = (color + i + j) % 2
-            for k in range(1, pz - 1):
-                if k % 2 == parity:
-                    x[i, j, k] += omega * (line[k] - x[i, j, k])
+        _sweep_plane(i, x, b, inv_diag, cx, cy, cz, color, omega, line)
+
+
+@threaded(rows=_interior, parallel_from=STENCIL_FROM)
+def redblack_pair(r0, r1, x, b, inv_diag, cx, cy, cz, first, omega):
+    """Half sweeps of colour ``first`` then of the other, in one pass over the planes: the second colour
+    lags one plane, so that its cells read the first colour's new values on both neighbouring planes,
+    and the planes are read from memory once, not twice (on a host whose memory is shared, the sweeps
+    wait for it). The second colour is left out on the chunk's first and last planes, where the next
+    chunk may not yet have swept the first colour: :func:`sweep_planes` does them after the call, on
+    ``pair_edges(cuts)``. Together the same values as the two half sweeps, for any chunks."""
+    line = np.empty(x.shape[2], x.dtype)
+    second = 1 - first
+    for i in range(r0 + 1, r1 + 1):
+        _sweep_plane(i, x, b, inv_diag, cx, cy, cz, first, omega, line)
+        if i >= r0 + 3:
+            _sweep_plane(i - 1, x, b, inv_diag, cx, cy, cz, second, omega, line)
+
+
+@functools.lru_cache(maxsize=64)
+def pair_edges(cuts: tuple[int, ...]) -> np.ndarray:
+    """The padded planes :func:`redblack_pair` leaves to :func:`sweep_planes`: each chunk's first and
+    last (``cuts``: the chunks' row bounds). Cached: a V-cycle asks for the same few."""
+    planes = {p for r0, r1 in itertools.pairwise(cuts) for p in (r0 + 1, r1) if r1 > r0}
+    out = np.array(sorted(planes), np.int64)
+    out.flags.writeable = False
+    return out
+
+
+@njit(**JIT)
+def sweep_planes(x, b, inv_diag, cx, cy, cz, color, omega, planes):
+    """The half sweep of ``color`` on the listed padded planes only (serial: a few planes)."""
+    line = np.empty(x.shape[2], x.dtype)
+    for t in range(planes.size):
+        _sweep_plane(planes[t], x, b, inv_diag, cx, cy, cz, color, omega, line)
 
 
 @threaded(rows=lambda source, b, x, inv_diag, color: x.shape[0] - 2, parallel_from=STENCIL_FROM)
