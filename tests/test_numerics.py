@@ -84,25 +84,27 @@ def test_flat_cell_and_axis_weights_at_the_edges():
     assert (i0, i1) == (0, 1) and math.isnan(t)
 
 
-def _sample_first_items(field, points, lo, inv_h, hint, out):
-    """out[i] = the first item of the trilinear sample at points[i], hinting the point 3 ahead."""
+def _hinted_copy(field, points, lo, inv_h, hint, out):
+    """out[i] = field.flat[i], hinting the lines a trilinear sample at points[i + 3] reads."""
+    flat = field.reshape(-1)
     for i in range(points.shape[0]):
         if hint and i + 3 < points.shape[0]:
             numerics.prefetch_sample(field, points[i + 3, 0], points[i + 3, 1], points[i + 3, 2], lo, inv_h)
             numerics.prefetch(out, np.int64(1) << 40)  # a terabyte past the array: a hint never faults
-        out[i] = numerics.sample_vector(field, points[i, 0], points[i, 1], points[i, 2], lo, inv_h, True)[0]
+        out[i] = flat[i]
 
 
 @pytest.mark.skipif(numba.config.DISABLE_JIT, reason="the machine code of a compiled kernel")
 def test_a_prefetch_reaches_the_machine_code_and_changes_no_value():
     rng = np.random.default_rng(3)
     field = rng.normal(size=(6, 7, 8, 3)).astype(np.float32)
-    points = rng.uniform(-1.0, 9.0, (50, 3))
+    before = field.copy()
+    points = rng.uniform(-1.0, 9.0, (50, 3))  # some outside the grid: the sample's clamped corners
     lo, inv_h = np.zeros(3), np.ones(3)
-    kernel = numba.njit(cache=False)(_sample_first_items)
+    kernel = numba.njit(cache=False)(_hinted_copy)
     hinted, plain = np.empty(50), np.empty(50)
     kernel(field, points, lo, inv_h, True, hinted)
     kernel(field, points, lo, inv_h, False, plain)
-    assert np.array_equal(hinted, plain)
-    assert np.array_equal(plain[:5], [numerics.sample_vector(field, *p, lo, inv_h, True)[0] for p in points[:5]])
+    assert np.array_equal(hinted, plain) and np.array_equal(plain, field.reshape(-1)[:50])
+    assert np.array_equal(field, before)
     assert "prefetcht0" in kernel.inspect_asm(kernel.signatures[0])
