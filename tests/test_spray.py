@@ -504,11 +504,11 @@ def test_budget_in_droplets_and_kg_with_every_removal_cause():
         splash_droplet_mass=2.0,
         mist_droplet_mass=0.5,
     )
-    for k in range(200):
+    for k in range(100):  # 1 s: twice the longest lifetime
         # sources: sideways fast ones (leave the domain), slow ones high up (live out their lifetime),
         # ones fired downwards near the floor (hit the terrain), impacts on the pool that splash;
         # one burst window overflows the cap
-        burst = 150 if k == 100 else 0
+        burst = 150 if k == 60 else 0
         ids = np.arange(1000 * k, 1000 * k + 6 + burst)
         values = isolated(ids, (10.0, 10.0, 15.0), (0.0, 0.0, 0.0), mass=50.0)
         values["isolated_velocity"][:2] = (80.0, 0.0, 0.0)
@@ -650,7 +650,7 @@ def test_terrain_cells_flag_every_cell_where_the_interpolated_distance_is_negati
     sdf = (rng.normal(0.0, 1.0, shape) + 1.5).astype(np.float32)  # mostly positive, a few pockets
     flags = kernels.terrain_cells(sdf)
     assert 0 < flags.sum() < flags.size
-    pts = rng.uniform(0.0, 1.0, (200_000, 3)) * shape
+    pts = rng.uniform(0.0, 1.0, (20_000 if numba.config.DISABLE_JIT else 200_000, 3)) * shape  # plain Python: fewer
     d = sample_all(sdf, pts)
     cell = np.zeros(len(pts), np.int64)
     kernels.cell_index(pts, len(pts), np.zeros(3), np.ones(3), *shape, cell)
