@@ -189,8 +189,8 @@ def exchange(
     ``window_cells`` (cells,) int8 collects the cells over the window. ``sums`` (cells, 4): Σ β and
     Σ β (w + dt g') of a cell in one row (a droplet then touches one cache line of it, not two), and
     ``seen`` (cells,) int8 are zero on entry and on return; ``touched`` (cells,) is work space.
-    (In parallel by ranges of cells, each thread scanning every droplet, it was faster on the uniform
-    bench but not in the paper-scale scene, whose droplets lie in fewer cells.)
+    (In parallel by ranges of cells, each thread scanning every droplet, it was faster on the bench's
+    uniform droplets but slower in the paper-scale scene, 2.0 against 1.5 ms, where they are cached.)
     """
     m = 0
     for i in range(n):
