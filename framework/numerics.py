@@ -93,12 +93,15 @@ class Threaded:
             return [0, n]
         return [n * c // threads for c in range(threads + 1)] if self.split is None else self.split(threads, *args)
 
-    def __call__(self, work: int, *args):
-        cuts = self.cuts(work, *args)
+    def run(self, cuts: list[int], *args):
+        """The kernel on the chunks between the given bounds (as :meth:`cuts` gives them)."""
         if len(cuts) == 2:
             return self.build(cuts[0], cuts[1], *args)
         parts = run_chunks(self.build, cuts, args)
         return self.reduce(parts) if self.reduce is not None else None
+
+    def __call__(self, work: int, *args):
+        return self.run(self.cuts(work, *args), *args)
 
 
 def threaded(fn=None, *, rows, reduce=None, parallel_from: int = PARALLEL_FROM, split=None, **flags):
@@ -175,9 +178,9 @@ def point_weights(field, x, y, z, lo, inv_h, clamp):
 
 
 # -- prefetching
-# The spray's droplets read and write the cloud grid at random places: each access misses the caches,
-# and a droplet's chain of operations waits for it. A hint PREFETCH_AHEAD droplets ahead brings the lines
-# in while the core works on the droplets between (llvm.prefetch; values unchanged, and it cannot fault).
+# A loop over particles that reads or writes a grid at their cells misses the caches at each access,
+# and the particle's chain of operations waits for it. A hint PREFETCH_AHEAD particles ahead brings the
+# lines in while the core works on those between (llvm.prefetch; values unchanged, it cannot fault).
 PREFETCH_AHEAD = 16
 
 _I8P = ir.IntType(8).as_pointer()
@@ -205,6 +208,12 @@ def _prefetch_python(array, offset):  # the JIT off: a hint has nothing to do
 
 
 prefetch = _prefetch_python if config.DISABLE_JIT else _prefetch_compiled  # type: ignore[attr-defined]
+
+
+@njit(inline="always", **JIT)
+def prefetch_row(array, row):
+    """Prefetch the start of ``array[row]`` (a row of a C-ordered array, e.g. a cell's items)."""
+    prefetch(array, np.uint64(row) * np.uint64(array.strides[0]))
 
 
 @njit(inline="always", **JIT)

@@ -91,6 +91,7 @@ def _hinted_copy(field, points, lo, inv_h, hint, out):
         if hint and i + 3 < points.shape[0]:
             numerics.prefetch_sample(field, points[i + 3, 0], points[i + 3, 1], points[i + 3, 2], lo, inv_h)
             numerics.prefetch(out, np.int64(1) << 40)  # a terabyte past the array: a hint never faults
+            numerics.prefetch_row(out, i + 3)
         out[i] = flat[i]
 
 

@@ -232,9 +232,9 @@ class PoissonProblem:
     def _mg_pair(self, lv: Level, first: int) -> None:
         """Half sweeps of colour ``first`` then of the other, fused (:func:`~.pressure_kernels.redblack_pair`)."""
         args = (lv.x, lv.b, lv.minv, *lv.mc)
-        edges = K.pair_edges(tuple(K.redblack_pair.cuts(lv.work, *args, first, MG_DTYPE(1.0))))
-        K.redblack_pair(lv.work, *args, first, MG_DTYPE(1.0))
-        K.sweep_planes(*args, 1 - first, MG_DTYPE(1.0), edges)
+        cuts = K.redblack_pair.cuts(lv.work, *args, first, MG_DTYPE(1.0))
+        K.redblack_pair.run(cuts, *args, first, MG_DTYPE(1.0))
+        K.sweep_planes(*args, 1 - first, MG_DTYPE(1.0), K.pair_edges(tuple(cuts)))
 
     def _boundary_sweeps(self, lv: Level, backward: bool) -> None:
         """Gauss–Seidel on the level's band next to solids (module docstring): forward after the

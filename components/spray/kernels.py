@@ -46,7 +46,7 @@ from kegon.framework.numerics import (
     STREAMING_FROM,
     SUM,
     flat_cell,
-    prefetch,
+    prefetch_row,
     prefetch_sample,
     sample_scalar,
     sample_vector,
@@ -124,7 +124,7 @@ def air_at_droplets(r0, r1, pos, cell, n, air, dair, lo, inv_h, ua):
         j = i + np.uint64(PREFETCH_AHEAD)
         if j < end and cell[j] != cell[j - np.uint64(1)]:  # droplets shed together share their lines
             prefetch_sample(air, pos[j, 0], pos[j, 1], pos[j, 2], lo, inv_h)
-            prefetch(dair, np.uint64(cell[j]) * np.uint64(dair.strides[0]))
+            prefetch_row(dair, cell[j])
         c = np.uint64(cell[i])
         a0, a1, a2 = sample_vector(air, pos[i, 0], pos[i, 1], pos[i, 2], lo, inv_h, True)
         ua[i, 0] = a0 + dair[c, 0]
@@ -195,7 +195,7 @@ def exchange(
     m = 0
     for i in range(n):
         if i + PREFETCH_AHEAD < n:
-            prefetch(sums, np.uint64(cell[i + PREFETCH_AHEAD]) * np.uint64(sums.strides[0]))
+            prefetch_row(sums, cell[i + PREFETCH_AHEAD])
         c = np.uint64(cell[i])  # inside the grid: unsigned, no wraparound test (numerics)
         if seen[c] == 0:
             seen[c] = 1
@@ -229,7 +229,7 @@ def move(r0, r1, pos, vel, age, n, ua, lam, delta_cell, cell, g_eff, dt):
     end = np.uint64(r1)
     for i in range(np.uint64(r0), end):  # unsigned indices: no wraparound test (numerics)
         if i + np.uint64(PREFETCH_AHEAD) < end:
-            prefetch(delta_cell, np.uint64(cell[i + np.uint64(PREFETCH_AHEAD)]) * np.uint64(delta_cell.strides[0]))
+            prefetch_row(delta_cell, cell[i + np.uint64(PREFETCH_AHEAD)])
         l = lam[i]
         x = l * dt
         if x < 1e-4:  # series of ln(1+x) avoids the cancellation
@@ -334,7 +334,7 @@ def deposit(
     m = 0
     for p in range(n):
         if p + PREFETCH_AHEAD < n:
-            prefetch(acc, np.uint64(cell[p + PREFETCH_AHEAD]) * np.uint64(acc.strides[0]))
+            prefetch_row(acc, cell[p + PREFETCH_AHEAD])
         if cell[p] < 0:
             continue
         c = np.uint64(cell[p])  # in the grid: unsigned, no wraparound test (numerics)
