@@ -22,10 +22,14 @@ One way to write a kernel:
   2026); an index that starts at 0 needs no test, and neither does an unsigned one (the samplers here
   index with ``np.uint64`` indices they know to be in range: the cloud's advection 10-30 % faster; a
   particle loop ``for i in range(np.uint64(r0), np.uint64(r1))``, when ``i`` only indexes). One build
-  per kernel, and no parallel build: numba's parallel passes cost seconds of compilation per loop, and
-  numba's ``inline="always"`` helpers are inlined once per call site (keep them flat: a helper that
-  inlines helpers multiplies);
-- shared operators (trilinear sampling, cells of a point) are ``inline`` helpers here.
+  per kernel, and no parallel build: numba's parallel passes cost seconds of compilation per loop;
+- shared operators (trilinear sampling, cells of a point) are helpers here. A helper is a function of
+  its own (``njit``: compiled once, and LLVM inlines it where it pays) unless it must be inlined by
+  numba (``inline="always"``): where a call cost time in a per-particle loop (``sample_vector``, 30 %
+  of the drag's loop as a call), or where it must take its caller's fastmath flags to round as it did
+  (``lerp_xy``, ``sample_index_bounds``, ``stencil7``). numba types and lowers an inlined helper anew
+  at each call site, and the helpers it inlines with it: keep them flat (a cold run of the default
+  scene spent 30 s of its 86 s compiling such copies, measured 22 Dec 2026).
 
 With ``NUMBA_DISABLE_JIT=1`` every kernel is the plain Python function (a threaded kernel
 is the Python function, run in one chunk): the logic can be tested and debugged without compiling
@@ -142,7 +146,7 @@ def as_input(array, dtype) -> np.ndarray:
     return out
 
 
-@njit(inline="always", **JIT)
+@njit(**JIT)
 def axis_weights(s, n, clamp):
     """Lower index, upper index and weight of the upper one along an axis of ``n`` centres.
 
@@ -265,7 +269,7 @@ def sample_vector(field, x, y, z, lo, inv_h, clamp):
     return out0, out1, out2
 
 
-@njit(inline="always", **JIT)
+@njit(**JIT)
 def sample_scalar(field, x, y, z, lo, inv_h, clamp):
     """Trilinear sample of a cell-centred (nx, ny, nz) field at one point."""
     i0, i1, tx, j0, j1, ty, k0, k1, tz = point_weights(field, x, y, z, lo, inv_h, clamp)
@@ -279,7 +283,7 @@ def sample_scalar(field, x, y, z, lo, inv_h, clamp):
     return c0 * (1.0 - tz) + c1 * tz
 
 
-@njit(inline="always", **JIT)
+@njit(**JIT)
 def flat_cell(x, y, z, lo, inv_h, nx, ny, nz):
     """Flat index of the cell holding (x, y, z), -1 outside the grid [lo, hi) (and for NaN)."""
     # np.floor, not math.floor: the latter is an integer, and NaN or inf made one is undefined compiled (an
@@ -350,7 +354,7 @@ def cg_step(r0, r1, x, r, p, q, alpha):
 # -- stream ------------------------------------------------------------------------------------------
 
 
-@njit(inline="always", **JIT)
+@njit(**JIT)
 def corners(field, i0, i1, j0, j1, k0, k1):
     """The 8 samples a trilinear blend of a (nx, ny, nz) field reads, x fastest:
     (f000, f100, f010, f110, f001, f101, f011, f111). The indices (never negative: :func:`axis_weights`)
@@ -394,7 +398,7 @@ def sample_index_bounds(field, fx, fy, fz):
     return c0 + (c1 - c0) * tz, lo, hi
 
 
-@njit(inline="always", **JIT)
+@njit(**JIT)
 def sample_scalar_gradient(field, x, y, z, lo, inv_h):
     """Trilinear sample of a cell-centred (nx, ny, nz) field at one point with the gradient of the
     interpolant: a tuple (value, d/dx, d/dy, d/dz), the gradient in field units per metre.

@@ -17,15 +17,29 @@ from numba import njit
 from kegon.framework.numerics import FAST, JIT, STREAMING_FROM, SUM, sample_index_bounds, threaded
 
 # ------------------------------------------------------------------------------------------------
-# Interpolation helpers (serial, inlined into the kernels)
+# Interpolation helpers (serial). Mostly functions of their own (numerics' module docstring): with every
+# helper inlined by numba, ``advect`` took 12.4 s to compile and ``boundary_outflow`` 10.4 s, now 6.7
+# and 2.7 s. Those that only the advection kernels call are compiled with their flags (``_AS_KERNELS``),
+# so that they round as they did inlined; the per-row helpers of the trace stay inlined (as calls, the
+# kernel ran 3-7 % slower), and ``_lerp3`` too (called, LLVM rounds it otherwise by 1e-16).
+
+_AS_KERNELS = {"fastmath": set(FAST), **JIT}
+
+
+@njit(**JIT)
+def _value(field, fx, fy, fz):
+    """Trilinear value of ``field`` at fractional indices (:func:`sample_index_bounds` called, not
+    inlined at each of its uses here)."""
+    val, _, _ = sample_index_bounds(field, fx, fy, fz)
+    return val
 
 
 @njit(**JIT)
 def _velocity(u, v, w, px, py, pz, ihx, ihy, ihz):
     """Velocity of the MAC field at local point p [m s-1] (constant extrapolation outside)."""
-    a, _, _ = sample_index_bounds(u, px * ihx, py * ihy - 0.5, pz * ihz - 0.5)
-    b, _, _ = sample_index_bounds(v, px * ihx - 0.5, py * ihy, pz * ihz - 0.5)
-    c, _, _ = sample_index_bounds(w, px * ihx - 0.5, py * ihy - 0.5, pz * ihz)
+    a = _value(u, px * ihx, py * ihy - 0.5, pz * ihz - 0.5)
+    b = _value(v, px * ihx - 0.5, py * ihy, pz * ihz - 0.5)
+    c = _value(w, px * ihx - 0.5, py * ihy - 0.5, pz * ihz)
     return a, b, c
 
 
@@ -64,7 +78,7 @@ def _offset(o, s):
     return 1 if o > s else -1
 
 
-@njit(inline="always", **JIT)
+@njit(**_AS_KERNELS)
 def _extent(q, ox, oy, oz, hx, hy, hz):
     """The box spanned by a field's samples [m]: a face array has one more sample along its own axis
     (offset 0) than there are cells."""
@@ -86,7 +100,7 @@ def _lerp3(low, m, c, p, t):
     return a if low else b
 
 
-@njit(inline="always", **JIT)
+@njit(**_AS_KERNELS)
 def _far_nodes(la, lb, lc, sx, sy, sz):
     """How many nodes of a row move more than one cell along an axis (|velocity| dt / h > 1; a NaN is not
     counted: it gives NaN either way). A count, not a maximum: an integer sum vectorises."""
@@ -121,40 +135,16 @@ def advect(r0, r1, q, ox, oy, oz, u, v, w, hx, hy, hz, dt, outside_zero, mask, o
     ext = np.empty(max(u.shape[2], v.shape[2], w.shape[2]) + 2)
     la, lb, lc = np.empty(nz), np.empty(nz), np.empty(nz)  # the velocity at the nodes of a row
     flat = (q.reshape(-1), mask.reshape(-1), out.reshape(-1))  # views (the arrays are C-contiguous)
+    o, h, uvw = (ox, oy, oz), (hx, hy, hz), (u, v, w)
     near_ok = not bounds and nz >= 3
     for i in range(r0, r1):
         for j in range(ny):
             _node_lines(u, v, w, i, j, ox, oy, oz, ext, la, lb, lc)
             near = near_ok and _far_nodes(la, lb, lc, abs(dt) / hx, abs(dt) / hy, abs(dt) / hz) == 0
             if near:
-                _near_row(q, flat, i, j, (ox, oy, oz), la, lb, lc, (hx, hy, hz), dt, outside_zero)
+                _near_row(q, flat, i, j, o, la, lb, lc, h, dt, outside_zero)
             step = nz - 1 if near else 1  # near: the two end nodes
-            _trace_row(
-                q,
-                i,
-                j,
-                step,
-                ox,
-                oy,
-                oz,
-                u,
-                v,
-                w,
-                la,
-                lb,
-                lc,
-                hx,
-                hy,
-                hz,
-                dt,
-                False,
-                outside_zero,
-                mask,
-                out,
-                qmin,
-                qmax,
-                bounds,
-            )
+            _trace_row(q, i, j, step, o, uvw, la, lb, lc, h, dt, False, outside_zero, mask, out, qmin, qmax, bounds)
 
 
 @threaded(rows=lambda q, *_: q.shape[0], fastmath=set(FAST))
@@ -164,35 +154,11 @@ def advect_midpoint(r0, r1, q, ox, oy, oz, u, v, w, hx, hy, hz, dt, outside_zero
     ny, nz = q.shape[1], q.shape[2]
     ext = np.empty(max(u.shape[2], v.shape[2], w.shape[2]) + 2)
     la, lb, lc = np.empty(nz), np.empty(nz), np.empty(nz)
+    o, h, uvw = (ox, oy, oz), (hx, hy, hz), (u, v, w)
     for i in range(r0, r1):
         for j in range(ny):
             _node_lines(u, v, w, i, j, ox, oy, oz, ext, la, lb, lc)
-            _trace_row(
-                q,
-                i,
-                j,
-                1,
-                ox,
-                oy,
-                oz,
-                u,
-                v,
-                w,
-                la,
-                lb,
-                lc,
-                hx,
-                hy,
-                hz,
-                dt,
-                True,
-                outside_zero,
-                mask,
-                out,
-                qmin,
-                qmax,
-                bounds,
-            )
+            _trace_row(q, i, j, 1, o, uvw, la, lb, lc, h, dt, True, outside_zero, mask, out, qmin, qmax, bounds)
 
 
 @njit(inline="always", **JIT)
@@ -205,35 +171,13 @@ def _node_lines(u, v, w, i, j, ox, oy, oz, ext, la, lb, lc):
 
 
 @njit(inline="always", **JIT)
-def _trace_row(
-    q,
-    i,
-    j,
-    step,
-    ox,
-    oy,
-    oz,
-    u,
-    v,
-    w,
-    la,
-    lb,
-    lc,
-    hx,
-    hy,
-    hz,
-    dt,
-    midpoint,
-    outside_zero,
-    mask,
-    out,
-    qmin,
-    qmax,
-    bounds,
-):
+def _trace_row(q, i, j, step, o, uvw, la, lb, lc, h, dt, midpoint, outside_zero, mask, out, qmin, qmax, bounds):
     """The general trace of the nodes k = 0, step, 2 step, ... of row (i, j): any distance, the midpoint
-    rule when ``midpoint`` (a constant at each call: numba drops the other branch, and with it the
-    compilation of :func:`_velocity` where it is False), the limiter's bounds when ``bounds``."""
+    rule when ``midpoint`` (the velocity ``uvw`` at x - u dt / 2 traced back), the limiter's bounds when
+    ``bounds``. ``o``, ``h``: the field's offsets and the spacing. Inlined: the per-node loop of the
+    MacCormack trace ran 7 % slower as a call (``midpoint`` a constant at each call site, whose branch
+    numba drops)."""
+    (ox, oy, oz), (hx, hy, hz) = o, h
     ihx, ihy, ihz = 1.0 / hx, 1.0 / hy, 1.0 / hz
     lx, ly, lz = _extent(q, ox, oy, oz, hx, hy, hz)
     for k in range(0, q.shape[2], step):
@@ -242,6 +186,7 @@ def _trace_row(
             a, b, c = la[k], lb[k], lc[k]
             px, py, pz = (i + ox) * hx, (j + oy) * hy, (k + oz) * hz
             if midpoint:
+                u, v, w = uvw
                 a, b, c = _velocity(u, v, w, px - 0.5 * dt * a, py - 0.5 * dt * b, pz - 0.5 * dt * c, ihx, ihy, ihz)
             dx, dy, dz = px - dt * a, py - dt * b, pz - dt * c
             gone = outside_zero and (dx < 0.0 or dx > lx or dy < 0.0 or dy > ly or dz < 0.0 or dz > lz)
@@ -254,7 +199,7 @@ def _trace_row(
             qmax[i, j, k] = hi
 
 
-@njit(inline="always", **JIT)
+@njit(**_AS_KERNELS)
 def _near_row(q, flat, i, j, o, la, lb, lc, h, dt, outside_zero):
     """The inner nodes k = 1 .. nz-2 of row (i, j) of :func:`advect` when every departure point lies
     within one cell of its node: the trilinear sample reads the 3 x 3 x 3 samples around the node
@@ -343,8 +288,7 @@ def _face_outflow(density, u, v, w, px, py, pz, un, dt, hx, hy, hz, area, hn):
         qx = px - a * tau
         qy = py - b * tau
         qz = pz - c * tau
-        val, _, _ = sample_index_bounds(density, qx * ihx - 0.5, qy * ihy - 0.5, qz * ihz - 0.5)
-        acc += val
+        acc += _value(density, qx * ihx - 0.5, qy * ihy - 0.5, qz * ihz - 0.5)
     return acc / steps * un * dt * area
 
 

@@ -19,7 +19,7 @@ from kegon.framework.numerics import FAST, JIT, MAX, STENCIL_FROM, STREAMING_FRO
 # Masks, sources and forces (steps 1 and 2, B4)
 
 
-@njit(inline="always", **JIT)
+@njit(**JIT)
 def _cell_before(i, j, k, axis):
     """The cell on the low side of face (i, j, k) along ``axis`` (the high side is cell (i, j, k));
     an index of -1 where the face is on the box's low boundary."""

@@ -81,7 +81,7 @@ def mg_residual(r0, r1, x, b, diag, cx, cy, cz, r):
 # -- smoothers --------------------------------------------------------------------------------------
 
 
-@njit(inline="always", **JIT)
+@njit(**JIT)
 def _sweep_plane(i, x, b, inv_diag, cx, cy, cz, color, omega, line):
     """Over-relaxed Gauss-Seidel on the cells of one colour ((i+j+k) % 2 == color) of the plane i.
 

@@ -138,7 +138,7 @@ def push_out(pos, vel, idx, dist, normal, d_min, restitution, wall_d, wall_n):
     return moved
 
 
-@njit(inline="always", **JIT)
+@njit(**JIT)
 def _poly6_slab(z, a):
     """∫_0^z (a − ζ²)⁴ dζ."""
     z2 = z * z

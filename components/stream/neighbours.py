@@ -37,7 +37,7 @@ from kegon.framework.numerics import JIT, MAX, threaded
 PER_PARTICLE = 64
 
 
-@njit(inline="always", **JIT)
+@njit(**JIT)
 def cell_of(key, nx, ny):
     """(i, j, k) of a cell key."""
     i = key % nx
@@ -45,7 +45,7 @@ def cell_of(key, nx, ny):
     return i, r % ny, r // ny
 
 
-@njit(inline="always", **JIT)
+@njit(**JIT)
 def block_run(i, j, k, r, cell_start, nx, ny, nz):
     """[start, end) in sorted order of run r (0..8) of the 27 cells around cell (i, j, k): the x-run of up
     to 3 cells at (j + r % 3 − 1, k + r // 3 − 1); an empty range where that row leaves the grid. The

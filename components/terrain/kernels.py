@@ -23,7 +23,7 @@ from numba import njit
 from kegon.framework.numerics import JIT, threaded
 
 
-@njit(inline="always", **JIT)
+@njit(**JIT)
 def _union_sdf(x, y, z, edges, first, count, y_lo, y_hi):
     """Minimum over the pieces of the extruded-polygon distance; returns (d, gx, gy, gz). One flat helper:
     with the polygon's distance in a helper of its own, the grid query took 30 % longer."""
