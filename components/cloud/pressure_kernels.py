@@ -155,18 +155,19 @@ def first_half_sweep(r0, r1, source, b, x, inv_diag, color):
                 x[i, j, k] = inv_diag[i, j, k] * val if k % 2 == parity else 0.0
 
 
-_redblack = redblack_sweep.build  # a kernel calls the compiled function, not the Threaded object
-
-
 @njit(**JIT)
 def symmetric_gauss_seidel(x, b, inv_diag, cx, cy, cz, sweeps):
     """``sweeps`` red-black Gauss–Seidel sweeps then as many black-red ones (a symmetric smoother),
-    serial: the coarsest multigrid level, where a parallel launch costs more than the work."""
+    serial: the coarsest multigrid level, where a parallel launch costs more than the work. The planes
+    of :func:`redblack_sweep` (called here with r0 = 0, a literal, numba compiled that kernel twice)."""
     one = x.dtype.type(1.0)
+    line = np.empty(x.shape[2], x.dtype)
     for s in range(2 * sweeps):
         first = 0 if s < sweeps else 1
         for c in range(2):
-            _redblack(0, x.shape[0] - 2, x, b, inv_diag, cx, cy, cz, first if c == 0 else 1 - first, one)
+            color = first if c == 0 else 1 - first
+            for i in range(1, x.shape[0] - 1):
+                _sweep_plane(i, x, b, inv_diag, cx, cy, cz, color, one, line)
 
 
 @njit(**JIT)
