@@ -25,11 +25,12 @@ One way to write a kernel:
   per kernel, and no parallel build: numba's parallel passes cost seconds of compilation per loop;
 - shared operators (trilinear sampling, cells of a point) are helpers here. A helper is a function of
   its own (``njit``: compiled once, and LLVM inlines it where it pays) unless it must be inlined by
-  numba (``inline="always"``): where a call cost time in a per-particle loop (``sample_vector``, 30 %
-  of the drag's loop as a call), or where it must take its caller's fastmath flags to round as it did
-  (``lerp_xy``, ``sample_index_bounds``, ``stencil7``). numba types and lowers an inlined helper anew
-  at each call site, and the helpers it inlines with it: keep them flat (a cold run of the default
-  scene spent 30 s of its 86 s compiling such copies, measured 22 Dec 2026).
+  numba (``inline="always"``): where a call cost time in a per-particle loop (``sample_vector`` and
+  its ``point_weights``: the drag's loop 30 % slower as calls), or where it must take its caller's
+  fastmath flags to round as it did (``lerp_xy``, ``sample_index_bounds``, ``stencil7``). numba types
+  and lowers an inlined helper anew at each call site, and the helpers it inlines with it: keep them
+  flat (a cold run of the default scene spent 30 s of its 86 s compiling such copies, measured 22 Dec
+  2026).
 
 With ``NUMBA_DISABLE_JIT=1`` every kernel is the plain Python function (a threaded kernel
 is the Python function, run in one chunk): the logic can be tested and debugged without compiling

@@ -177,7 +177,7 @@ def _trace_row(q, i, j, step, o, uvw, la, lb, lc, h, dt, midpoint, outside_zero,
     ``bounds``. ``o``, ``h``: the field's offsets and the spacing. Inlined: the per-node loop of the
     MacCormack trace ran 7 % slower as a call (``midpoint`` a constant at each call site, whose branch
     numba drops)."""
-    (ox, oy, oz), (hx, hy, hz) = o, h
+    (ox, oy, oz), (hx, hy, hz), (u, v, w) = o, h, uvw
     ihx, ihy, ihz = 1.0 / hx, 1.0 / hy, 1.0 / hz
     lx, ly, lz = _extent(q, ox, oy, oz, hx, hy, hz)
     for k in range(0, q.shape[2], step):
@@ -186,7 +186,6 @@ def _trace_row(q, i, j, step, o, uvw, la, lb, lc, h, dt, midpoint, outside_zero,
             a, b, c = la[k], lb[k], lc[k]
             px, py, pz = (i + ox) * hx, (j + oy) * hy, (k + oz) * hz
             if midpoint:
-                u, v, w = uvw
                 a, b, c = _velocity(u, v, w, px - 0.5 * dt * a, py - 0.5 * dt * b, pz - 0.5 * dt * c, ihx, ihy, ihz)
             dx, dy, dz = px - dt * a, py - dt * b, pz - dt * c
             gone = outside_zero and (dx < 0.0 or dx > lx or dy < 0.0 or dy > ly or dz < 0.0 or dz > lz)

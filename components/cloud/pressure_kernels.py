@@ -158,8 +158,9 @@ def first_half_sweep(r0, r1, source, b, x, inv_diag, color):
 @njit(**JIT)
 def symmetric_gauss_seidel(x, b, inv_diag, cx, cy, cz, sweeps):
     """``sweeps`` red-black Gauss–Seidel sweeps then as many black-red ones (a symmetric smoother),
-    serial: the coarsest multigrid level, where a parallel launch costs more than the work. The planes
-    of :func:`redblack_sweep` (called here with r0 = 0, a literal, numba compiled that kernel twice)."""
+    serial: the coarsest multigrid level, where a parallel launch costs more than the work. It sweeps
+    :func:`redblack_sweep`'s planes itself: that kernel called here with r0 = 0, a literal, was compiled
+    a second time for it."""
     one = x.dtype.type(1.0)
     line = np.empty(x.shape[2], x.dtype)
     for s in range(2 * sweeps):
