@@ -9,6 +9,7 @@ from __future__ import annotations
 import itertools
 import math
 
+import numba
 import numpy as np
 import pydantic
 import pytest
@@ -251,7 +252,7 @@ def test_unconditionally_stable_at_100_cfl(advection):
     energy0 = sum(float((q**2).sum()) for q in comp.faces)
     speed0 = max(float(np.abs(q).max()) for q in comp.faces)
     dt = 100 * min(comp.grid.spacing) / speed0
-    for k in range(10):
+    for k in range(3 if numba.config.DISABLE_JIT else 10):  # plain Python: fewer steps (35 of the tier's 140 s)
         comp.set_inputs({})
         comp.do_step(k * dt, dt)
         assert comp.diagnostics()["cfl"] > 10 or k > 0
