@@ -207,6 +207,11 @@ class Simulation:
         return list(self._pre.given)
 
     @property
+    def compilations(self) -> list[Compilation]:
+        """Every kernel numba compiled in this process so far (none when the cache served them all)."""
+        return list(self._jit.done)
+
+    @property
     def compile_total(self) -> float:
         return sum(self.compile_wall.values())
 
