@@ -47,6 +47,7 @@ def _child(scenario: str | None, overrides: Sequence[str]) -> dict:
             "by_component": dict(sim.compile_wall),
             "compiled_aside": sim.compiled_aside,
             "kernels_compiled": len(compiled),
+            "kernels": sorted({k for k, _ in compiled}),
             "slowest": sorted(compiled, key=lambda kc: -kc[1])[:12],
             "setup_and_compile_s": time.perf_counter() - t0,
         }
@@ -87,7 +88,7 @@ def run(
     """``rounds`` cold compiles, each followed by a warm start on its cache (module docstring)."""
     from . import api
 
-    api.load(scenario, [*overrides, *_NO_OUTPUT])  # a bad scenario or override is reported here, plainly
+    name = api.load(scenario, [*overrides, *_NO_OUTPUT]).scenario.name  # a bad scenario or override: reported here
     cold, warm = [], []
     for r in range(rounds):
         with tempfile.TemporaryDirectory(prefix="kegon-numba-cache-") as cache:
@@ -95,9 +96,8 @@ def run(
             warm.append(_round(scenario, overrides, cache, one_process))
         if say is not None:
             say(f"  round {r + 1}/{rounds}: {_describe(cold[-1])}; warm {warm[-1]['ready_s']:.1f} s")
-    uncached = sorted({k for w in warm for k, _ in w["slowest"]})
     return {
-        "scenario": api.load(scenario, [*overrides, *_NO_OUTPUT]).scenario.name,
+        "scenario": name,
         "rounds": rounds,
         "one_process": one_process,
         "cold_ready_s": [c["ready_s"] for c in cold],
@@ -106,7 +106,7 @@ def run(
         "warm_ready_s": [w["ready_s"] for w in warm],
         "warm_median_s": statistics.median(w["ready_s"] for w in warm),
         "warm_kernels_compiled": max(w["kernels_compiled"] for w in warm),
-        "not_cached": uncached,
+        "not_cached": sorted({k for w in warm for k in w["kernels"]}),
         "cold": cold,
         "host": _host(),
     }
