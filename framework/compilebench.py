@@ -24,7 +24,7 @@ import tempfile
 import time
 from collections.abc import Sequence
 
-from .core import SimulationError
+from .core import ScenarioError, SimulationError
 from .text import first_paragraph
 
 _NO_OUTPUT = ("output.netcdf=false", "output.rerun=false", "output.checkpoint=false")
@@ -86,9 +86,15 @@ def run(
     say=None,
 ) -> dict:
     """``rounds`` cold compiles, each followed by a warm start on its cache (module docstring)."""
+    from numba import config
+
     from . import api
 
+    if config.DISABLE_JIT:  # type: ignore[attr-defined]
+        raise ScenarioError("bench compile: NUMBA_DISABLE_JIT=1 is set, so nothing would compile; unset it")
     name = api.load(scenario, [*overrides, *_NO_OUTPUT]).scenario.name  # a bad scenario or override: reported here
+    if say is not None:
+        say(f"compile {name}: {rounds} round(s), each a cold compile in a new process and a warm start after it")
     cold, warm = [], []
     for r in range(rounds):
         with tempfile.TemporaryDirectory(prefix="kegon-numba-cache-") as cache:
@@ -141,8 +147,6 @@ def main(argv: list[str] | None = None) -> int:
     if a.rounds < 1:
         ap.error(f"--rounds must be at least 1, not {a.rounds}")
     say = None if a.json else (lambda line: print(line, file=sys.stderr, flush=True))
-    if say is not None:
-        say(f"compile: {a.rounds} round(s), each a cold compile in a new process and a warm start after it")
     r = run(a.scenario, a.rounds, a.overrides, a.one_process, say)
     if a.json:
         print(json.dumps(r, indent=2))

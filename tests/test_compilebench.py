@@ -1,5 +1,6 @@
 """``kegon bench compile``: a cold compile from an empty numba cache, then a warm start that compiles nothing."""
 
+import os
 import subprocess
 import sys
 
@@ -32,14 +33,19 @@ def test_a_cold_round_compiles_and_the_warm_one_after_it_loads_every_kernel(tmp_
     assert r["scenario"] == "terrain-only" and r["host"]["cpus"] >= 1
 
 
-def test_a_bad_override_is_reported_before_any_process_starts(tmp_path):
+@pytest.mark.parametrize(
+    ("extra", "env", "named"),
+    [(["--set", "time.window=-1"], {}, "time.window"), ([], {"NUMBA_DISABLE_JIT": "1"}, "NUMBA_DISABLE_JIT")],
+)
+def test_bad_input_is_reported_before_any_process_starts(tmp_path, extra, env, named):
     path = tmp_path / "scene.yaml"
     path.write_text(yaml.safe_dump(TERRAIN_ONLY))
     out = subprocess.run(
-        [sys.executable, "-m", "kegon.framework.cli", "bench", "compile", str(path), "--set", "time.window=-1"],
+        [sys.executable, "-m", "kegon.framework.cli", "bench", "compile", str(path), *extra],
         capture_output=True,
         text=True,
         timeout=120,
+        env={**os.environ, **env},
     )
     assert out.returncode == 2, out.stderr
-    assert "time.window" in out.stderr and "Traceback" not in out.stderr
+    assert named in out.stderr and "Traceback" not in out.stderr and "round" not in out.stderr
