@@ -165,6 +165,9 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-if __name__ == "__main__" and sys.argv[1:2] == ["--child"]:
-    spec = json.loads(sys.argv[2])
-    print(json.dumps(_child(spec["scenario"], spec["overrides"])))
+if __name__ == "__main__":
+    if sys.argv[1:2] == ["--child"]:  # a round's process (_round): its result as the last line of stdout
+        spec = json.loads(sys.argv[2])
+        print(json.dumps(_child(spec["scenario"], spec["overrides"])))
+    else:
+        sys.exit(main())

@@ -37,6 +37,9 @@ from __future__ import annotations
 import numpy as np
 
 from kegon.framework.core import Component, Display, Grid, Parameters, geometry, grid_field, param, readonly, scalar
+from kegon.framework.numerics import as_input
+
+from . import kernels as K
 
 FACES = ("x-", "x+", "y-", "y+", "z-", "z+")
 
@@ -141,7 +144,18 @@ class CloudMeasures(Component):
         self._landmarks(solid)
         self.outflow = np.zeros(6)
         self.transport = 0.0
-        self.values = self._measure(np.zeros(self.grid.shape), None, 0.0)
+        nx, ny, nz = self.grid.shape
+        # the kernels' outputs, overwritten each window: plane sums (by x, y, z, visible by x, visible in
+        # the band by z) and the means over y of u_x and u_z
+        self._sums = (np.zeros(nx), np.zeros(ny), np.zeros(nz), np.zeros(nx), np.zeros(nz))
+        self._y_means = (np.zeros((nx, nz)), np.zeros((nx, nz)))
+        self.values = self._measure(as_input(np.zeros(self.grid.shape), np.float32), None, 0.0)
+
+    def compile(self):
+        """The kernels, for the float32 fields the cloud delivers (read-only, as inputs are)."""
+        density = as_input(np.zeros(self.grid.shape), np.float32)
+        K.density_sums(density, self.params.visible_density, self.band, *self._sums)
+        K.y_means(as_input(np.zeros((*self.grid.shape, 3)), np.float32), *self._y_means)
 
     def _landmarks(self, solid):
         """Floor, wall face, the rock's toe, crest and top: the terrain's declared landmarks."""
@@ -169,10 +183,10 @@ class CloudMeasures(Component):
         self.above_top = z > self.top
 
     def do_step(self, t, dt):
-        density = np.asarray(self.input_values["cloud_density"], np.float64)
-        velocity = self.input_values.get("air_velocity")
+        density = as_input(self.input_values["cloud_density"], np.float32)  # as delivered: no copy
+        velocity = self.input_values.get("air_velocity")  # read in slices and float64 sums, never copied whole
         if velocity is not None:
-            velocity = np.asarray(velocity, np.float64)
+            velocity = as_input(velocity, np.float32)
             self.outflow += self._face_flux(density, velocity) * dt
         flux = self._crest_flux(density, velocity) if velocity is not None else 0.0
         self.transport += flux * dt
@@ -182,20 +196,20 @@ class CloudMeasures(Component):
         dx, dy, dz = self.grid.spacing
         area = (dy * dz, dy * dz, dx * dz, dx * dz, dx * dy, dx * dy)
         flux = [
-            np.sum(d[0] * np.maximum(-u[0, ..., 0], 0)),
-            np.sum(d[-1] * np.maximum(u[-1, ..., 0], 0)),
-            np.sum(d[:, 0] * np.maximum(-u[:, 0, :, 1], 0)),
-            np.sum(d[:, -1] * np.maximum(u[:, -1, :, 1], 0)),
-            np.sum(d[:, :, 0] * np.maximum(-u[:, :, 0, 2], 0)),
-            np.sum(d[:, :, -1] * np.maximum(u[:, :, -1, 2], 0)),
+            np.sum(_f64(d[0]) * np.maximum(-_f64(u[0, ..., 0]), 0)),
+            np.sum(_f64(d[-1]) * np.maximum(_f64(u[-1, ..., 0]), 0)),
+            np.sum(_f64(d[:, 0]) * np.maximum(-_f64(u[:, 0, :, 1]), 0)),
+            np.sum(_f64(d[:, -1]) * np.maximum(_f64(u[:, -1, :, 1]), 0)),
+            np.sum(_f64(d[:, :, 0]) * np.maximum(-_f64(u[:, :, 0, 2]), 0)),
+            np.sum(_f64(d[:, :, -1]) * np.maximum(_f64(u[:, :, -1, 2]), 0)),
         ]
         return np.array(flux) * np.array(area)
 
     def _crest_flux(self, d, u) -> float:
         """Σ D_c u_x dA of the visible cloud through the plane x = x_crest above the rock top [m3 s-1]."""
         i = self.plane
-        ux = 0.5 * (u[i - 1, :, :, 0] + u[i, :, :, 0])  # (ny, nz)
-        upwind = np.where(ux > 0, d[i - 1], d[i])
+        ux = 0.5 * (_f64(u[i - 1, :, :, 0]) + _f64(u[i, :, :, 0]))  # (ny, nz)
+        upwind = np.where(ux > 0, _f64(d[i - 1]), _f64(d[i]))
         upwind = np.where(upwind >= self.params.visible_density, upwind, 0.0)
         dy, dz = self.grid.spacing[1], self.grid.spacing[2]
         return float((upwind * ux)[:, self.above_top].sum() * dy * dz)
@@ -204,16 +218,16 @@ class CloudMeasures(Component):
         g = self.grid
         dv = g.cell_volume
         x, y, z = (g.centers(i) for i in range(3))
-        mass = float(d.sum()) * dv
+        K.density_sums(d, self.params.visible_density, self.band, *self._sums)
+        by_x, by_y, by_z, visible_by_x, in_band = self._sums
+        mass = float(by_x.sum()) * dv
         centroid = np.zeros(3)
         if mass > 0:
-            centroid = np.array([d.sum(axis=(1, 2)) @ x, d.sum(axis=(0, 2)) @ y, d.sum(axis=(0, 1)) @ z]) * dv / mass
-        visible = np.where(d >= self.params.visible_density, d, 0.0)
-        by_x = visible.sum(axis=(1, 2)) * dv
-        visible_mass = float(by_x[self.outside_source].sum())
-        beyond = float(by_x[self.beyond].sum()) / visible_mass if visible_mass > 0 else 0.0
-        in_band = (visible.sum(axis=1) * self.band).sum(axis=0)  # (nz,)
-        soaring = self._quantile_height(in_band)
+            centroid = np.array([by_x @ x, by_y @ y, by_z @ z]) * dv / mass
+        visible_by_x *= dv
+        visible_mass = float(visible_by_x[self.outside_source].sum())
+        beyond = float(visible_by_x[self.beyond].sum()) / visible_mass if visible_mass > 0 else 0.0
+        soaring = self._quantile_height(in_band)  # the visible cloud in the band in front of the face, by z
         total = self.outflow.sum()
         share = self.outflow / total if total > 0 else np.zeros(6)
         return {
@@ -248,8 +262,8 @@ class CloudMeasures(Component):
         sz = (z >= self.top) & (z <= self.top + self.params.lee_height)
         if sx.sum() < 2 or sz.sum() < 2:
             return 0.0
-        ux = u[..., 0].mean(axis=1)  # (nx, nz), averaged over y
-        uz = u[..., 2].mean(axis=1)
+        K.y_means(u, *self._y_means)
+        ux, uz = self._y_means  # (nx, nz), averaged over y
         omega = np.gradient(ux, g.spacing[2], axis=1) - np.gradient(uz, g.spacing[0], axis=0)
         return float(omega[np.ix_(sx, sz)].sum() * g.spacing[0] * g.spacing[2])
 
@@ -267,3 +281,8 @@ class CloudMeasures(Component):
         self.outflow = np.array(state["outflow"], copy=True)
         self.transport = float(state["transport"])
         self.values = {k: np.copy(v) for k, v in state["values"].items()}
+
+
+def _f64(a: np.ndarray) -> np.ndarray:
+    """A slice of a float32 input in float64 (exact), so that the products and sums are taken in float64."""
+    return np.asarray(a, np.float64)
