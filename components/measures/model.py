@@ -183,7 +183,8 @@ class CloudMeasures(Component):
         self.above_top = z > self.top
 
     def do_step(self, t, dt):
-        density = as_input(self.input_values["cloud_density"], np.float32)  # as delivered: no copy
+        # float32 as the cloud delivers them (a view, no copy; a float64 provider's fields are rounded)
+        density = as_input(self.input_values["cloud_density"], np.float32)
         velocity = self.input_values.get("air_velocity")  # read in slices and float64 sums, never copied whole
         if velocity is not None:
             velocity = as_input(velocity, np.float32)
