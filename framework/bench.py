@@ -21,6 +21,9 @@ from .checkpoint import read_checkpoint
 from .scheduler import Simulation
 from .text import first_paragraph
 
+# a bench's scene writes nothing: no netCDF, no rerun recording, no checkpoints
+NO_OUTPUT = ("output.netcdf=false", "output.rerun=false", "output.checkpoint=false")
+
 
 def bench_scene(
     scenario: str,
@@ -30,7 +33,7 @@ def bench_scene(
     start_from: str | None = None,
     progress: bool = True,
 ) -> dict:
-    overrides = [*overrides, "output.netcdf=false", "output.rerun=false", "output.checkpoint=false"]
+    overrides = [*overrides, *NO_OUTPUT]
     state = None
     source: str | Path = scenario
     if start_from:

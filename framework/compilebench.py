@@ -24,19 +24,18 @@ import tempfile
 import time
 from collections.abc import Sequence
 
+from .bench import NO_OUTPUT
 from .core import ScenarioError, SimulationError
 from .text import first_paragraph
-
-_NO_OUTPUT = ("output.netcdf=false", "output.rerun=false", "output.checkpoint=false")
 
 
 def _child(scenario: str | None, overrides: Sequence[str]) -> dict:
     """In the bench's child process: set up and compile, as a run does before its first window."""
     from . import api
+    from .output import compile_line
     from .scheduler import Simulation
 
-    t0 = time.perf_counter()
-    setup = api.load(scenario, [*overrides, *_NO_OUTPUT])
+    setup = api.load(scenario, [*overrides, *NO_OUTPUT])
     sim = Simulation(setup.scenario, setup.plan, fork_compile=True)  # as kegon run (off: KEGON_COMPILE_FORK=0)
     try:
         sim.setup()
@@ -44,12 +43,12 @@ def _child(scenario: str | None, overrides: Sequence[str]) -> dict:
         compiled = [(c.kernel, c.seconds) for c in sim.compilations]
         return {
             "ready_s": sim.compile_total,
+            "line": compile_line(sim),  # as kegon run prints it
             "by_component": dict(sim.compile_wall),
             "compiled_aside": sim.compiled_aside,
             "kernels_compiled": len(compiled),
             "kernels": sorted({k for k, _ in compiled}),
             "slowest": sorted(compiled, key=lambda kc: -kc[1])[:12],
-            "setup_and_compile_s": time.perf_counter() - t0,
         }
     finally:
         sim.close()
@@ -92,7 +91,7 @@ def run(
 
     if config.DISABLE_JIT:  # type: ignore[attr-defined]
         raise ScenarioError("bench compile: NUMBA_DISABLE_JIT=1 is set, so nothing would compile; unset it")
-    name = api.load(scenario, [*overrides, *_NO_OUTPUT]).scenario.name  # a bad scenario or override: reported here
+    name = api.load(scenario, [*overrides, *NO_OUTPUT]).scenario.name  # a bad scenario or override: reported here
     if say is not None:
         say(f"compile {name}: {rounds} round(s), each a cold compile in a new process and a warm start after it")
     cold, warm = [], []
@@ -101,7 +100,9 @@ def run(
             cold.append(_round(scenario, overrides, cache, one_process))
             warm.append(_round(scenario, overrides, cache, one_process))
         if say is not None:
-            say(f"  round {r + 1}/{rounds}: {_describe(cold[-1])}; warm {warm[-1]['ready_s']:.1f} s")
+            c, w = cold[-1], warm[-1]
+            here = f"{c['kernels_compiled']} compiled here"
+            say(f"  round {r + 1}/{rounds}: {c['line']}; {here}; warm {w['ready_s']:.1f} s")
     return {
         "scenario": name,
         "rounds": rounds,
@@ -116,12 +117,6 @@ def run(
         "cold": cold,
         "host": _host(),
     }
-
-
-def _describe(r: dict) -> str:
-    parts = ", ".join(f"{n} {s:.1f}" for n, s in sorted(r["by_component"].items(), key=lambda kv: -kv[1]) if s >= 0.05)
-    aside = f"; {', '.join(r['compiled_aside'])} in a second process" if r["compiled_aside"] else ""
-    return f"kernels ready in {r['ready_s']:.1f} s ({parts}{aside}; {r['kernels_compiled']} compiled here)"
 
 
 def _host() -> dict:
