@@ -110,21 +110,25 @@ def cell_push(r0, r1, dv, spray, curtain, spray_on, curtain_on, rho, rate, dt):
 
 @threaded(rows=lambda w, *_: w.shape[0], parallel_from=STREAMING_FROM)
 def add_vertical_force(r0, r1, w, accel, dt, open_face):
-    """Step 2: w += a dt on the z faces, a the cell acceleration averaged onto the face (eq 31)."""
+    """Step 2: w += a dt on the open z faces, a the cell acceleration averaged onto the face (eq 31).
+
+    Per row the updated faces are selected into ``line`` and the row copied whole: a conditional store
+    into w is compiled as a masked store, microcoded on AMD Zen 1 (see ``pressure_kernels._sweep_plane``)."""
     _, ny, nzf = w.shape
     nz = nzf - 1
+    line = np.empty(nzf, w.dtype)
     for i in range(r0, r1):
         for j in range(ny):
+            row, acc, open_row = w[i, j], accel[i, j], open_face[i, j]
+            for k in range(1, nz):
+                old = row[k]
+                new = old + 0.5 * (acc[k - 1] + acc[k]) * dt
+                line[k] = new if open_row[k] != 0.0 else old
+            for k in (0, nz):  # the end faces take their one cell's acceleration
+                a = acc[0] if k == 0 else acc[nz - 1]
+                line[k] = row[k] + a * dt if open_row[k] != 0.0 else row[k]
             for k in range(nzf):
-                if open_face[i, j, k] == 0.0:
-                    continue
-                if k == 0:
-                    a = accel[i, j, 0]
-                elif k == nz:
-                    a = accel[i, j, nz - 1]
-                else:
-                    a = 0.5 * (accel[i, j, k - 1] + accel[i, j, k])
-                w[i, j, k] += a * dt
+                row[k] = line[k]
 
 
 @threaded(rows=lambda density, *_: density.shape[0], reduce=SUM, fastmath=set(FAST), parallel_from=STREAMING_FROM)

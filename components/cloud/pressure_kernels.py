@@ -33,16 +33,17 @@ def _interior(x, *_):
 @threaded(rows=_interior, reduce=SUM, fastmath=set(FAST), parallel_from=STENCIL_FROM)
 def poisson_apply_dot(r0, r1, x, diag, cx, cy, cz, out):
     """out = A x on fluid cells (0 elsewhere; x must be 0 on solid and ghost cells); returns x·out
-    (CG's pᵀAp in the same pass)."""
+    (CG's pᵀAp in the same pass). The stencil is evaluated on every cell and the solid ones selected
+    away (as in :func:`mg_residual`): a branch around it kept the loop from vectorising (3.2 -> 1.1 ms on
+    82³ padded cells, the same bits)."""
     _, py, pz = x.shape
     acc = 0.0
     for i in range(r0 + 1, r1 + 1):
         for j in range(1, py - 1):
             for k in range(1, pz - 1):
                 d = diag[i, j, k]
-                val = 0.0
-                if d > 0.0:
-                    val = poisson7(x, d, i, j, k, cx, cy, cz)
+                val = poisson7(x, d, i, j, k, cx, cy, cz)
+                val = val if d > 0.0 else 0.0
                 out[i, j, k] = val
                 acc += x[i, j, k] * val
     return acc
@@ -50,19 +51,19 @@ def poisson_apply_dot(r0, r1, x, diag, cx, cy, cz, out):
 
 @threaded(rows=_interior, reduce=SUM, fastmath=set(FAST), parallel_from=STENCIL_FROM)
 def poisson_residual(r0, r1, x, b, diag, cx, cy, cz, r):
-    """r = b - A x on fluid cells, 0 elsewhere; returns |r|²."""
+    """r = b - A x on fluid cells, 0 elsewhere; returns |r|². Selected, not branched, as in
+    :func:`poisson_apply_dot` (3.7 -> 1.3 ms on 82³ padded cells; r has the same bits, |r|² is summed
+    in another order: it differs in the last bits)."""
     _, py, pz = x.shape
     acc = 0.0
     for i in range(r0 + 1, r1 + 1):
         for j in range(1, py - 1):
             for k in range(1, pz - 1):
                 d = diag[i, j, k]
-                if d > 0.0:
-                    val = b[i, j, k] - poisson7(x, d, i, j, k, cx, cy, cz)
-                    r[i, j, k] = val
-                    acc += val * val
-                else:
-                    r[i, j, k] = 0.0
+                val = b[i, j, k] - poisson7(x, d, i, j, k, cx, cy, cz)
+                val = val if d > 0.0 else 0.0
+                r[i, j, k] = val
+                acc += val * val
     return acc
 
 
@@ -86,16 +87,21 @@ def _sweep_plane(i, x, b, inv_diag, cx, cy, cz, color, omega, line):
     """Over-relaxed Gauss-Seidel on the cells of one colour ((i+j+k) % 2 == color) of the plane i.
 
     Each line is computed whole into ``line`` (a loop the compiler vectorises; a cell of one colour
-    reads only the other colour), then stored on its colour's cells through a select, which
-    vectorises too."""
+    reads only the other colour), then the updated line is selected into ``line`` (new value on the
+    colour's cells, the old one on the others) and copied into x whole. Selected into x directly, the
+    compiler makes the store a masked one (``vmaskmovps``), microcoded on AMD Zen 1: the half sweep
+    took twice as long there (3.3 against 1.6 ms on 82³ cells, the same bits)."""
     _, py, pz = x.shape
     for j in range(1, py - 1):
         for k in range(1, pz - 1):
             line[k] = inv_diag[i, j, k] * stencil7(b[i, j, k], x, i, j, k, cx, cy, cz)
         parity = (color + i + j) % 2
         for k in range(1, pz - 1):
-            if k % 2 == parity:
-                x[i, j, k] += omega * (line[k] - x[i, j, k])
+            old = x[i, j, k]
+            new = old + omega * (line[k] - old)
+            line[k] = new if k % 2 == parity else old
+        for k in range(1, pz - 1):
+            x[i, j, k] = line[k]
 
 
 @threaded(rows=_interior, parallel_from=STENCIL_FROM)
@@ -271,16 +277,13 @@ def restrict(r0, r1, fine, coarse, coarse_diag, fx, fy, fz):
             for ck in range(full):
                 acc = line[2 * ck] * w0 + w1 * line[2 * ck + 1] + w1 * line[2 * ck + 2] + w0 * line[2 * ck + 3]
                 crow[ck + 1] = acc if drow[ck + 1] > 0.0 else 0.0
-            for ck in range(full, cz):
-                if coarse_diag[ci + 1, cj + 1, ck + 1] <= 0.0:
-                    coarse[ci + 1, cj + 1, ck + 1] = 0.0
-                    continue
-                k0 = 2 * ck if fz == 2 else ck + 1  # padded index of the first tap (fine k0 - 1)
+            for ck in range(full, cz):  # stored through a select (a conditional store: a masked one, see
+                k0 = 2 * ck if fz == 2 else ck + 1  # _sweep_plane); k0: the padded index of the first tap
                 acc = line[k0] * kw[0]
                 for c in range(1, tc):
                     if k0 + c <= nz + 1:
                         acc += kw[c] * line[k0 + c]
-                coarse[ci + 1, cj + 1, ck + 1] = acc
+                crow[ck + 1] = acc if drow[ck + 1] > 0.0 else 0.0
 
 
 @njit(**JIT)
@@ -336,9 +339,8 @@ def prolong_add(r0, r1, coarse, fine, fine_diag, fx, fy, fz):
                     up[2 * m] = q * line[m + 1] + r * line[m]
                     up[2 * m + 1] = q * line[m + 1] + r * line[m + 2]
                 row, drow = fine[i + 1, j + 1], fine_diag[i + 1, j + 1]
-                for k in range(nz):
-                    if drow[k + 1] > 0.0:
-                        row[k + 1] += up[k]
+                for k in range(nz):  # selected, not branched (a conditional store does not vectorise)
+                    row[k + 1] += up[k] if drow[k + 1] > 0.0 else 0.0
                 continue
             for k in range(nz):
                 if fine_diag[i + 1, j + 1, k + 1] > 0.0:
