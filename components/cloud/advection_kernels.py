@@ -93,11 +93,20 @@ def _extent(q, ox, oy, oz, hx, hy, hz):
 @njit(inline="always", **JIT)
 def _lerp3(low, m, c, p, t):
     """Linear interpolation at t between (m, c) when ``low``, else between (c, p). Both are computed and
-    one selected: a choice between two loads would be compiled as a load from a chosen address, which
-    does not vectorise (a gather)."""
-    a = m + (c - m) * t
-    b = c + (p - c) * t
-    return a if low else b
+    one kept by weights 1 and 0 (exact: a x 1 + b x 0 is a, for finite values). A choice between two
+    loads would be compiled as a load from a chosen address, which does not vectorise (a gather); a
+    select of the two results lets the compiler move each load into its arm, and the vectorised loop
+    then loads m and p through masked loads (slow on AMD Zen 1: the advection 23 % slower)."""
+    return _pick(low, m + (c - m) * t, c + (p - c) * t)
+
+
+@njit(fastmath=False, **JIT)
+def _pick(low, a, b):
+    """a when ``low``, else b, by weights 1 and 0 (exact for finite values). Without fastmath (the
+    flags are set so that the caller's are not inherited): reassociated, the weighted sum would not be
+    exact."""
+    w = 1.0 if low else 0.0
+    return a * w + b * (1.0 - w)
 
 
 @njit(**_AS_KERNELS)
