@@ -277,8 +277,9 @@ def restrict(r0, r1, fine, coarse, coarse_diag, fx, fy, fz):
             for ck in range(full):
                 acc = line[2 * ck] * w0 + w1 * line[2 * ck + 1] + w1 * line[2 * ck + 2] + w0 * line[2 * ck + 3]
                 crow[ck + 1] = acc if drow[ck + 1] > 0.0 else 0.0
-            for ck in range(full, cz):  # stored through a select (a conditional store: a masked one, see
-                k0 = 2 * ck if fz == 2 else ck + 1  # _sweep_plane); k0: the padded index of the first tap
+            # the other cells, stored through a select (a conditional store is a masked one: _sweep_plane)
+            for ck in range(full, cz):
+                k0 = 2 * ck if fz == 2 else ck + 1  # padded index of the first tap (fine k0 - 1)
                 acc = line[k0] * kw[0]
                 for c in range(1, tc):
                     if k0 + c <= nz + 1:
@@ -339,7 +340,7 @@ def prolong_add(r0, r1, coarse, fine, fine_diag, fx, fy, fz):
                     up[2 * m] = q * line[m + 1] + r * line[m]
                     up[2 * m + 1] = q * line[m + 1] + r * line[m + 2]
                 row, drow = fine[i + 1, j + 1], fine_diag[i + 1, j + 1]
-                for k in range(nz):  # selected, not branched (a conditional store does not vectorise)
+                for k in range(nz):  # selected, not branched (a conditional store is a masked one: _sweep_plane)
                     row[k + 1] += up[k] if drow[k + 1] > 0.0 else 0.0
                 continue
             for k in range(nz):
