@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import gc
 import re
+import warnings
 
 _REG = r"%[xyz]mm\d+"
 _MEM = r"[-\w$.]*\([^)]*\)"
@@ -39,8 +40,6 @@ def scan(prefix: str = "kegon") -> list[dict]:
     """Per compiled signature of every numba dispatcher whose function lives under ``prefix``: its kernel
     (module and name), its signature and :func:`counts`; only signatures with something to count, most
     masked stores first. Signatures loaded from numba's cache cannot be inspected and are left out."""
-    import warnings
-
     from numba.core.dispatcher import Dispatcher
 
     found = []

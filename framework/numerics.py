@@ -30,7 +30,15 @@ One way to write a kernel:
   fastmath flags to round as it did (``lerp_xy``, ``sample_index_bounds``, ``stencil7``). numba types
   and lowers an inlined helper anew at each call site, and the helpers it inlines with it: keep them
   flat (a cold run of the default scene spent 30 s of its 86 s compiling such copies, measured 22 Dec
-  2026).
+  2026);
+- a loop meant to vectorise has no condition around a store or a load: LLVM masks them, and AMD Zen 1
+  microcodes a masked store (the cloud's red-black half sweep ran at half speed with one). Compute
+  every item and select the value, and where the select would keep the old value of the array being
+  written (``x[k] = new if c else x[k]``, which LLVM turns back into a masked store), select into a
+  scratch line and copy the line whole; to keep one of two computed values without the select that
+  moves their loads into its arms, weight them by 1 and 0 in a helper without fastmath (reassociated,
+  the weighted sum is not exact). ``kegon bench compile --rounds 1 --asm`` lists the kernels whose
+  machine code still has masked stores or loads, gathers or divisions.
 
 With ``NUMBA_DISABLE_JIT=1`` every kernel is the plain Python function (a threaded kernel
 is the Python function, run in one chunk): the logic can be tested and debugged without compiling

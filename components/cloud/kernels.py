@@ -113,7 +113,7 @@ def add_vertical_force(r0, r1, w, accel, dt, open_face):
     """Step 2: w += a dt on the open z faces, a the cell acceleration averaged onto the face (eq 31).
 
     Per row the updated faces are selected into ``line`` and the row copied whole: a conditional store
-    into w is compiled as a masked store, microcoded on AMD Zen 1 (see ``pressure_kernels._sweep_plane``)."""
+    into w would be compiled as a masked store (numerics' module docstring)."""
     _, ny, nzf = w.shape
     nz = nzf - 1
     line = np.empty(nzf, w.dtype)
@@ -124,9 +124,9 @@ def add_vertical_force(r0, r1, w, accel, dt, open_face):
                 old = row[k]
                 new = old + 0.5 * (acc[k - 1] + acc[k]) * dt
                 line[k] = new if open_row[k] != 0.0 else old
-            for k in (0, nz):  # the end faces take their one cell's acceleration
-                a = acc[0] if k == 0 else acc[nz - 1]
-                line[k] = row[k] + a * dt if open_row[k] != 0.0 else row[k]
+            # the end faces take their one cell's acceleration
+            line[0] = row[0] + acc[0] * dt if open_row[0] != 0.0 else row[0]
+            line[nz] = row[nz] + acc[nz - 1] * dt if open_row[nz] != 0.0 else row[nz]
             for k in range(nzf):
                 row[k] = line[k]
 

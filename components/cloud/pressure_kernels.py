@@ -277,7 +277,7 @@ def restrict(r0, r1, fine, coarse, coarse_diag, fx, fy, fz):
             for ck in range(full):
                 acc = line[2 * ck] * w0 + w1 * line[2 * ck + 1] + w1 * line[2 * ck + 2] + w0 * line[2 * ck + 3]
                 crow[ck + 1] = acc if drow[ck + 1] > 0.0 else 0.0
-            # the other cells, stored through a select (a conditional store is a masked one: _sweep_plane)
+            # the other cells, stored through a select (no conditional store: numerics' module docstring)
             for ck in range(full, cz):
                 k0 = 2 * ck if fz == 2 else ck + 1  # padded index of the first tap (fine k0 - 1)
                 acc = line[k0] * kw[0]
@@ -340,7 +340,7 @@ def prolong_add(r0, r1, coarse, fine, fine_diag, fx, fy, fz):
                     up[2 * m] = q * line[m + 1] + r * line[m]
                     up[2 * m + 1] = q * line[m + 1] + r * line[m + 2]
                 row, drow = fine[i + 1, j + 1], fine_diag[i + 1, j + 1]
-                for k in range(nz):  # selected, not branched (a conditional store is a masked one: _sweep_plane)
+                for k in range(nz):  # selected, not branched (numerics' module docstring)
                     row[k + 1] += up[k] if drow[k + 1] > 0.0 else 0.0
                 continue
             for k in range(nz):
