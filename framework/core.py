@@ -12,7 +12,8 @@ read without running it, and follows an FMI-like lifecycle driven by the schedul
         comp.set_inputs({...})        # read-only arrays, already converted to the declared units
         comp.do_step(t, dt)           # once per substep; dt = window / n, n from max_dt(); may raise
                                       # EndOfSimulation when the model itself ends the run
-        comp.get_outputs()            # fresh read-only arrays: never mutated later by the component
+        comp.get_outputs(names)       # fresh read-only arrays: never mutated later by the component;
+                                      # names: the ports asked for this window (None: all)
         comp.diagnostics()            # per-window scalars (residuals, iterations, counts)
     comp.terminate()
 
@@ -44,7 +45,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import time
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
@@ -407,7 +408,14 @@ class Component:
     def do_step(self, t: float, dt: float) -> None:
         raise NotImplementedError
 
-    def get_outputs(self) -> dict[str, Any]:
+    def get_outputs(self, names: Collection[str] | None = None) -> dict[str, Any]:
+        """The output ports' values: every port when ``names`` is None, else at least the named ones.
+
+        As FMI's getters take the variables asked for: the scheduler asks every window for the ports
+        other components read, and for every port before a frame is written or a run returns
+        (:class:`~kegon.framework.scheduler.Simulation`), so a component may skip the ports that cost
+        time to build and nobody reads in between (the stream's and the spray's particle copies). A
+        component whose ``get_outputs`` takes no argument is always asked for all of them."""
         return {}
 
     def get_state(self) -> dict[str, Any]:

@@ -276,10 +276,10 @@ class FMUComponent(Component):
     def max_dt(self):
         return self.params.max_step
 
-    def get_outputs(self):
+    def get_outputs(self, names=None):
         out = {}
         by_kind: dict[str, list[str]] = {}
-        for name in self.out_names:
+        for name in self.out_names if names is None else [n for n in self.out_names if n in names]:
             by_kind.setdefault(self.vars[name][1][1], []).append(name)
         for kind, names in by_kind.items():
             values = getattr(self.fmu, f"get{kind}")([self.vars[n][0] for n in names])

@@ -77,6 +77,7 @@ class NetCDFWriter(Observer):
         self.compress = compress
         self.stem = stem  # file names: {stem}fields.nc, {stem}particles.nc
         self.every_window = every_window  # write after every window (index k), not every frame
+        self.reads_every_window = every_window  # then every window publishes every port
         self.terrain = terrain  # write the terrain's occupancy of the fields' grid into fields.nc
         self.fields: netCDF4.Dataset | None = None
         self.parts: netCDF4.Dataset | None = None

@@ -148,9 +148,11 @@ class Replay(Component):
     def do_step(self, t, dt):
         self.t = t + dt
 
-    def get_outputs(self):
+    def get_outputs(self, names=None):
         out = {}
         for name, (grp, var) in self._vars.items():
+            if names is not None and name not in names:
+                continue
             i = self._index(grp)
             if var.dimensions and var.dimensions[0] == "particle":
                 offsets, counts = self._ranges[grp.path]

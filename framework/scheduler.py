@@ -3,7 +3,8 @@
 Time is the integer count ``k`` of completed windows; ``t = start + k * window`` (never ``t += dt``).
 Inside a window a component takes ``n`` equal substeps, ``n = ceil(window / max_dt)``, so its dt is an
 integer divisor of the window. Exchanged arrays are read-only, so keeping the previous window's values
-is a shallow copy of the published dictionaries.
+is a shallow copy of the published dictionaries. A window publishes the ports other components read;
+the window before a frame, and a run that returns or stops, every port (:meth:`Component.get_outputs`).
 
 Schemes:
 - ``gauss-seidel``: components step in order; an input reads this window's value if its producer has
@@ -19,6 +20,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import functools
+import inspect
 import math
 import time
 from collections.abc import Sequence
@@ -58,7 +60,13 @@ def substep_count(window: float, max_dt: float | None) -> int:
 
 
 class Observer:
-    """Watches the scheduler; output and visualisation are observers (components do no I/O)."""
+    """Watches the scheduler; output and visualisation are observers (components do no I/O).
+
+    ``sim.published`` holds every port of every component in ``start``, ``on_frame``, ``on_interrupt``
+    and ``finish``; in ``on_window`` only the ports other components read, unless the observer sets
+    ``reads_every_window`` (then every window publishes every port)."""
+
+    reads_every_window = False
 
     def start(self, sim: Simulation) -> None: ...
     def on_compile_start(self, sim: Simulation) -> None: ...  # before the components compile their kernels
@@ -103,6 +111,8 @@ class Simulation:
         self._inputs = {n: plan.inputs_of(n) for n in plan.nodes}
         self._reads = self._plan_reads()
         self._exchanged_ports = {n: {e.src_port for e in plan.edges if e.src == n and not e.static} for n in plan.nodes}
+        self._full_every_window = any(obs.reads_every_window for obs in self.observers)
+        self._partial: set[str] = set()  # the components whose published outputs are the exchanged ports only
         self._ready = False
         self.stop_signal: int | None = None  # set (by a signal handler) to stop at the next window boundary
         self.ended: str | None = None  # why a component ended the run itself (EndOfSimulation)
@@ -258,8 +268,11 @@ class Simulation:
             )
         return n
 
-    def step_component(self, name: str, inputs: dict[str, Any]) -> None:
+    def step_component(self, name: str, inputs: dict[str, Any], all_ports: bool = True) -> None:
+        """One window of component ``name``; it publishes every port when ``all_ports``, else (if its
+        ``get_outputs`` takes the names) at least the ports other components read."""
         comp = self.components[name]
+        names = None if all_ports or not takes_names(comp) else self._exchanged_ports[name]
         t0 = time.perf_counter()
         try:
             with self._jit.watching() as jit:
@@ -268,7 +281,7 @@ class Simulation:
                 for j in range(n):
                     # t from the integer clock: start + (k + j/n) * window
                     comp.do_step(self.start + (self.k + j / n) * self.window, self.window / n)
-                outputs = dict(comp.get_outputs())
+                outputs = dict(comp.get_outputs() if names is None else comp.get_outputs(names))
         except EndOfSimulation as exc:
             self.ended = f"{name} ended the simulation at t = {self.t:g} s (window {self.k}): {exc}"
             raise
@@ -289,6 +302,19 @@ class Simulation:
         self.record.wall[name] = self.record.wall.get(name, 0.0) + wall
         self.record.substeps[name] = n
         self.published[name] = outputs
+        if names is None:
+            self._partial.discard(name)
+        else:
+            self._partial.add(name)
+
+    def publish_all(self) -> None:
+        """Every port of the components that published only the exchanged ones in the last window (the
+        same state: the values that window would have published)."""
+        for name in sorted(self._partial):
+            t0 = time.perf_counter()
+            self.published[name] = dict(self.components[name].get_outputs())
+            self.wall_total[name] = self.wall_total.get(name, 0.0) + time.perf_counter() - t0
+        self._partial.clear()
 
     def check_finite(self, name: str, all_ports: bool = True) -> None:
         """The run-time guard: no NaN or Inf leaves a component.
@@ -313,11 +339,12 @@ class Simulation:
     def _sweep(self, iteration: int) -> None:
         k = self.k + 1
         frame_follows = k % self.frame_windows == 0 or k >= self.n_windows
+        all_ports = frame_follows or self._full_every_window
         for name in self.plan.step_order:
             g0 = time.perf_counter()
             inputs = self.gather(name, iteration)
             self.record.overhead += time.perf_counter() - g0
-            self.step_component(name, inputs)
+            self.step_component(name, inputs, all_ports)
             g0 = time.perf_counter()
             self.check_finite(name, all_ports=frame_follows)
             self.record.overhead += time.perf_counter() - g0
@@ -387,6 +414,7 @@ class Simulation:
                 self._notify_window()
                 self._stop_if_asked()
             completed = self.k >= self.n_windows or self.ended is not None
+            self.publish_all()  # a run that returns (until, or ended by a component) leaves every port
         except BaseException:
             self._finish(False)
             self.close()
@@ -413,6 +441,7 @@ class Simulation:
 
     def _stop_if_asked(self) -> None:
         if self.stop_signal is not None:
+            self.publish_all()  # the checkpoint keeps what the window published
             self._notify("on_interrupt")
             raise Interrupted(self.stop_signal)
 
@@ -463,6 +492,14 @@ class Simulation:
                 target.setdefault(n, {}).update(outs)
         self.wall_total = dict(state["wall_total"])
         self.overhead_total = state["overhead_total"]
+
+
+def takes_names(comp: Component) -> bool:
+    """Whether ``comp.get_outputs`` takes the names of the ports asked for (:meth:`Component.get_outputs`)."""
+    try:
+        return bool(inspect.signature(comp.get_outputs).parameters)
+    except (TypeError, ValueError):  # a callable without a signature: ask for everything
+        return False
 
 
 def _dynamic_only(values: dict[str, dict[str, Any]], plan: Plan) -> dict[str, dict[str, Any]]:

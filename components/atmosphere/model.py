@@ -175,7 +175,7 @@ class VaporDensityAtmosphere(Component):
     def do_step(self, t, dt):
         self._compute()
 
-    def get_outputs(self):
+    def get_outputs(self, names=None):
         return {"air_density": self.air_density, "buoyancy": self.buoyancy}
 
     def get_state(self):

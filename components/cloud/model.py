@@ -392,7 +392,7 @@ class StableFluidsCloud(Component):
         for axis in range(3):
             K.add_cell_velocity_change(u[axis].size, u[axis], axis, self.dv[axis], self.mac.open[axis])
 
-    def get_outputs(self):
+    def get_outputs(self, names=None):
         velocity = np.empty((*self.mac.shape, 3), dtype=np.float32)
         K.cell_velocity(velocity.size // 3, *self.faces, velocity)
         return {

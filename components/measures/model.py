@@ -268,7 +268,7 @@ class CloudMeasures(Component):
         omega = np.gradient(ux, g.spacing[2], axis=1) - np.gradient(uz, g.spacing[0], axis=0)
         return float(omega[np.ix_(sx, sz)].sum() * g.spacing[0] * g.spacing[2])
 
-    def get_outputs(self):
+    def get_outputs(self, names=None):
         return {k: readonly(np.asarray(v, np.float64)) for k, v in self.values.items()}
 
     def get_state(self):

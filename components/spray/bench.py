@@ -8,8 +8,10 @@ removal, compaction and the deposit. By default
 the sources are spread uniformly over the box (8 droplets each, stored together): memory access is far
 less coherent than in real spray, so this is a pessimistic case; ``--sources sheet`` puts them in a
 falling sheet 10 m x 40 m x 140 m instead.
-The time per step covers set_inputs + do_step + get_outputs; the median over the steps is reported,
-with the CPU time of the process (all threads) and the load average, since the machine may be shared.
+The time per step covers set_inputs + do_step + get_outputs of the ports the cloud reads (as a coupled
+window asks for them: the droplets' float32 copies are built only for frames); the median over the steps
+is reported, with the CPU time of the process (all threads) and the load average, since the machine may
+be shared.
 """
 
 from __future__ import annotations
@@ -27,6 +29,8 @@ import numpy as np
 from kegon.framework.core import Context, Grid
 
 from . import DragParticleSpray
+
+CLOUD_READS = ("spray_count", "spray_velocity", "spray_drag")  # the spray's ports a coupled window exchanges
 
 
 class _Floor:
@@ -110,7 +114,7 @@ def run(
         spray.set_inputs(values)
         spray.do_step((j + 1) * dt, dt)
         b = time.perf_counter()
-        spray.get_outputs()
+        spray.get_outputs(CLOUD_READS)
         c = time.perf_counter()
         cpu_s.append(time.process_time() - cpu)
         step_s.append(c - a)

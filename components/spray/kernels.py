@@ -176,9 +176,11 @@ def exchange(
     seen,
     touched,
     window_cells,
+    window_list,
+    n_window,
 ):
     """The air's side of the step (module docstring): one serial pass over the droplets, then one over
-    the cells they are in.
+    the cells they are in; returns the window's cell count.
 
     Per cell: δ_c = Σ β_p (w_p + dt g') / (m_air,c + Σ β_p), added to ``dair`` (cells, 3) and kept in
     ``delta_cell`` (cells, 3), which the droplets of the cell relax to (:func:`move`). With ``implicit``
@@ -186,7 +188,8 @@ def exchange(
     Σ β_p (w_p + dt g') / m_air,c: the same momentum exchange, explicit in the air, which overshoots once
     the water's β outweighs the air. ``delta_cell`` is written in the cells holding droplets only (the
     cells :func:`move` reads: those its droplets start in); elsewhere it keeps older values.
-    ``window_cells`` (cells,) int8 collects the cells over the window. ``sums`` (cells, 4): Σ β and
+    ``window_cells`` (cells,) int8 flags the cells of the window, ``window_list[:n_window]`` lists
+    them (in the order first touched; the count is returned). ``sums`` (cells, 4): Σ β and
     Σ β (w + dt g') of a cell in one row (a droplet then touches one cache line of it, not two), and
     ``seen`` (cells,) int8 are zero on entry and on return; ``touched`` (cells,) is work space.
     (In parallel by ranges of cells, each thread scanning every droplet, it was faster on the bench's
@@ -216,7 +219,11 @@ def exchange(
             sums[c, 1 + a] = 0.0
         sums[c, 0] = 0.0
         seen[c] = 0
-        window_cells[c] = 1
+        if window_cells[c] == 0:
+            window_cells[c] = 1
+            window_list[n_window] = c
+            n_window += 1
+    return n_window
 
 
 @threaded(rows=lambda pos, vel, age, n, *_: n, error_model="numpy")
@@ -364,24 +371,26 @@ def deposit(
     return inside
 
 
-@threaded(rows=lambda dair, m_air, window_cells, per, out: window_cells.size, parallel_from=STREAMING_FROM)
-def window_force(r0, r1, dair, m_air, window_cells, per, out):
+@threaded(rows=lambda window_list, n_window, *_: n_window, parallel_from=STREAMING_FROM)
+def window_force(r0, r1, window_list, n_window, dair, m_air, per, out):
     """The window's mean force per volume on the air, out (cells, 3) = dair m_air · per in the cells the
-    window touched (``window_cells`` int8), 0 elsewhere: every cell written, so ``out`` may be empty."""
-    for c in range(np.uint64(r0), np.uint64(r1)):  # unsigned: no wraparound test (numerics)
-        f = m_air[c] * per if window_cells[c] != 0 else 0.0
+    window touched (``window_list[:n_window]``); the other rows of ``out`` are left as they are (0: the
+    caller's zeros, whose pages a small window does not touch)."""
+    for q in range(np.uint64(r0), np.uint64(r1)):  # unsigned: no wraparound test (numerics)
+        c = np.uint64(window_list[q])
+        f = m_air[c] * per
         for a in range(3):
-            out[c, a] = dair[c, a] * f if window_cells[c] != 0 else 0.0
+            out[c, a] = dair[c, a] * f
 
 
-@threaded(rows=lambda dair, window_cells: window_cells.size, parallel_from=STREAMING_FROM)
-def clear_window(r0, r1, dair, window_cells):
-    """A new window: dair and the flags back to 0 on the cells the last one touched."""
-    for c in range(np.uint64(r0), np.uint64(r1)):
-        if window_cells[c] != 0:
-            window_cells[c] = 0
-            for a in range(3):
-                dair[c, a] = 0.0
+@threaded(rows=lambda window_list, n_window, *_: n_window, parallel_from=STREAMING_FROM)
+def clear_window(r0, r1, window_list, n_window, dair, window_cells):
+    """A new window: dair and the flags back to 0 on the cells the last one touched (``window_list``)."""
+    for q in range(np.uint64(r0), np.uint64(r1)):
+        c = np.uint64(window_list[q])
+        window_cells[c] = 0
+        for a in range(3):
+            dair[c, a] = 0.0
 
 
 @threaded(

@@ -39,6 +39,7 @@ from .params import SprayParameters
 _CAUSES = {kernels.DOMAIN: "domain", kernels.TERRAIN: "terrain", kernels.POOL: "pool", kernels.LIFETIME: "lifetime"}
 _KINDS = ports.KINDS
 _ARRAYS = ("pos", "vel", "age", "diam", "mass", "kind_of")  # the live droplets (views into the storage)
+_GRID_PORTS = frozenset({"spray_count", "spray_velocity", "spray_drag", "droplet_water"})  # per cloud cell
 
 
 class DragParticleSpray(Component):
@@ -113,6 +114,7 @@ class DragParticleSpray(Component):
         self._seen, self._touched = np.zeros(cells, np.int8), np.zeros(cells, np.int64)
         self.dair = np.zeros((cells, 3))  # the window's air velocity change per cell [m s-1]
         self.window_cells = np.zeros(cells, np.int8)  # the cells where dair may be nonzero
+        self.window_list, self.n_window = np.zeros(cells, np.int64), 0  # those cells, listed
         self.window_time = 0.0
         self.pending = False
         self._outputs = None
@@ -150,7 +152,8 @@ class DragParticleSpray(Component):
             self.rho_air[:] = rho.ravel()  # into the component's own array: the kernels' types stay
             np.multiply(self.rho_air, self.grid.cell_volume, out=self.m_air)
         self.pending = True  # this window's isolated parcels and impacts are still to be used
-        kernels.clear_window(self.window_cells.size, self.dair, self.window_cells)
+        kernels.clear_window(self.n_window, self.window_list, self.n_window, self.dair, self.window_cells)
+        self.n_window = 0
         self.window_time = 0.0
         self._outputs = None
 
@@ -190,7 +193,7 @@ class DragParticleSpray(Component):
 
     def _exchange(self, n, dt, implicit):
         """The droplets and the air of each voxel advanced together."""
-        kernels.exchange(
+        self.n_window = kernels.exchange(
             self.vel,
             self.mass,
             self.cell,
@@ -207,6 +210,8 @@ class DragParticleSpray(Component):
             self._seen,
             self._touched,
             self.window_cells,
+            self.window_list,
+            self.n_window,
         )
 
     def _move(self, n, dt, terrain_on_grid):
@@ -248,9 +253,13 @@ class DragParticleSpray(Component):
             removed_mass,
         )
 
-    def get_outputs(self):
+    def get_outputs(self, names=None):
+        """The grid ports (the deposit: what the cloud reads) always; the droplets' float32 copies
+        (``droplet_*``, 3–5 ms at 262,144 droplets) only when asked for (``names`` None or naming one)."""
         if self._outputs is None:
-            self._outputs = self._deposit_and_publish()
+            self._outputs = self._grid_values()
+        if "droplet_position" not in self._outputs and (names is None or not _GRID_PORTS.issuperset(names)):
+            self._outputs.update(self._droplet_values())
         return dict(self._outputs)
 
     def get_state(self):
@@ -287,6 +296,8 @@ class DragParticleSpray(Component):
         for name in ("generated", "generated_mass", "removed", "removed_mass", "dair"):
             setattr(self, name, np.array(state[name], copy=True))
         self.window_cells = (self.dair != 0.0).any(axis=1).astype(np.int8)
+        listed = np.flatnonzero(self.window_cells)
+        self.window_list[: listed.size], self.n_window = listed, listed.size
         self.removed_cap, self.removed_cap_mass = int(state["removed_cap"]), float(state["removed_cap_mass"])
         self.splashed, self.window_time = float(state["splashed"]), float(state["window_time"])
         self.rng.bit_generator.state = state["rng"]
@@ -301,10 +312,10 @@ class DragParticleSpray(Component):
         self._rates(0, 0.0)
         self._move(0, 0.0, False)
         self._exchange(0, 0.0, True)
-        kernels.clear_window(0, self.dair[:0], self.window_cells[:0])  # no cells: a restored window stays
+        kernels.clear_window(0, self.window_list, 0, self.dair, self.window_cells)  # no cells: the window stays
         self._compact(0, np.zeros_like(self.removed), np.zeros_like(self.removed_mass))
         kernels.cell_index(self.pos, 0, self.lo, self.inv_h, *self.grid.shape, self.cell)
-        self._deposit_and_publish()
+        self._grid_values()
         self.diagnostics()
 
     def diagnostics(self):
@@ -433,7 +444,8 @@ class DragParticleSpray(Component):
         return as_input(arr, np.float32)
 
     # -- outputs for the cloud ---------------------------------------------------------------------
-    def _deposit_and_publish(self):
+    def _grid_values(self):
+        """The deposit on the cloud grid and the window's force: the grid ports."""
         p, n, shape = self.params, self.n, tuple(self.grid.shape)
         count, water = np.zeros(shape, np.float32), np.zeros(shape, np.float32)
         mean_velocity = np.zeros((*shape, 3), np.float32)
@@ -460,13 +472,20 @@ class DragParticleSpray(Component):
         water /= np.float32(self.grid.cell_volume)
         # the mean force over the window: the air's momentum change m_air δ over (window · V)
         per = 1.0 / (max(self.window_time, 1e-300) * self.grid.cell_volume)
-        drag = np.empty((*shape, 3), np.float32)
-        kernels.window_force(self.window_cells.size, self.dair, self.m_air, self.window_cells, per, drag.reshape(-1, 3))
+        drag = np.zeros((*shape, 3), np.float32)
+        kernels.window_force(
+            self.n_window, self.window_list, self.n_window, self.dair, self.m_air, per, drag.reshape(-1, 3)
+        )
         return {
             "spray_count": readonly(count, copy=False),
             "spray_velocity": readonly(mean_velocity, copy=False),
             "spray_drag": readonly(drag, copy=False),
             "droplet_water": readonly(water, copy=False),
+        }
+
+    def _droplet_values(self):
+        """The live droplets' ports: float32 copies of their state."""
+        return {
             "droplet_position": readonly(self.pos.astype(np.float32), copy=False),
             "droplet_velocity": readonly(self.vel.astype(np.float32), copy=False),
             "droplet_age": readonly(self.age.astype(np.float32), copy=False),

@@ -418,8 +418,8 @@ class StreamBase(Component):
         )
 
     # -- outputs, state, diagnostics ---------------------------------------------------------------
-    def get_outputs(self):
-        return ports.values(self)
+    def get_outputs(self, names=None):
+        return ports.values(self, names)
 
     def get_state(self):
         state = self.store.state()

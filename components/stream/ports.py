@@ -101,8 +101,9 @@ def class_buffers(m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.empty(m, np.int64), np.empty((m, 3), _F32), np.empty((m, 3), _F32)
 
 
-def values(stream) -> dict:
-    """The output ports' values from a stream's state: fresh read-only arrays."""
+def values(stream, names=None) -> dict:
+    """The output ports' values from a stream's state: fresh read-only arrays; the parcels' copies
+    (``water_*``) only when ``names`` is None or names one of them (:meth:`Component.get_outputs`)."""
     s = stream.store  # the whole arrays, so that the kernel's argument types are those of compile()
     m = int(np.count_nonzero(stream.cls == ISOLATED))
     iso_id, iso_pos, iso_vel = class_buffers(m)
@@ -114,12 +115,17 @@ def values(stream) -> dict:
             out[:, axis] = a[axis]
         return readonly(out, copy=False)
 
+    water = {}
+    if names is None or any(name.startswith("water_") for name in names):
+        water = {
+            "water_id": readonly(stream.ids),
+            "water_position": rows(stream.pos),
+            "water_velocity": rows(stream.vel),
+            "water_density": readonly(stream.rho),
+            "water_class": readonly(stream.cls),
+        }
     return {
-        "water_id": readonly(stream.ids),
-        "water_position": rows(stream.pos),
-        "water_velocity": rows(stream.vel),
-        "water_density": readonly(stream.rho),
-        "water_class": readonly(stream.cls),
+        **water,
         "isolated_id": readonly(iso_id, copy=False),
         "isolated_position": readonly(iso_pos, copy=False),
         "isolated_velocity": readonly(iso_vel, copy=False),

@@ -134,7 +134,7 @@ class BasinRockTerrain(Component):
     def do_step(self, t, dt):
         pass  # the terrain is static
 
-    def get_outputs(self):
+    def get_outputs(self, names=None):
         return {"solid": self.solid}
 
     def compile(self):

@@ -70,7 +70,7 @@ class LinearODE(Component):
         if self.params.delay:
             time.sleep(self.params.delay)
 
-    def get_outputs(self):
+    def get_outputs(self, names=None):
         return {"x": readonly(np.float64(self.x))}
 
     def max_dt(self):
@@ -103,7 +103,7 @@ class Source(Component):
     def do_step(self, t, dt):
         self.t = t + dt
 
-    def get_outputs(self):
+    def get_outputs(self, names=None):
         p = self.params
         return {"y": readonly(np.float64(p.amplitude * math.sin(2 * math.pi * p.frequency * self.t)))}
 
@@ -136,7 +136,7 @@ class Sink(Component):
     def max_dt(self):
         return self.params.max_step
 
-    def get_outputs(self):
+    def get_outputs(self, names=None):
         return {"z": readonly(np.float64(self.z))}
 
     def get_state(self):
