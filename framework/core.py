@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import inspect
 import time
 from collections.abc import Collection, Mapping
 from typing import Any, ClassVar, Protocol, runtime_checkable
@@ -450,3 +451,11 @@ class Component:
 
     def terminate(self) -> None:
         pass
+
+
+def takes_names(comp: Component) -> bool:
+    """Whether ``comp.get_outputs`` takes the names of the ports asked for (:meth:`Component.get_outputs`)."""
+    try:
+        return bool(inspect.signature(comp.get_outputs).parameters)
+    except (TypeError, ValueError):  # a callable without a signature: ask for everything
+        return False

@@ -20,7 +20,6 @@ from __future__ import annotations
 import copy
 import dataclasses
 import functools
-import inspect
 import math
 import time
 from collections.abc import Sequence
@@ -28,8 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from . import compilefork
-from .core import Component, Context, DataKind, EndOfSimulation, Interrupted, KegonError, SimulationError
+from . import compilefork, guard
+from .core import Component, Context, DataKind, EndOfSimulation, Interrupted, KegonError, SimulationError, takes_names
 from .graph import Edge, Plan
 from .jitwatch import Compilation, CompileWatch
 from .scenario import MAX_SUBSTEPS, Scenario
@@ -112,6 +111,7 @@ class Simulation:
         self._reads = self._plan_reads()
         self._exchanged_ports = {n: {e.src_port for e in plan.edges if e.src == n and not e.static} for n in plan.nodes}
         self._full_every_window = any(obs.reads_every_window for obs in self.observers)
+        self._takes_names: dict[str, bool] = {}  # whether get_outputs takes the ports asked for
         self._partial: set[str] = set()  # the components whose published outputs are the exchanged ports only
         self._ready = False
         self.stop_signal: int | None = None  # set (by a signal handler) to stop at the next window boundary
@@ -153,7 +153,7 @@ class Simulation:
                     comp.setup(ctx)
                     self.published[name] = dict(comp.get_outputs())
             except BaseException as exc:
-                _terminate_quietly(comp)  # what it set up so far (an FMU's extraction directory) goes
+                guard.terminate_quietly(comp)  # what it set up so far (an FMU's extraction directory) goes
                 if isinstance(exc, (KegonError, KeyboardInterrupt)) or not isinstance(exc, Exception):
                     raise  # a ScenarioError found at setup stays a scenario error (exit code 2)
                 raise SimulationError(
@@ -163,6 +163,7 @@ class Simulation:
             self.compile_wall[name] = jit_s
             self.wall_total[name] = time.perf_counter() - t0 - jit_s
             self.components[name] = comp
+            self._takes_names[name] = takes_names(comp)
             if self._jit.done:  # numba's cache is cold: compile this one while the next sets up
                 self._pre.offer(name, functools.partial(self._compile_one, name))
         self.initial = {n: dict(v) for n, v in self.published.items()}
@@ -174,7 +175,10 @@ class Simulation:
         if self._compiled:
             return
         self._notify("on_compile_start")
-        pre, wall = self._pre, {}
+        t0 = time.perf_counter()
+        with self._jit.watching():
+            guard.compile()  # the scheduler's own kernel
+        pre, wall = self._pre, {"scheduler": time.perf_counter() - t0}
         remaining = [name for name in self.components if name not in pre.given]
         try:
             while remaining:  # the parent from the front, a child (when idle and the cache cold) from the back
@@ -272,7 +276,7 @@ class Simulation:
         """One window of component ``name``; it publishes every port when ``all_ports``, else (if its
         ``get_outputs`` takes the names) at least the ports other components read."""
         comp = self.components[name]
-        names = None if all_ports or not takes_names(comp) else self._exchanged_ports[name]
+        names = None if all_ports or not self._takes_names[name] else self._exchanged_ports[name]
         t0 = time.perf_counter()
         try:
             with self._jit.watching() as jit:
@@ -317,24 +321,11 @@ class Simulation:
         self._partial.clear()
 
     def check_finite(self, name: str, all_ports: bool = True) -> None:
-        """The run-time guard: no NaN or Inf leaves a component.
-
-        Every window the exchanged ports are checked (a non-finite value spreads only through them, so
-        the component it came from is named); before a frame is written, every port.
-        """
-        exchanged = self._exchanged_ports[name]
-        for port in self.plan.nodes[name].outputs:
-            if port.kind is DataKind.GEOMETRY or not (all_ports or port.name in exchanged):
-                continue
-            value = self.published[name].get(port.name)
-            if isinstance(value, np.ndarray) and value.dtype.kind == "f" and not np.isfinite(value).all():
-                bad = int(np.size(value) - np.count_nonzero(np.isfinite(value)))
-                raise SimulationError(
-                    f"{name}.{port.name}: {bad} non-finite values after window {self.k} "
-                    f"(t = {self.t:g} to {self.time_of(self.k + 1):g} s); the last good "
-                    f"frame and checkpoint are kept. Shorten time.window or check "
-                    f"{name}'s parameters"
-                )
+        """The run-time guard (:mod:`~kegon.framework.guard`): no NaN or Inf in the exchanged ports of
+        ``name`` every window; before a frame is written, in any port."""
+        when = f"after window {self.k} (t = {self.t:g} to {self.time_of(self.k + 1):g} s)"
+        only = None if all_ports else self._exchanged_ports[name]
+        guard.check_outputs(name, self.plan.nodes[name].outputs, self.published[name], only, when)
 
     def _sweep(self, iteration: int) -> None:
         k = self.k + 1
@@ -435,7 +426,7 @@ class Simulation:
                 getattr(obs, event)(self, *args)
             except RuntimeError as exc:  # netCDF4 reports a failed write (a full disk) as RuntimeError
                 raise SimulationError(
-                    f"cannot write {_open_files(obs)} at window {self.k}: {exc}; every "
+                    f"cannot write {guard.open_files(obs)} at window {self.k}: {exc}; every "
                     f"frame and checkpoint before it is kept"
                 ) from exc
 
@@ -494,14 +485,6 @@ class Simulation:
         self.overhead_total = state["overhead_total"]
 
 
-def takes_names(comp: Component) -> bool:
-    """Whether ``comp.get_outputs`` takes the names of the ports asked for (:meth:`Component.get_outputs`)."""
-    try:
-        return bool(inspect.signature(comp.get_outputs).parameters)
-    except (TypeError, ValueError):  # a callable without a signature: ask for everything
-        return False
-
-
 def _dynamic_only(values: dict[str, dict[str, Any]], plan: Plan) -> dict[str, dict[str, Any]]:
     out = {}
     for n, outs in values.items():
@@ -515,22 +498,3 @@ def _relative_change(a: np.ndarray, b: np.ndarray) -> float:
         return math.inf
     scale = max(float(np.max(np.abs(a), initial=0.0)), 1e-300)
     return float(np.max(np.abs(a - b), initial=0.0)) / scale
-
-
-def _terminate_quietly(comp: Component) -> None:
-    try:
-        comp.terminate()
-    except Exception:  # a component that failed in setup may not terminate cleanly; its error is what counts
-        pass
-
-
-def _open_files(obs: Observer) -> str:
-    """The files an observer holds open (netCDF datasets), for messages; else the observer's name."""
-    names = []
-    for value in vars(obs).values():
-        try:
-            if callable(getattr(value, "filepath", None)) and value.isopen():
-                names.append(value.filepath())
-        except Exception:  # a dataset already closed or broken: its name is not essential
-            continue
-    return ", ".join(names) or f"the output of {type(obs).__name__}"

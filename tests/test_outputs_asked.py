@@ -8,8 +8,8 @@ import pytest
 from conftest import source_sink
 
 from kegon.framework import api, registry
-from kegon.framework.core import Component, Interrupted, Parameters, readonly, scalar
-from kegon.framework.scheduler import Observer, Simulation, takes_names
+from kegon.framework.core import Component, Interrupted, Parameters, readonly, scalar, takes_names
+from kegon.framework.scheduler import Observer, Simulation
 
 
 class Costly(Component):

@@ -179,21 +179,15 @@ def exchange(
     window_list,
     n_window,
 ):
-    """The air's side of the step (module docstring): one serial pass over the droplets, then one over
-    the cells they are in; returns the window's cell count.
-
-    Per cell: δ_c = Σ β_p (w_p + dt g') / (m_air,c + Σ β_p), added to ``dair`` (cells, 3) and kept in
-    ``delta_cell`` (cells, 3), which the droplets of the cell relax to (:func:`move`). With ``implicit``
-    False the droplets relax to the air as it was (``delta_cell`` 0 in their cells) and the air takes
-    Σ β_p (w_p + dt g') / m_air,c: the same momentum exchange, explicit in the air, which overshoots once
-    the water's β outweighs the air. ``delta_cell`` is written in the cells holding droplets only (the
-    cells :func:`move` reads: those its droplets start in); elsewhere it keeps older values.
-    ``window_cells`` (cells,) int8 flags the cells of the window, ``window_list[:n_window]`` lists
-    them (in the order first touched; the count is returned). ``sums`` (cells, 4): Σ β and
-    Σ β (w + dt g') of a cell in one row (a droplet then touches one cache line of it, not two), and
-    ``seen`` (cells,) int8 are zero on entry and on return; ``touched`` (cells,) is work space.
-    (In parallel by ranges of cells, each thread scanning every droplet, it was faster on the bench's
-    uniform droplets but slower in the paper-scale scene, 2.0 against 1.5 ms, where they are cached.)
+    """The air's side of the step (module docstring): a serial pass over the droplets, then one over the
+    cells they are in. Per cell: δ_c = Σ β_p (w_p + dt g') / (m_air,c + Σ β_p), added to ``dair`` (cells,
+    3) and kept in ``delta_cell`` (cells, 3) in the cells holding droplets (those :func:`move` reads).
+    With ``implicit`` False the droplets relax to the air as it was (``delta_cell`` 0) and the air takes
+    Σ β_p (w_p + dt g') / m_air,c: explicit in the air, it overshoots once the water's β outweighs the air.
+    ``window_cells`` (cells,) int8 flags the window's cells, ``window_list[:n_window]`` lists them in the
+    order first touched; returns the new count. ``sums`` (cells, 4: Σ β and Σ β (w + dt g') in one row, one
+    cache line per droplet) and ``seen`` (cells,) int8 are zero on entry and return; ``touched`` is work
+    space. (In parallel by ranges of cells: faster on the bench's uniform droplets, slower in the scene.)
     """
     m = 0
     for i in range(n):
