@@ -349,3 +349,30 @@ def test_wall_distance_skips_only_cells_where_the_sampled_distance_exceeds_the_r
     assert np.all(d_all[skipped] >= np.float32(reach)) and np.all(nrm[:, skipped] == 0.0)
     np.testing.assert_array_equal(d[~skipped], d_all[~skipped])
     np.testing.assert_array_equal(nrm[:, ~skipped], nrm_all[:, ~skipped])
+
+
+@pytest.mark.jit_off
+def test_the_reaction_deposit_adds_in_parcel_order_as_numpy_does():
+    """deposit_reaction keeps a run's sums in registers: the same additions in parcel order as numpy's
+    unbuffered ``subtract.at``/``add.at`` (bit for bit), with runs of one cell, cells met again after
+    others, and parcels outside the grid skipped."""
+    rng = np.random.default_rng(3)
+    shape, lo, inv_h = (4, 3, 5), np.zeros(3), np.ones(3)
+    cells = np.repeat(rng.integers(0, 60, 40), rng.integers(1, 9, 40))  # runs, and cells met again
+    n = cells.size
+    i, rest = np.divmod(cells, 15)
+    j, k = np.divmod(rest, 5)
+    pos = (np.stack([i, j, k]) + rng.uniform(0.05, 0.95, (3, n))).astype(np.float32)
+    pos[:, ::11] = -1.0  # outside: skipped
+    a_drag = rng.normal(0.0, 3.0, (3, n)).astype(np.float32)
+    rate = rng.uniform(0.0, 2.0, n).astype(np.float32)
+    weight = 0.37
+    momentum, rate_sum = rng.normal(size=(*shape, 3)), rng.normal(size=shape)
+    want_m, want_r = momentum.copy().reshape(-1, 3), rate_sum.copy().ravel()
+    inside = np.ones(n, bool)
+    inside[::11] = False
+    for a in range(3):
+        np.subtract.at(want_m[:, a], cells[inside], weight * a_drag[a, inside].astype(np.float64))
+    np.add.at(want_r, cells[inside], weight * rate[inside].astype(np.float64))
+    kernels.deposit_reaction(pos, n, a_drag, rate, weight, lo, inv_h, momentum, rate_sum)
+    assert momentum.reshape(-1, 3).tobytes() == want_m.tobytes() and rate_sum.ravel().tobytes() == want_r.tobytes()

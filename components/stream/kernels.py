@@ -376,19 +376,35 @@ def deposit_reaction(pos, n, a_drag, rate, weight, lo, inv_h, momentum, rate_sum
     """The air's share of a half kick: momentum[c] −= weight · a_drag (the reaction of eq 16 [kg m s-1])
     and rate_sum[c] += weight · rate [kg], for each parcel's cell c of the grid (parcels outside it are
     skipped). ``weight`` is the parcel mass times the kick's time [kg s]. Serial in parcel order, so
-    the sums are the same bits for any thread count. ``momentum`` (nx, ny, nz, 3), ``rate_sum`` (nx, ny, nz)."""
+    the sums are the same bits for any thread count. ``momentum`` (nx, ny, nz, 3), ``rate_sum`` (nx, ny, nz), float64.
+
+    The parcels are sorted by cells of r_e, smaller than a cloud cell, so runs of consecutive parcels
+    share a cell: a run's sums are kept in registers and stored when the cell changes (the same
+    additions in the same order, so the same bits; through memory each waited for the last one's
+    store: 2.24 against 1.98 ms a call at paper scale, medians of 96 alternating in one process)."""
     nx, ny, nz = rate_sum.shape
     mflat = momentum.reshape(-1, 3)
     rflat = rate_sum.reshape(-1)
+    cur = -1
+    mx = my = mz = r = 0.0
     for i in range(n):
         cell = flat_cell(pos[0, i], pos[1, i], pos[2, i], lo, inv_h, nx, ny, nz)
         if cell < 0:
             continue
-        c = np.uint64(cell)  # in the grid: unsigned, no wraparound test (numerics)
-        mflat[c, 0] -= weight * a_drag[0, i]
-        mflat[c, 1] -= weight * a_drag[1, i]
-        mflat[c, 2] -= weight * a_drag[2, i]
-        rflat[c] += weight * rate[i]
+        if cell != cur:
+            if cur >= 0:
+                c = np.uint64(cur)  # in the grid: unsigned, no wraparound test (numerics)
+                mflat[c, 0], mflat[c, 1], mflat[c, 2], rflat[c] = mx, my, mz, r
+            cur = cell
+            c = np.uint64(cur)
+            mx, my, mz, r = mflat[c, 0], mflat[c, 1], mflat[c, 2], rflat[c]
+        mx -= weight * a_drag[0, i]
+        my -= weight * a_drag[1, i]
+        mz -= weight * a_drag[2, i]
+        r += weight * rate[i]
+    if cur >= 0:
+        c = np.uint64(cur)
+        mflat[c, 0], mflat[c, 1], mflat[c, 2], rflat[c] = mx, my, mz, r
 
 
 @njit(**JIT)
