@@ -178,7 +178,7 @@ class Simulation:
         t0 = time.perf_counter()
         with self._jit.watching():
             guard.compile()  # the scheduler's own kernel
-        pre, wall = self._pre, {"scheduler": time.perf_counter() - t0}
+        pre, wall = self._pre, {"(scheduler)": time.perf_counter() - t0}  # named as in the wall-time table
         remaining = [name for name in self.components if name not in pre.given]
         try:
             while remaining:  # the parent from the front, a child (when idle and the cache cold) from the back

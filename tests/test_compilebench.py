@@ -27,7 +27,7 @@ def test_a_cold_round_compiles_and_the_warm_one_after_it_loads_every_kernel(tmp_
     (cold,) = r["cold"]
     # the empty cache: the terrain's distance kernel for points (and what it calls) is compiled in the run's process
     assert cold["kernels_compiled"] >= 1 and "signed_distance_points" in {k for k, _ in cold["slowest"]}
-    assert cold["ready_s"] > 0 and cold["by_component"].keys() == {"terrain", "scheduler"}  # and the NaN guard's
+    assert cold["ready_s"] > 0 and cold["by_component"].keys() == {"terrain", "(scheduler)"}  # and the NaN guard's
     # the same cache in a new process: numba serves every kernel, none compiles again
     assert r["warm_kernels_compiled"] == 0 and r["not_cached"] == []
     assert r["scenario"] == "terrain-only" and r["host"]["cpus"] >= 1

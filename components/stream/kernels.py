@@ -398,10 +398,11 @@ def deposit_reaction(pos, n, a_drag, rate, weight, lo, inv_h, momentum, rate_sum
             cur = cell
             c = np.uint64(cur)
             mx, my, mz, r = mflat[c, 0], mflat[c, 1], mflat[c, 2], rflat[c]
-        mx -= weight * a_drag[0, i]
-        my -= weight * a_drag[1, i]
-        mz -= weight * a_drag[2, i]
-        r += weight * rate[i]
+        # float64 products, with the JIT off too (numpy would multiply a float32 by a Python float in float32)
+        mx -= weight * np.float64(a_drag[0, i])
+        my -= weight * np.float64(a_drag[1, i])
+        mz -= weight * np.float64(a_drag[2, i])
+        r += weight * np.float64(rate[i])
     if cur >= 0:
         c = np.uint64(cur)
         mflat[c, 0], mflat[c, 1], mflat[c, 2], rflat[c] = mx, my, mz, r
