@@ -281,9 +281,9 @@ class FMUComponent(Component):
         by_kind: dict[str, list[str]] = {}
         for name in self.out_names if names is None else [n for n in self.out_names if n in names]:
             by_kind.setdefault(self.vars[name][1][1], []).append(name)
-        for kind, names in by_kind.items():
-            values = getattr(self.fmu, f"get{kind}")([self.vars[n][0] for n in names])
-            for n, v in zip(names, values):
+        for kind, of_kind in by_kind.items():
+            values = getattr(self.fmu, f"get{kind}")([self.vars[n][0] for n in of_kind])
+            for n, v in zip(of_kind, values):
                 out[n] = readonly(np.asarray(v, dtype=self.vars[n][1][0]))
         return out
 

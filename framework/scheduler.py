@@ -112,7 +112,7 @@ class Simulation:
         self._exchanged_ports = {n: {e.src_port for e in plan.edges if e.src == n and not e.static} for n in plan.nodes}
         self._full_every_window = any(obs.reads_every_window for obs in self.observers)
         self._takes_names: dict[str, bool] = {}  # whether get_outputs takes the ports asked for
-        self._partial: set[str] = set()  # the components whose published outputs are the exchanged ports only
+        self._all_published = True  # False after a window that published only the exchanged ports
         self._ready = False
         self.stop_signal: int | None = None  # set (by a signal handler) to stop at the next window boundary
         self.ended: str | None = None  # why a component ended the run itself (EndOfSimulation)
@@ -306,19 +306,18 @@ class Simulation:
         self.record.wall[name] = self.record.wall.get(name, 0.0) + wall
         self.record.substeps[name] = n
         self.published[name] = outputs
-        if names is None:
-            self._partial.discard(name)
-        else:
-            self._partial.add(name)
 
     def publish_all(self) -> None:
-        """Every port of the components that published only the exchanged ones in the last window (the
-        same state: the values that window would have published)."""
-        for name in sorted(self._partial):
-            t0 = time.perf_counter()
-            self.published[name] = dict(self.components[name].get_outputs())
-            self.wall_total[name] = self.wall_total.get(name, 0.0) + time.perf_counter() - t0
-        self._partial.clear()
+        """After a window that published only the exchanged ports, every port of the components that
+        take the names (the same state: the values that window would have published)."""
+        if self._all_published:
+            return
+        for name, comp in self.components.items():
+            if self._takes_names[name]:
+                t0 = time.perf_counter()
+                self.published[name] = dict(comp.get_outputs())
+                self.wall_total[name] = self.wall_total.get(name, 0.0) + time.perf_counter() - t0
+        self._all_published = True
 
     def check_finite(self, name: str, all_ports: bool = True) -> None:
         """The run-time guard (:mod:`~kegon.framework.guard`): no NaN or Inf in the exchanged ports of
@@ -331,6 +330,7 @@ class Simulation:
         k = self.k + 1
         frame_follows = k % self.frame_windows == 0 or k >= self.n_windows
         all_ports = frame_follows or self._full_every_window
+        self._all_published = all_ports
         for name in self.plan.step_order:
             g0 = time.perf_counter()
             inputs = self.gather(name, iteration)
