@@ -44,52 +44,57 @@ def _type_name(value: Any) -> str:
 
 
 def encode(value: Any, path: str = "state") -> tuple[Any, dict[str, np.ndarray]]:
-    """(JSON tree, arrays by name) of a plain-data value; raises NotData naming the first bad part."""
+    """(JSON tree, arrays by name) of a plain-data value; raises NotData naming the first bad part.
+
+    The walk is a module-level function, not a closure: a recursive closure is a reference cycle,
+    and through it the arrays of every checkpoint stayed alive until the cyclic garbage collector
+    ran (a paper-scale run grew by a state's size, about 120 MB, per frame)."""
     arrays: dict[str, np.ndarray] = {}
+    return _encode(value, path, 0, arrays), arrays
 
-    def store(array: np.ndarray, where: str) -> str:
-        if array.dtype.hasobject:
-            raise NotData(
-                where, f"an array of dtype {array.dtype} holds Python objects; use a numeric, bool or string dtype"
-            )
-        key = f"a{len(arrays)}"
-        arrays[key] = array
-        return key
 
-    def enc(v: Any, where: str, depth: int) -> Any:
-        if depth > MAX_DEPTH:
-            raise NotData(where, f"nested deeper than {MAX_DEPTH} levels")
-        t = type(v)
-        if v is None or t is bool or t is str:
-            return v
-        if t is int:
-            return v if -_BIG <= v < _BIG else {"int": hex(v)}
-        if t is float:
-            return v if math.isfinite(v) else {"float": repr(v)}
-        if t is bytes:
-            return {"bytes": store(np.frombuffer(v, dtype=np.uint8).copy(), where)}
-        if t is np.ndarray:
-            return {"array": store(v, where)}
-        if isinstance(v, np.generic):
-            return {"scalar": store(np.asarray(v), where)}
-        if t is list:
-            return [enc(x, f"{where}[{i}]", depth + 1) for i, x in enumerate(v)]
-        if t is tuple:
-            return {"tuple": [enc(x, f"{where}[{i}]", depth + 1) for i, x in enumerate(v)]}
-        if t is dict:
-            items = []
-            for k, x in v.items():
-                if type(k) not in (str, int):
-                    raise NotData(where, f"key {k!r} is a {_type_name(k)}; keys are str or int")
-                items.append([k, enc(x, f"{where}.{k}" if type(k) is str else f"{where}[{k}]", depth + 1)])
-            return {"dict": items}
+def _store(array: np.ndarray, where: str, arrays: dict[str, np.ndarray]) -> str:
+    if array.dtype.hasobject:
         raise NotData(
-            where,
-            f"a {_type_name(v)} is not plain data (allowed: dict, list, tuple, numpy arrays "
-            f"and scalars, bool, int, float, str, bytes, None)",
+            where, f"an array of dtype {array.dtype} holds Python objects; use a numeric, bool or string dtype"
         )
+    key = f"a{len(arrays)}"
+    arrays[key] = array
+    return key
 
-    return enc(value, path, 0), arrays
+
+def _encode(v: Any, where: str, depth: int, arrays: dict[str, np.ndarray]) -> Any:
+    if depth > MAX_DEPTH:
+        raise NotData(where, f"nested deeper than {MAX_DEPTH} levels")
+    t = type(v)
+    if v is None or t is bool or t is str:
+        return v
+    if t is int:
+        return v if -_BIG <= v < _BIG else {"int": hex(v)}
+    if t is float:
+        return v if math.isfinite(v) else {"float": repr(v)}
+    if t is bytes:
+        return {"bytes": _store(np.frombuffer(v, dtype=np.uint8).copy(), where, arrays)}
+    if t is np.ndarray:
+        return {"array": _store(v, where, arrays)}
+    if isinstance(v, np.generic):
+        return {"scalar": _store(np.asarray(v), where, arrays)}
+    if t is list:
+        return [_encode(x, f"{where}[{i}]", depth + 1, arrays) for i, x in enumerate(v)]
+    if t is tuple:
+        return {"tuple": [_encode(x, f"{where}[{i}]", depth + 1, arrays) for i, x in enumerate(v)]}
+    if t is dict:
+        items = []
+        for k, x in v.items():
+            if type(k) not in (str, int):
+                raise NotData(where, f"key {k!r} is a {_type_name(k)}; keys are str or int")
+            items.append([k, _encode(x, f"{where}.{k}" if type(k) is str else f"{where}[{k}]", depth + 1, arrays)])
+        return {"dict": items}
+    raise NotData(
+        where,
+        f"a {_type_name(v)} is not plain data (allowed: dict, list, tuple, numpy arrays "
+        f"and scalars, bool, int, float, str, bytes, None)",
+    )
 
 
 def check(value: Any, path: str = "state") -> None:
@@ -99,54 +104,55 @@ def check(value: Any, path: str = "state") -> None:
 
 def decode(tree: Any, arrays: dict[str, np.ndarray]) -> Any:
     """The value that :func:`encode` turned into ``tree`` and ``arrays``; raises BadTree otherwise."""
+    return _decode(tree, 0, arrays)
 
-    def array(key: Any) -> np.ndarray:
-        if not isinstance(key, str) or key not in arrays:
-            raise BadTree(f"the tree names an array {key!r} that the state file does not hold")
-        return arrays[key]
 
-    def dec(node: Any, depth: int) -> Any:
-        if depth > MAX_DEPTH:
-            raise BadTree(f"nested deeper than {MAX_DEPTH} levels")
-        t = type(node)
-        if node is None or t in (bool, str, int, float):
-            return node
-        if t is list:
-            return [dec(x, depth + 1) for x in node]
-        if t is not dict or len(node) != 1:
-            raise BadTree(f"unexpected node {str(node)[:60]!r}")
-        ((tag, val),) = node.items()
-        if tag == "dict" and type(val) is list:
-            out = {}
-            for item in val:
-                if type(item) is not list or len(item) != 2 or type(item[0]) not in (str, int):
-                    raise BadTree(f"unexpected dict item {str(item)[:60]!r}")
-                out[item[0]] = dec(item[1], depth + 1)
-            return out
-        if tag == "tuple" and type(val) is list:
-            return tuple(dec(x, depth + 1) for x in val)
-        if tag == "int" and type(val) is str:
-            try:
-                return int(val, 16)
-            except ValueError:
-                raise BadTree(f"not a hexadecimal integer: {val[:60]!r}") from None
-        if tag == "float" and val in ("nan", "inf", "-inf"):
-            return float(val)
-        if tag == "array":
-            return array(val)
-        if tag == "scalar":
-            a = array(val)
-            if a.ndim != 0:
-                raise BadTree(f"scalar {val} has shape {a.shape}")
-            return a[()]
-        if tag == "bytes":
-            a = array(val)
-            if a.dtype != np.uint8 or a.ndim != 1:
-                raise BadTree(f"bytes {val} are stored as {a.dtype} {a.shape}")
-            return a.tobytes()
+def _array(key: Any, arrays: dict[str, np.ndarray]) -> np.ndarray:
+    if not isinstance(key, str) or key not in arrays:
+        raise BadTree(f"the tree names an array {key!r} that the state file does not hold")
+    return arrays[key]
+
+
+def _decode(node: Any, depth: int, arrays: dict[str, np.ndarray]) -> Any:
+    if depth > MAX_DEPTH:
+        raise BadTree(f"nested deeper than {MAX_DEPTH} levels")
+    t = type(node)
+    if node is None or t in (bool, str, int, float):
+        return node
+    if t is list:
+        return [_decode(x, depth + 1, arrays) for x in node]
+    if t is not dict or len(node) != 1:
         raise BadTree(f"unexpected node {str(node)[:60]!r}")
-
-    return dec(tree, 0)
+    ((tag, val),) = node.items()
+    if tag == "dict" and type(val) is list:
+        out = {}
+        for item in val:
+            if type(item) is not list or len(item) != 2 or type(item[0]) not in (str, int):
+                raise BadTree(f"unexpected dict item {str(item)[:60]!r}")
+            out[item[0]] = _decode(item[1], depth + 1, arrays)
+        return out
+    if tag == "tuple" and type(val) is list:
+        return tuple(_decode(x, depth + 1, arrays) for x in val)
+    if tag == "int" and type(val) is str:
+        try:
+            return int(val, 16)
+        except ValueError:
+            raise BadTree(f"not a hexadecimal integer: {val[:60]!r}") from None
+    if tag == "float" and val in ("nan", "inf", "-inf"):
+        return float(val)
+    if tag == "array":
+        return _array(val, arrays)
+    if tag == "scalar":
+        a = _array(val, arrays)
+        if a.ndim != 0:
+            raise BadTree(f"scalar {val} has shape {a.shape}")
+        return a[()]
+    if tag == "bytes":
+        a = _array(val, arrays)
+        if a.dtype != np.uint8 or a.ndim != 1:
+            raise BadTree(f"bytes {val} are stored as {a.dtype} {a.shape}")
+        return a.tobytes()
+    raise BadTree(f"unexpected node {str(node)[:60]!r}")
 
 
 def save_arrays(file, arrays: dict[str, np.ndarray]) -> None:

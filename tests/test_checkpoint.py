@@ -236,3 +236,28 @@ def test_a_netcdf_write_failure_is_one_line_naming_the_file(tmp_path, monkeypatc
     res = api.resume(run_dir, progress=False)
     straight = api.run(data, out=tmp_path / "straight", progress=False)
     assert np.array_equal(res.fields("left")["x"].values, straight.fields("left")["x"].values)
+
+
+def test_encoding_and_decoding_a_state_leave_no_reference_cycle():
+    """A checkpoint's arrays are freed as soon as it is written, not when the cyclic collector runs:
+    with a recursive closure they stayed alive, and a paper-scale run grew by a state (about 120 MB)
+    per frame (2.2 GB after 11 frames)."""
+    import gc
+    import weakref
+
+    from kegon.framework import statedata
+
+    big = np.arange(1000.0)
+    state = {"spray": {"pos": big, "n": 3, "parts": [big[:2], (1.5, b"x")]}, "k": 7}
+    gc.collect()
+    gc.disable()
+    try:
+        tree, arrays = statedata.encode(state)
+        back = statedata.decode(tree, arrays)
+        assert back["spray"]["pos"] is big and back["spray"]["parts"][1] == (1.5, b"x")
+        held = [weakref.ref(a) for a in arrays.values()]
+        del state, back, arrays, big
+        assert gc.collect() == 0  # nothing was left to the cyclic collector
+        assert all(ref() is None for ref in held)  # freed by reference counting alone
+    finally:
+        gc.enable()
