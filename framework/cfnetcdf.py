@@ -271,3 +271,21 @@ def frame_ranges(grp) -> tuple[np.ndarray, np.ndarray]:
 def port_dtype(var) -> np.dtype:
     """The dtype the recorded port declared (the file may hold it narrower)."""
     return np.dtype(getattr(var, "kegon_dtype", var.dtype))
+
+
+# HDF5 keeps the chunks it wrote in a cache per variable, 64 MiB each by default: a paper-scale run
+# grew by 45 MB a frame until the caches were full (15 grid fields: up to 1 GB). A frame is written
+# once, so a field's chunk larger than this goes straight to the file; a particle variable keeps the
+# one chunk that the next frame appends to.
+FIELD_CACHE = 1 << 20
+
+
+def bounded_cache(var, size: int = FIELD_CACHE) -> None:
+    """Limit the HDF5 chunk cache of ``var`` to ``size`` bytes (one chunk, or less)."""
+    var.set_var_chunk_cache(size=int(size), nelems=7, preemption=1.0)
+
+
+def chunk_bytes(var) -> int:
+    """The bytes of one chunk of ``var`` (FIELD_CACHE for a contiguous one)."""
+    chunks = var.chunking()
+    return FIELD_CACHE if chunks in (None, "contiguous") else int(np.prod(chunks)) * var.dtype.itemsize

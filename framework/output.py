@@ -114,6 +114,12 @@ class NetCDFWriter(Observer):
                 self._write_terrain_mask(sim)
         elif self.resume_frames is not None:  # always so in mode "a"
             self.frames = self.resume_frames
+            for ds in (d for d in (self.fields, self.parts) if d is not None):
+                for _, grp in cfnc.walk(ds):
+                    for var in grp.variables.values():
+                        cfnc.bounded_cache(
+                            var, cfnc.chunk_bytes(var) if "particle" in var.dimensions else cfnc.FIELD_CACHE
+                        )
             if self.parts is not None:
                 for path, grp in cfnc.walk(self.parts):
                     if "particle_count" in grp.variables:
@@ -182,6 +188,7 @@ class NetCDFWriter(Observer):
             ("time", *dims),
             chunksizes=(1, *value.shape) if value.ndim else None,
         )
+        cfnc.bounded_cache(var)
         cfnc.set_attrs(var, port, coords)
         return var
 
@@ -192,6 +199,7 @@ class NetCDFWriter(Observer):
         var = grp.createVariable(
             port.name, cfnc.file_dtype(value.dtype), ("particle", *dims), chunksizes=(PARTICLE_CHUNK, *value.shape[1:])
         )
+        cfnc.bounded_cache(var, cfnc.chunk_bytes(var))
         cfnc.set_attrs(var, port, coords)
         return var
 
@@ -272,6 +280,8 @@ def _copy_group(src, dst, frames: int) -> None:
             chunksizes=None if chunks in (None, "contiguous") else chunks,
         )
         out.setncatts({k: var.getncattr(k) for k in var.ncattrs()})
+        cfnc.bounded_cache(var)  # read and written chunk by chunk: nothing gains from keeping them
+        cfnc.bounded_cache(out)
         var.set_auto_chartostring(False)  # label variables are copied as the characters they are
         out.set_auto_chartostring(False)
         if not var.dimensions:

@@ -137,3 +137,30 @@ def test_replay_publishes_the_declared_dtype_and_attributes_from_the_int32_file(
     replay.terminate()
     assert out["water_id"].dtype == np.int64
     assert np.array_equal(out["water_id"], run.snapshot("stream", "water", 3)["water_id"])
+
+
+def test_every_recorded_variable_has_a_bounded_chunk_cache(tmp_path, monkeypatch):
+    """HDF5's default chunk cache (64 MiB per variable) kept the chunks of past frames: a paper-scale run
+    grew by 45 MB a frame. The writer bounds it, to one chunk or 1 MiB, for every variable it creates, and
+    for both files' variables when compressing."""
+    from conftest import tiny_falls
+
+    bounded = {}
+
+    def spy(var, size=cfnetcdf.FIELD_CACHE):
+        original(var, size)
+        bounded.setdefault((var.group().path, var.name), []).append(var.get_var_chunk_cache()[0])
+
+    original = cfnetcdf.bounded_cache
+    monkeypatch.setattr(cfnetcdf, "bounded_cache", spy)
+    res = api.run(tiny_falls(end=0.08, window=0.04, netcdf=True), out=tmp_path / "run", progress=False)
+    for file in ("fields.nc", "particles.nc"):
+        with netCDF4.Dataset(res.run_dir / file) as nc:
+            for path, grp in cfnetcdf.walk(nc):
+                for name, var in grp.variables.items():
+                    if var.dimensions and var.dimensions[0] in ("time", "particle"):
+                        assert (f"/{path}", name) in bounded, f"{file} {path}/{name}"
+                        sizes = bounded[(f"/{path}", name)]
+                        ported = "kegon_kind" in var.ncattrs()  # a port's data, not particle_count etc.
+                        assert len(sizes) == (3 if ported else 2)  # written (a port), read and written compressed
+                        assert max(sizes) <= max(cfnetcdf.chunk_bytes(var), cfnetcdf.FIELD_CACHE)
