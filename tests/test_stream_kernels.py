@@ -53,15 +53,15 @@ def accel_of(pos, vel, rho, gas_k=100.0, rho0=1000.0, nu=0.0, mass=1.0):
     n = pos.shape[1]
     order, sorted_pos, search = neighbour_lists(pos)
     inv_rho = np.empty(n, np.float32)
-    p_over_rho = np.empty(n, np.float32)
-    kernels.pressure_terms(rho[order].astype(np.float32), n, gas_k, rho0, inv_rho, p_over_rho)
+    pressure = np.empty(n, np.float32)
+    kernels.pressure_terms(rho[order].astype(np.float32), n, gas_k, rho0, inv_rho, pressure)
     acc = np.empty((3, n), np.float32)
     kernels.sph_acceleration(
         n,
         sorted_pos,
         np.ascontiguousarray(vel[:, order], dtype=np.float32),
         inv_rho,
-        p_over_rho,
+        pressure,
         search.lists(),
         mass,
         RE,

@@ -264,20 +264,20 @@ def classify(rho, n, rho_main, alpha_sur, alpha_iso, cls):
 
 
 @njit(**JIT)
-def pressure_terms(rho, n, gas_k, rho0, inv_rho, p_over_rho):
-    """eq 14: p = k (ρ − ρ0) for ρ ≥ ρ0, else 0; returns 1/ρ and p/ρ per particle."""
+def pressure_terms(rho, n, gas_k, rho0, inv_rho, pressure):
+    """eq 14: p = k (ρ − ρ0) for ρ ≥ ρ0, else 0; returns 1/ρ and p per particle."""
     for i in range(n):
         r = rho[i]
         inv_rho[i] = 1.0 / r
-        p_over_rho[i] = gas_k * max(r - rho0, 0.0) / r
+        pressure[i] = gas_k * max(r - rho0, 0.0)
 
 
 @threaded(
-    rows=lambda pos, vel, inv_rho, p_over_rho, lists, *_: lists[1],
-    split=lambda threads, pos, vel, inv_rho, p_over_rho, lists, *_: pair_cuts(threads, lists),
+    rows=lambda pos, vel, inv_rho, pressure, lists, *_: lists[1],
+    split=lambda threads, pos, vel, inv_rho, pressure, lists, *_: pair_cuts(threads, lists),
     **PAIR_FLAGS,
 )
-def sph_acceleration(r0, r1, pos, vel, inv_rho, p_over_rho, lists, mass, re, c_grad, nu, gravity, wall_d, wall_n, acc):
+def sph_acceleration(r0, r1, pos, vel, inv_rho, pressure, lists, mass, re, c_grad, nu, gravity, wall_d, wall_n, acc):
     """a_i = −∇p_i/ρ_i + ν∇²u_i + f_i, with (p and 1/ρ from :func:`pressure_terms`)
     eq 12: ∇p_i = Σ_j m (p_i + p_j)/(2 ρ_j) ∇W_p(x_i − x_j)  (the averaged pressure);
     eq 13: ν∇²u_i = ν Σ_j m (u_j − u_i)/ρ_j ∇²W_v(x_i − x_j);
@@ -301,12 +301,12 @@ def sph_acceleration(r0, r1, pos, vel, inv_rho, p_over_rho, lists, mass, re, c_g
                 buf[a, k] = pos[a, j]
                 buf[3 + a, k] = vel[a, j]
             buf[6, k] = inv_rho[j]
-            buf[7, k] = p_over_rho[j]
-        bx, by, bz, bu, bv, bw, binv, bpr = buf[0], buf[1], buf[2], buf[3], buf[4], buf[5], buf[6], buf[7]
+            buf[7, k] = pressure[j]
+        bx, by, bz, bu, bv, bw, binv, bp = buf[0], buf[1], buf[2], buf[3], buf[4], buf[5], buf[6], buf[7]
         for i in range(np.uint64(cell_start[c]), np.uint64(cell_start[c + 1])):
             xi, yi, zi = pos[0, i], pos[1, i], pos[2, i]
             ux, uy, uz = vel[0, i], vel[1, i], vel[2, i]
-            p_i = p_over_rho[i] / inv_rho[i]
+            p_i = pressure[i]  # p itself: from p/ρ · ρ, LLVM's reassociation put a divide in the loop below
             gpx = zero
             gpy = zero
             gpz = zero
@@ -322,7 +322,7 @@ def sph_acceleration(r0, r1, pos, vel, inv_rho, p_over_rho, lists, mass, re, c_g
                 r = r2 * inv_r
                 q_ = max(ref - r, zero)
                 # eq 12 with eq 9 (∇W_p = −c q² r_ij / r): the averaged pressure (p_i + p_j)/(2 ρ_j)
-                f = -(p_i * binv[k] + bpr[k]) * half * q_ * q_ * inv_r
+                f = -(p_i + bp[k]) * binv[k] * half * q_ * q_ * inv_r
                 gpx += f * dx
                 gpy += f * dy
                 gpz += f * dz
@@ -332,7 +332,7 @@ def sph_acceleration(r0, r1, pos, vel, inv_rho, p_over_rho, lists, mass, re, c_g
                 lvy += g * (bv[k] - uy)
                 lvz += g * (bw[k] - uz)
             scale_p = -mass * c_grad * inv_rho[i]
-            wall = p_over_rho[i] * wall_pressure_integral(wall_d[i], re)
+            wall = p_i * inv_rho[i] * wall_pressure_integral(wall_d[i], re)
             acc[0, i] = scale_p * gpx + scale_v * lvx + gravity[0] + wall * wall_n[0, i]
             acc[1, i] = scale_p * gpy + scale_v * lvy + gravity[1] + wall * wall_n[1, i]
             acc[2, i] = scale_p * gpz + scale_v * lvz + gravity[2] + wall * wall_n[2, i]

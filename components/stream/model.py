@@ -93,14 +93,14 @@ class SPHStream(StreamBase):
     def _accelerations(self, n):
         s = self.store
         # eq 14: pressure from density
-        kernels.pressure_terms(s.rho, n, self.gas_k, self.params.rest_density, s.inv_rho, s.p_over_rho)
+        kernels.pressure_terms(s.rho, n, self.gas_k, self.params.rest_density, s.inv_rho, s.pressure)
         # eqs 12–15: pressure (averaged), viscosity, gravity, the wall's push
         kernels.sph_acceleration(
             n,
             s.pos,
             s.vel,
             s.inv_rho,
-            s.p_over_rho,
+            s.pressure,
             self.search.lists(),
             self.mass,
             self.re,

@@ -31,7 +31,7 @@ WORK = {
     "wall_n": (_F32, 3),
     "fate": (np.int8, 1),
     "inv_rho": (_F32, 1),
-    "p_over_rho": (_F32, 1),
+    "pressure": (_F32, 1),
     "band": (np.int64, 1),
 }
 SORTED = ("pos", "vel", "ids", "wall_d", "wall_n")  # moved by the cell sort (kernels.reorder's order)
