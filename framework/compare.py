@@ -41,6 +41,7 @@ class Row:
     difference: float
     noise: float
     identical: bool
+    frames: int  # the frames compared: those RUN, REF and every NOISE have
 
     @property
     def ratio(self) -> float:
@@ -64,9 +65,16 @@ def _open(run_dir: str | Path):
 
 
 def outputs(run_dir: str | Path, components: list[str] | None = None) -> tuple[np.ndarray, dict]:
-    """(frame times [s], {component.port: (values over time, units)}) of a run's ``fields.nc``."""
+    """(frame times [s], {component.port: (values over time, units)}) of a run's ``fields.nc``: its
+    complete frames (``frames_written``: a killed run's last frame may be partly written)."""
     with _open(run_dir) as nc:
-        times = np.asarray(nc["time"][:], float)
+        frames = int(getattr(nc, "frames_written", len(nc["time"])))
+        times = np.asarray(nc["time"][:frames], float)
+        unknown = sorted(set(components or ()) - set(nc.groups))
+        if unknown:
+            raise ScenarioError(
+                f"{run_dir}: no component {', '.join(unknown)} in fields.nc; it holds {', '.join(nc.groups)}"
+            )
         found: dict[str, tuple[np.ndarray, str]] = {}
         for comp, group in nc.groups.items():
             if components and comp not in components:
@@ -74,7 +82,7 @@ def outputs(run_dir: str | Path, components: list[str] | None = None) -> tuple[n
             for name, var in group.variables.items():
                 if not var.dimensions or var.dimensions[0] != "time" or var.dtype.kind != "f":
                     continue
-                found[f"{comp}.{name}"] = (np.asarray(var[:], np.float64), getattr(var, "units", ""))
+                found[f"{comp}.{name}"] = (np.asarray(var[:frames], np.float64), getattr(var, "units", ""))
     return times, found
 
 
@@ -106,6 +114,7 @@ def compare(
     for p in (run, *noise):
         t_other, out = outputs(p, components)
         others[str(p)] = (out, *_common_frames(t_other, t_ref, str(p), str(ref)))
+    frames = min(len(j) for _, _, j in others.values())
     rows = []
     for name, (values, units) in ref_out.items():
         per_run = {}
@@ -121,6 +130,7 @@ def compare(
                 difference(a, r),
                 max(difference(*per_run[str(p)]) for p in noise),
                 bool(a.shape == r.shape and a.tobytes() == r.tobytes()),
+                frames,
             )
         )
     return rows
@@ -150,13 +160,14 @@ def main(argv: list[str]) -> int:
     rows = compare(a.run, a.ref, a.noise, a.components)
     beyond = [r.name for r in rows if r.verdict(a.factor) == "BEYOND"]
     if a.json:
-        data = [{**dataclasses.asdict(r), "ratio": r.ratio, "verdict": r.verdict(a.factor)} for r in rows]
+        finite = lambda x: x if math.isfinite(x) else "inf"  # noqa: E731 (JSON has no infinity)
+        data = [{**dataclasses.asdict(r), "ratio": finite(r.ratio), "verdict": r.verdict(a.factor)} for r in rows]
         print(json.dumps({"rows": data, "beyond": beyond}))
     else:
         print(table(rows, a.factor))
         worst = max(rows, key=lambda r: r.ratio)
         print(
-            f"\n{len(rows)} outputs: {len(beyond)} beyond {a.factor:g}x the noise"
+            f"\n{len(rows)} outputs at {rows[0].frames} frames: {len(beyond)} beyond {a.factor:g}x the noise"
             + (f" ({', '.join(beyond)})" if beyond else "")
             + f"; the largest ratio {worst.ratio:.3g} ({worst.name})"
         )

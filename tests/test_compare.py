@@ -66,12 +66,16 @@ def test_identical_within_and_beyond(runs):
     assert rows["cloud.cloud_density"].verdict(2.5) == "within"
 
 
-def test_a_difference_where_the_noise_is_none_is_beyond(runs):
+def test_a_difference_where_the_noise_is_none_is_beyond(runs, capsys):
     tmp, mass, density, ref, _ = runs
     quiet = _run(tmp / "quiet", mass, density)  # a "noise" run identical to the reference
     moved = _run(tmp / "moved", mass + 1e-9, density)
     row = next(r for r in compare.compare(moved, ref, [quiet]) if r.name == "measures.visible_mass")
     assert row.ratio == np.inf and row.verdict(100.0) == "BEYOND"
+    assert cli.main(["compare", str(moved), str(ref), "--noise", str(quiet), "--json"]) == 0
+    rows = {r["name"]: r for r in json.loads(capsys.readouterr().out)["rows"]}
+    assert rows["measures.visible_mass"]["ratio"] == "inf"  # JSON has no infinity
+    assert rows["measures.visible_mass"]["frames"] == 3
 
 
 def test_only_common_frames_are_compared(runs):
@@ -90,6 +94,17 @@ def test_errors_name_the_directory(runs, tmp_path):
         compare.compare(tmp_path / "nowhere", ref, [noise])
     with pytest.raises(ScenarioError, match="at least one --noise"):
         compare.compare(noise, ref, [])
+    with pytest.raises(ScenarioError, match="no component clod in fields.nc; it holds measures, cloud"):
+        compare.compare(noise, ref, [noise], ["clod"])
+
+
+def test_a_partly_written_last_frame_is_left_out(runs):
+    tmp, mass, density, ref, noise = runs
+    cut = _run(tmp / "cut", mass + [0.0, 0.0, 99.0], density)
+    with netCDF4.Dataset(cut / "fields.nc", "a") as nc:
+        nc.frames_written = np.int32(2)  # the writer's marker: the third frame is not complete
+    row = next(r for r in compare.compare(cut, ref, [noise]) if r.name == "measures.visible_mass")
+    assert row.identical and row.difference == 0.0
 
 
 def test_cli_check_fails_beyond_the_noise(runs, capsys):
