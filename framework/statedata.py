@@ -48,22 +48,30 @@ def encode(value: Any, path: str = "state") -> tuple[Any, dict[str, np.ndarray]]
 
     The walk is a module-level function, not a closure: a recursive closure is a reference cycle,
     and through it the arrays of every checkpoint stayed alive until the cyclic garbage collector
-    ran (a paper-scale run grew by a state's size, about 120 MB, per frame)."""
+    ran (a paper-scale run grew by a state's size, about 120 MB, per frame). An array object met twice
+    is stored once and decoded as one object (after a window the scheduler's previous and published
+    outputs are the same arrays: 47 of a paper-scale checkpoint's 172 MB were that copy)."""
     arrays: dict[str, np.ndarray] = {}
-    return _encode(value, path, 0, arrays), arrays
+    return _encode(value, path, 0, (arrays, {})), arrays
 
 
-def _store(array: np.ndarray, where: str, arrays: dict[str, np.ndarray]) -> str:
+_Store = tuple[dict[str, np.ndarray], dict[int, str]]  # the arrays by key, and each array's key by id
+
+
+def _store(array: np.ndarray, where: str, store: _Store) -> str:
+    arrays, keys = store
+    if id(array) in keys:  # the value holds the array while it is encoded: ids are not reused meanwhile
+        return keys[id(array)]
     if array.dtype.hasobject:
         raise NotData(
             where, f"an array of dtype {array.dtype} holds Python objects; use a numeric, bool or string dtype"
         )
-    key = f"a{len(arrays)}"
+    key = keys[id(array)] = f"a{len(arrays)}"
     arrays[key] = array
     return key
 
 
-def _encode(v: Any, where: str, depth: int, arrays: dict[str, np.ndarray]) -> Any:
+def _encode(v: Any, where: str, depth: int, store: _Store) -> Any:
     if depth > MAX_DEPTH:
         raise NotData(where, f"nested deeper than {MAX_DEPTH} levels")
     t = type(v)
@@ -74,21 +82,21 @@ def _encode(v: Any, where: str, depth: int, arrays: dict[str, np.ndarray]) -> An
     if t is float:
         return v if math.isfinite(v) else {"float": repr(v)}
     if t is bytes:
-        return {"bytes": _store(np.frombuffer(v, dtype=np.uint8).copy(), where, arrays)}
+        return {"bytes": _store(np.frombuffer(v, dtype=np.uint8).copy(), where, store)}
     if t is np.ndarray:
-        return {"array": _store(v, where, arrays)}
+        return {"array": _store(v, where, store)}
     if isinstance(v, np.generic):
-        return {"scalar": _store(np.asarray(v), where, arrays)}
+        return {"scalar": _store(np.asarray(v), where, store)}
     if t is list:
-        return [_encode(x, f"{where}[{i}]", depth + 1, arrays) for i, x in enumerate(v)]
+        return [_encode(x, f"{where}[{i}]", depth + 1, store) for i, x in enumerate(v)]
     if t is tuple:
-        return {"tuple": [_encode(x, f"{where}[{i}]", depth + 1, arrays) for i, x in enumerate(v)]}
+        return {"tuple": [_encode(x, f"{where}[{i}]", depth + 1, store) for i, x in enumerate(v)]}
     if t is dict:
         items = []
         for k, x in v.items():
             if type(k) not in (str, int):
                 raise NotData(where, f"key {k!r} is a {_type_name(k)}; keys are str or int")
-            items.append([k, _encode(x, f"{where}.{k}" if type(k) is str else f"{where}[{k}]", depth + 1, arrays)])
+            items.append([k, _encode(x, f"{where}.{k}" if type(k) is str else f"{where}[{k}]", depth + 1, store)])
         return {"dict": items}
     raise NotData(
         where,

@@ -261,3 +261,17 @@ def test_encoding_and_decoding_a_state_leave_no_reference_cycle():
         assert all(ref() is None for ref in held)  # freed by reference counting alone
     finally:
         gc.enable()
+
+
+def test_an_array_held_twice_is_stored_once_and_comes_back_as_one_object():
+    """After a window the scheduler's previous and published outputs are the same arrays: stored once
+    (47 of a paper-scale checkpoint's 172 MB were the second copy), decoded as one object, as they were."""
+    from kegon.framework import statedata
+
+    shared, equal = np.arange(6.0), np.arange(6.0)
+    tree, arrays = statedata.encode({"published": {"u": shared}, "previous": {"u": shared, "v": equal}})
+    assert len(arrays) == 2  # shared once, and the equal but distinct array on its own
+    back = statedata.decode(tree, arrays)
+    assert back["published"]["u"] is back["previous"]["u"]
+    assert back["previous"]["v"] is not back["previous"]["u"]
+    np.testing.assert_array_equal(back["previous"]["v"], equal)
