@@ -60,7 +60,7 @@ _Store = tuple[dict[str, np.ndarray], dict[int, str]]  # the arrays by key, and 
 
 def _store(array: np.ndarray, where: str, store: _Store) -> str:
     arrays, keys = store
-    if id(array) in keys:  # the value holds the array while it is encoded: ids are not reused meanwhile
+    if id(array) in keys:  # every array met stays in arrays until the end: its id is not reused meanwhile
         return keys[id(array)]
     if array.dtype.hasobject:
         raise NotData(
