@@ -374,5 +374,32 @@ def test_the_reaction_deposit_adds_in_parcel_order_as_numpy_does():
     for a in range(3):
         np.subtract.at(want_m[:, a], cells[inside], weight * a_drag[a, inside].astype(np.float64))
     np.add.at(want_r, cells[inside], weight * rate[inside].astype(np.float64))
-    kernels.deposit_reaction(pos, n, a_drag, rate, weight, lo, inv_h, momentum, rate_sum)
+    touched, listed = np.zeros(60, np.int8), np.full(60, -1, np.int64)
+    listed[0], touched[7] = 7, 1  # a cell listed by an earlier call of the window
+    count = kernels.deposit_reaction(pos, n, a_drag, rate, weight, lo, inv_h, momentum, rate_sum, touched, listed, 1)
     assert momentum.reshape(-1, 3).tobytes() == want_m.tobytes() and rate_sum.ravel().tobytes() == want_r.tobytes()
+    met = list(dict.fromkeys([7, *cells[inside].tolist()]))  # each cell once, in the order first met
+    assert count == len(met) and listed[:count].tolist() == met
+    assert np.flatnonzero(touched).tolist() == sorted(met)
+
+
+@pytest.mark.jit_off
+def test_the_window_sums_are_cleared_and_averaged_in_the_listed_cells_only():
+    """clear_cells and cell_means visit the cells deposit_reaction listed: after them the sums are zero
+    everywhere and the means are those of numpy's dense multiply (float64 product, rounded once)."""
+    rng = np.random.default_rng(5)
+    momentum, rate_sum = np.zeros((50, 3)), np.zeros(50)
+    listed, touched = np.array([3, 41, 17, 0, 0]), np.zeros(50, np.int8)
+    touched[[3, 41, 17]] = 1
+    momentum[[3, 41, 17]] = rng.normal(size=(3, 3)) * 1e5
+    rate_sum[[3, 41, 17]] = [1.5, -0.0, 2e-7]
+    per = 1.0 / 3.0
+    want_m = np.multiply(momentum, per, out=np.empty(momentum.shape, np.float32), casting="same_kind")
+    want_r = np.multiply(rate_sum, per, out=np.empty(rate_sum.shape, np.float32), casting="same_kind")
+    out_m, out_r = np.zeros((50, 3), np.float32), np.zeros((50, 1), np.float32)
+    kernels.cell_means(listed, 3, momentum, per, out_m)
+    kernels.cell_means(listed, 3, rate_sum.reshape(50, 1), per, out_r)
+    assert out_m.tobytes() == want_m.tobytes() and out_r.ravel().tobytes() == want_r.tobytes()  # -0 too
+    assert kernels.clear_cells(listed, 3, touched, momentum, rate_sum) == 0
+    assert not momentum.any() and not rate_sum.any() and not touched.any()
+    assert not np.signbit(rate_sum).any()  # +0, as a fresh array

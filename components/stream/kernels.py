@@ -372,7 +372,7 @@ def air_drag(r0, r1, pos, vel, n, air, lo, inv_h, drag_k, acc, a_drag, rate):
 
 
 @njit(**JIT)
-def deposit_reaction(pos, n, a_drag, rate, weight, lo, inv_h, momentum, rate_sum):
+def deposit_reaction(pos, n, a_drag, rate, weight, lo, inv_h, momentum, rate_sum, touched, listed, count):
     """The air's share of a half kick: momentum[c] −= weight · a_drag (the reaction of eq 16 [kg m s-1])
     and rate_sum[c] += weight · rate [kg], for each parcel's cell c of the grid (parcels outside it are
     skipped). ``weight`` is the parcel mass times the kick's time [kg s]. Serial in parcel order, so
@@ -381,7 +381,10 @@ def deposit_reaction(pos, n, a_drag, rate, weight, lo, inv_h, momentum, rate_sum
     The parcels are sorted by cells of r_e, smaller than a cloud cell, so runs of consecutive parcels
     share a cell: a run's sums are kept in registers and stored when the cell changes (the same
     additions in the same order, so the same bits; through memory each waited for the last one's
-    store: 2.24 against 1.98 ms a call at paper scale, medians of 96 alternating in one process)."""
+    store: 2.24 against 1.98 ms a call at paper scale, medians of 96 alternating in one process).
+
+    The cells deposited on are listed: ``touched`` (cells,) int8 flags them, ``listed[:count]`` holds
+    them; returns the new count (:func:`clear_cells`, :func:`cell_means` then visit those cells only)."""
     nx, ny, nz = rate_sum.shape
     mflat = momentum.reshape(-1, 3)
     rflat = rate_sum.reshape(-1)
@@ -397,6 +400,10 @@ def deposit_reaction(pos, n, a_drag, rate, weight, lo, inv_h, momentum, rate_sum
                 mflat[c, 0], mflat[c, 1], mflat[c, 2], rflat[c] = mx, my, mz, r
             cur = cell
             c = np.uint64(cur)
+            if touched[c] == 0:
+                touched[c] = 1
+                listed[count] = cur
+                count += 1
             mx, my, mz, r = mflat[c, 0], mflat[c, 1], mflat[c, 2], rflat[c]
         # float64 products, with the JIT off too (numpy would multiply a float32 by a Python float in float32)
         mx -= weight * np.float64(a_drag[0, i])
@@ -406,6 +413,31 @@ def deposit_reaction(pos, n, a_drag, rate, weight, lo, inv_h, momentum, rate_sum
     if cur >= 0:
         c = np.uint64(cur)
         mflat[c, 0], mflat[c, 1], mflat[c, 2], rflat[c] = mx, my, mz, r
+    return count
+
+
+@njit(**JIT)
+def clear_cells(listed, count, touched, momentum, rate_sum):
+    """Zero the listed cells of ``momentum`` (cells, 3) and ``rate_sum`` (cells,) and their flags: the
+    accumulators of a window are then zero everywhere again (a grid of 80³ float64 rows, 16 MB, is not
+    rewritten for the few thousand cells of a falling sheet). Returns 0, the new count."""
+    for k in range(count):
+        c = np.uint64(listed[k])
+        for a in range(3):
+            momentum[c, a] = 0.0
+        rate_sum[c] = 0.0
+        touched[c] = 0
+    return 0
+
+
+@njit(**JIT)
+def cell_means(listed, count, total, per, out):
+    """out[c] = float32(total[c] · per) in the listed cells of ``total`` (cells, m) float64; ``out``
+    (cells, m) float32 is zero elsewhere (as total is there): the window's mean per cell volume."""
+    for k in range(count):
+        c = np.uint64(listed[k])
+        for a in range(total.shape[1]):
+            out[c, a] = np.float32(total[c, a] * per)
 
 
 @njit(**JIT)

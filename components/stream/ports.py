@@ -143,7 +143,10 @@ def _air_values(stream) -> dict:
         return {}
     per = 1.0 / (max(stream.window_time, 1e-300) * stream.air_grid.cell_volume)
 
-    def mean(total):  # total * per rounded once into a fresh float32 array (no float64 temporary)
-        return readonly(np.multiply(total, per, out=np.empty(total.shape, _F32), casting="same_kind"), copy=False)
+    def mean(total):  # total * per rounded once into a fresh float32 array, in the cells deposited on
+        out = np.zeros(total.shape, _F32)
+        cells = stream.reaction_cells, stream.n_reaction_cells
+        kernels.cell_means(*cells, total.reshape(cells[0].size, -1), per, out.reshape(cells[0].size, -1))
+        return readonly(out, copy=False)
 
     return {"curtain_drag": mean(stream.reaction), "curtain_drag_rate": mean(stream.reaction_rate)}
