@@ -13,6 +13,7 @@ from kegon.framework.core import GRAVITY, Component, Grid, PhaseTimer, ScenarioE
 from . import emission, kernels, ports
 from .neighbours import CellSearch
 from .params import ISOLATED, MAIN, SURFACE, StreamParameters
+from .reaction import WindowReaction
 from .store import FIELDS, ParcelStore
 
 _F32 = np.float32
@@ -128,29 +129,11 @@ class StreamBase(Component):
         self.air_lo = np.asarray(self.air_grid.lo, np.float64)
         self.air_inv_h = 1.0 / np.asarray(self.air_grid.spacing, np.float64)
         self.air = np.zeros((*self.air_grid.shape, 3), _F32)  # still air until the cloud's arrives
-        shape = tuple(self.air_grid.shape) if self.coupled else (1, 1, 1)
-        self.reaction = np.zeros((*shape, 3))  # Σ over half kicks of −m a_drag dt/2 [kg m s-1]
-        self.reaction_rate = np.zeros(shape)  # Σ m rate dt/2 [kg]
-        self._list_reaction_cells()
-
-    def _list_reaction_cells(self):
-        """The cells where the window's reaction sums may be nonzero (any bit set, −0 too), flagged
-        and listed: what the next window clears (kernels.clear_cells)."""
-        cells = self.reaction_rate.size
-        nonzero = self.reaction.reshape(cells, 3).view(np.uint64).any(axis=1)
-        nonzero |= self.reaction_rate.reshape(cells).view(np.uint64) != 0
-        self.reaction_touched = nonzero.astype(np.int8)
-        self.reaction_cells = np.zeros(cells, np.int64)
-        listed = np.flatnonzero(nonzero)
-        self.reaction_cells[: len(listed)] = listed
-        self.n_reaction_cells = len(listed)
+        self.reaction = WindowReaction(tuple(self.air_grid.shape) if self.coupled else (1, 1, 1))
 
     def _reset_window(self):
         """Start the accumulators of a coupling window: the curtain's push on the air and the impacts."""
-        momentum, rate = self.reaction.reshape(-1, 3), self.reaction_rate.reshape(-1)
-        self.n_reaction_cells = kernels.clear_cells(
-            self.reaction_cells, self.n_reaction_cells, self.reaction_touched, momentum, rate
-        )
+        self.reaction.reset()
         self.window_time = 0.0
         self.impacts = {"position": np.zeros((0, 3), _F32), "velocity": np.zeros((0, 3), _F32)}
 
@@ -194,21 +177,7 @@ class StreamBase(Component):
         """The reaction of eq 16 over a half kick, onto the cells of the cloud grid."""
         s = self.store
         if self.coupled:
-            self.n_reaction_cells = kernels.deposit_reaction(
-                s.pos,
-                s.n,
-                s.a_drag,
-                s.drag_rate,
-                self.mass * dt,
-                self.air_lo,
-                self.air_inv_h,
-                self.reaction,
-                self.reaction_rate,
-                *self._reaction_list(),
-            )
-
-    def _reaction_list(self):
-        return self.reaction_touched, self.reaction_cells, self.n_reaction_cells
+            self.reaction.deposit(s.pos, s.n, s.a_drag, s.drag_rate, self.mass * dt, self.air_lo, self.air_inv_h)
 
     def _update_particles(self):
         """A2–A5 at the new positions: the solid and the basin, the neighbours, eq 11, eqs 1–3, eqs 12–16."""
@@ -434,22 +403,7 @@ class StreamBase(Component):
         kernels.drift(s.pos, s.vel, z, 0.0)
         kernels.max_norms(s.vel, s.acc, z)
         kernels.gather_class(s.pos, s.vel, s.ids, s.cls, z, ISOLATED, *ports.class_buffers(0))
-        kernels.deposit_reaction(
-            s.pos,
-            z,
-            s.a_drag,
-            s.drag_rate,
-            0.0,
-            self.air_lo,
-            self.air_inv_h,
-            self.reaction,
-            self.reaction_rate,
-            *self._reaction_list(),
-        )
-        kernels.clear_cells(
-            self.reaction_cells, 0, self.reaction_touched, self.reaction.reshape(-1, 3), self.reaction_rate.reshape(-1)
-        )
-        kernels.cell_means(self.reaction_cells, 0, self.reaction.reshape(-1, 3), 1.0, np.zeros((0, 3), _F32))
+        self.reaction.compile(s.pos, s.a_drag, s.drag_rate, self.air_lo, self.air_inv_h)
 
     # -- outputs, state, diagnostics ---------------------------------------------------------------
     def get_outputs(self, names=None):
@@ -466,8 +420,7 @@ class StreamBase(Component):
             rng=self.context.rng.bit_generator.state,
             impact_total=self.impact_total,
             window_time=self.window_time,
-            reaction=self.reaction.copy(),
-            reaction_rate=self.reaction_rate.copy(),
+            **self.reaction.state(),
             impacts={k: v.copy() for k, v in self.impacts.items()},
             air=self.air.copy(),
         )
@@ -482,9 +435,7 @@ class StreamBase(Component):
         self.context.rng.bit_generator.state = state["rng"]
         self.impact_total = float(state["impact_total"])
         self.window_time = float(state["window_time"])
-        self.reaction = np.array(state["reaction"], copy=True)
-        self.reaction_rate = np.array(state["reaction_rate"], copy=True)
-        self._list_reaction_cells()
+        self.reaction.restore(state)
         self.impacts = {k: np.array(v, copy=True) for k, v in state["impacts"].items()}
         np.copyto(self.air, state["air"])
 

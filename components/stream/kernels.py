@@ -377,14 +377,10 @@ def deposit_reaction(pos, n, a_drag, rate, weight, lo, inv_h, momentum, rate_sum
     and rate_sum[c] += weight · rate [kg], for each parcel's cell c of the grid (parcels outside it are
     skipped). ``weight`` is the parcel mass times the kick's time [kg s]. Serial in parcel order, so
     the sums are the same bits for any thread count. ``momentum`` (nx, ny, nz, 3), ``rate_sum`` (nx, ny, nz), float64.
-
-    The parcels are sorted by cells of r_e, smaller than a cloud cell, so runs of consecutive parcels
-    share a cell: a run's sums are kept in registers and stored when the cell changes (the same
-    additions in the same order, so the same bits; through memory each waited for the last one's
-    store: 2.24 against 1.98 ms a call at paper scale, medians of 96 alternating in one process).
-
-    The cells deposited on are listed: ``touched`` (cells,) int8 flags them, ``listed[:count]`` holds
-    them; returns the new count (:func:`clear_cells`, :func:`cell_means` then visit those cells only)."""
+    The parcels are sorted by cells of r_e, smaller than a cloud cell: a run of parcels in one cell
+    keeps its sums in registers and stores them when the cell changes (the same additions in the same
+    order). The cells deposited on are flagged in ``touched`` (cells,) int8 and listed in
+    ``listed[:count]``; returns the new count (see :mod:`.reaction`)."""
     nx, ny, nz = rate_sum.shape
     mflat = momentum.reshape(-1, 3)
     rflat = rate_sum.reshape(-1)
@@ -418,9 +414,7 @@ def deposit_reaction(pos, n, a_drag, rate, weight, lo, inv_h, momentum, rate_sum
 
 @njit(**JIT)
 def clear_cells(listed, count, touched, momentum, rate_sum):
-    """Zero the listed cells of ``momentum`` (cells, 3) and ``rate_sum`` (cells,) and their flags: the
-    accumulators of a window are then zero everywhere again (a grid of 80³ float64 rows, 16 MB, is not
-    rewritten for the few thousand cells of a falling sheet). Returns 0, the new count."""
+    """Zero the listed cells of ``momentum`` (cells, 3), ``rate_sum`` (cells,) and ``touched``; returns 0."""
     for k in range(count):
         c = np.uint64(listed[k])
         for a in range(3):
@@ -433,7 +427,7 @@ def clear_cells(listed, count, touched, momentum, rate_sum):
 @njit(**JIT)
 def cell_means(listed, count, total, per, out):
     """out[c] = float32(total[c] · per) in the listed cells of ``total`` (cells, m) float64; ``out``
-    (cells, m) float32 is zero elsewhere (as total is there): the window's mean per cell volume."""
+    (cells, m) float32 is zero elsewhere, as ``total`` is."""
     for k in range(count):
         c = np.uint64(listed[k])
         for a in range(total.shape[1]):

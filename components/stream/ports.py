@@ -142,11 +142,5 @@ def _air_values(stream) -> dict:
     if not stream.coupled:
         return {}
     per = 1.0 / (max(stream.window_time, 1e-300) * stream.air_grid.cell_volume)
-
-    def mean(total):  # total * per rounded once into a fresh float32 array, in the cells deposited on
-        out = np.zeros(total.shape, _F32)
-        cells = stream.reaction_cells, stream.n_reaction_cells
-        kernels.cell_means(*cells, total.reshape(cells[0].size, -1), per, out.reshape(cells[0].size, -1))
-        return readonly(out, copy=False)
-
-    return {"curtain_drag": mean(stream.reaction), "curtain_drag_rate": mean(stream.reaction_rate)}
+    drag, rate = (readonly(a, copy=False) for a in stream.reaction.means(per))
+    return {"curtain_drag": drag, "curtain_drag_rate": rate}
