@@ -5,9 +5,11 @@ count, another compiler) changes the bits of a coupled run, and the flow amplifi
 differences: after 15 s they are no longer round-off. Such a change is judged by what the same
 computation does when only its noise changes. ``REF`` is the run before the change, ``RUN`` the run
 after it (same scenario, same seed), each ``NOISE`` a run of the code before the change with only
-the noise changed: another seed (the physical noise of the spray's random draws), or one input moved
-by one float32 ulp (round-off, the smallest noise there is: e.g. ``--set
-components.stream.params.entry_velocity=2.0000002`` for the default scene's 2.0 m/s).
+the noise changed: another seed (the physical noise of the spray's random draws), or a continuous
+parameter moved by one float32 ulp (round-off, the smallest noise there is: e.g. ``--set
+components.stream.params.sound_speed=30.000002`` and ``--set
+components.atmosphere.params.surface_temperature=-5.0000005``; not a parameter that shifts a discrete
+event, such as the entry velocity, which moves the parcels' emission and is as large as a seed).
 
 Every recorded output with a time axis (``fields.nc``: the grid fields and the scalars) is compared
 at the frames both runs have. Its *difference* from REF is max over the frames of ‖A − REF‖₂,
