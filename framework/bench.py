@@ -3,7 +3,9 @@
 The scene runs without output (no netCDF, rerun or checkpoints: pure compute plus the scheduler),
 warms up (``--warmup`` windows, or ``--from RUN_DIR`` to start from a run's last checkpoint, e.g. a
 stream that has filled), then times ``--steps`` windows. Printed: the median seconds per window, each
-component's median, and the scheduler's own overhead (window time minus the components' time).
+component's median, the scheduler's own overhead (window time minus the components' time), and how
+long the calling thread waited for the other kernel threads after its own chunk (by kernel: chunks
+of unequal work, or a thread slow to wake).
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from . import api
+from . import api, workers
 from .checkpoint import read_checkpoint
 from .scheduler import Simulation
 from .text import first_paragraph
@@ -55,16 +57,21 @@ def bench_scene(
     per: dict[str, list[float]]
     windows, per, overhead = [], {n: [] for n in sim.plan.step_order}, []
     phases0 = {n: c.timings() for n, c in sim.components.items()}
-    for i in range(steps):
-        t0 = time.perf_counter()
-        rec = sim.step_window()
-        wall = time.perf_counter() - t0
-        windows.append(wall)
-        for n in per:
-            per[n].append(rec.wall.get(n, 0.0))
-        overhead.append(wall - sum(rec.wall.values()))
-        if progress:
-            print(f"\r  window {i + 1}/{steps}: {wall:.3f} s", end="", file=sys.stderr)
+    waits: dict[str, list] = {}
+    workers.WAITS = waits  # the kernels' chunks timed: where the other cores wait for the caller's
+    try:
+        for i in range(steps):
+            t0 = time.perf_counter()
+            rec = sim.step_window()
+            wall = time.perf_counter() - t0
+            windows.append(wall)
+            for n in per:
+                per[n].append(rec.wall.get(n, 0.0))
+            overhead.append(wall - sum(rec.wall.values()))
+            if progress:
+                print(f"\r  window {i + 1}/{steps}: {wall:.3f} s", end="", file=sys.stderr)
+    finally:
+        workers.WAITS = None
     if progress:
         print(file=sys.stderr)
     med = statistics.median(windows)
@@ -79,6 +86,10 @@ def bench_scene(
         "scheduler_overhead_median_s": statistics.median(overhead),
         "scheduler_overhead_share": statistics.median(overhead) / med if med else 0.0,
         "phases_mean_s": _phase_means(sim, phases0, steps),
+        "threaded_wait_s_per_window": sum(w[2] for w in waits.values()) / steps,
+        "threaded_wait_by_kernel_s": {
+            name: w[2] / steps for name, w in sorted(waits.items(), key=lambda kv: -kv[1][2]) if w[2] / steps >= 1e-4
+        },
         "substeps_last": dict(sim.record.substeps),
         "diagnostics_last": {
             n: {k: v for k, v in d.items() if k in ("present", "iterations", "residual")}
@@ -136,4 +147,9 @@ def scene_main(argv: list[str]) -> int:
             f"  {n:<12} {v:.4f} s  {100 * v / r['median_s_per_window']:5.1f} %  substeps {r['substeps_last'].get(n, 1)}"
         )
     print(f"  {'scheduler':<12} {r['scheduler_overhead_median_s']:.4f} s  {100 * r['scheduler_overhead_share']:5.1f} %")
+    top = ", ".join(f"{k} {1e3 * v:.2f}" for k, v in list(r["threaded_wait_by_kernel_s"].items())[:6])
+    print(
+        f"  threaded kernels: the calling thread waited {1e3 * r['threaded_wait_s_per_window']:.2f} ms a window"
+        f" after its own chunk" + (f" (ms: {top})" if top else "")
+    )
     return 0

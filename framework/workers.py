@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import os
 import threading
+import time
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -179,6 +180,11 @@ if hasattr(os, "register_at_fork"):
     os.register_at_fork(after_in_child=_forget_after_fork)
 
 
+# With WAITS not None, run_chunks adds to WAITS[kernel name] [calls, seconds in all, seconds the
+# calling thread waited after its own chunk] (`kegon bench scene` reports it: where the other cores idle).
+WAITS: dict[str, list] | None = None
+
+
 def run_chunks(fn: Callable, cuts: Sequence[int], args: tuple) -> list:
     """fn(cuts[c], cuts[c + 1], *args) for every chunk c, chunk 0 on the calling thread and the others
     on the kernel threads at the same time; returns the chunks' results in order. Every chunk has
@@ -189,6 +195,7 @@ def run_chunks(fn: Callable, cuts: Sequence[int], args: tuple) -> list:
     try:
         while len(_WORKERS) < chunks - 1:
             _WORKERS.append(_Worker(f"kegon-kernel-{len(_WORKERS) + 1}"))
+        start = time.perf_counter() if WAITS is not None else 0.0
         for c in range(1, chunks):
             _WORKERS[c - 1].post(fn, (cuts[c], cuts[c + 1], *args))
         error: BaseException | None = None
@@ -196,6 +203,7 @@ def run_chunks(fn: Callable, cuts: Sequence[int], args: tuple) -> list:
             first = fn(cuts[0], cuts[1], *args)
         except BaseException as exc:
             error, first = exc, None
+        own = time.perf_counter() if WAITS is not None else 0.0
         parts = [first]
         for c in range(1, chunks):
             try:
@@ -204,6 +212,12 @@ def run_chunks(fn: Callable, cuts: Sequence[int], args: tuple) -> list:
                 error = error or exc
         if error is not None:
             raise error
+        if WAITS is not None:
+            end = time.perf_counter()
+            entry = WAITS.setdefault(getattr(fn, "__name__", str(fn)), [0, 0.0, 0.0])
+            entry[0] += 1
+            entry[1] += end - start
+            entry[2] += end - own
         return parts
     finally:
         _LOCK[0].release()

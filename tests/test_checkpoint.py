@@ -82,6 +82,10 @@ def test_bench_from_a_run_directory_reads_its_checkpoint(tmp_path):
     res = api.run(toy_pair(window=0.1, end=1.0, netcdf=True, checkpoint=True), out=tmp_path / "run", progress=False)
     r = bench_scene(None, steps=2, warmup=0, start_from=str(res.run_dir), progress=False)
     assert r["scenario"] == "toy-pair" and r["steps"] == 2
+    from kegon.framework import workers
+
+    assert r["threaded_wait_s_per_window"] == 0.0 and r["threaded_wait_by_kernel_s"] == {}  # no threaded kernel
+    assert workers.WAITS is None  # metered only while the bench times its windows
 
 
 class Opaque(Component):

@@ -113,3 +113,23 @@ def test_the_threads_bench_measures_every_size_on_one_and_two_threads(capsys):
     assert len(out["streaming_us"]) == 4 and len(out["stencil_us"]) == 4
     for times in (*out["streaming_us"].values(), *out["stencil_us"].values()):
         assert len(times) == 2 and min(times) > 0
+
+
+def _slow_second(r0, r1):
+    """The second chunk takes 60 ms, the caller's first none."""
+    if r0 > 0:
+        time.sleep(0.06)
+    return r1 - r0
+
+
+def test_the_wait_after_the_callers_chunk_is_metered_only_when_asked(monkeypatch):
+    """workers.WAITS (what `kegon bench scene` reports): per kernel, the calls, their time, and the time
+    the caller waited after its own chunk for the other threads'."""
+    workers.run_chunks(_where, [0, 1, 2], ("warm-up",))  # the worker started
+    monkeypatch.setattr(workers, "WAITS", None)
+    workers.run_chunks(_slow_second, [0, 5, 10], ())  # not metered: nothing to record into
+    monkeypatch.setattr(workers, "WAITS", {})
+    for _ in range(2):
+        assert workers.run_chunks(_slow_second, [0, 5, 10], ()) == [5, 5]
+    calls, total, waited = workers.WAITS["_slow_second"]
+    assert calls == 2 and 0.11 <= waited <= total < 0.5  # two 60 ms chunks on the worker, waited for
