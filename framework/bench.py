@@ -54,26 +54,8 @@ def bench_scene(
         sim.set_state(state["sim"])
     for _ in range(warmup):
         sim.step_window()
-    per: dict[str, list[float]]
-    windows, per, overhead = [], {n: [] for n in sim.plan.step_order}, []
     phases0 = {n: c.timings() for n, c in sim.components.items()}
-    waits: dict[str, list] = {}
-    workers.WAITS = waits  # the kernels' chunks timed: where the other cores wait for the caller's
-    try:
-        for i in range(steps):
-            t0 = time.perf_counter()
-            rec = sim.step_window()
-            wall = time.perf_counter() - t0
-            windows.append(wall)
-            for n in per:
-                per[n].append(rec.wall.get(n, 0.0))
-            overhead.append(wall - sum(rec.wall.values()))
-            if progress:
-                print(f"\r  window {i + 1}/{steps}: {wall:.3f} s", end="", file=sys.stderr)
-    finally:
-        workers.WAITS = None
-    if progress:
-        print(file=sys.stderr)
+    windows, per, overhead, waits = _time_windows(sim, steps, progress)
     med = statistics.median(windows)
     return {
         "scenario": setup.scenario.name,
@@ -96,6 +78,32 @@ def bench_scene(
             for n, d in sim.record.diagnostics.items()
         },
     }
+
+
+def _time_windows(sim: Simulation, steps: int, progress: bool):
+    """``steps`` windows timed: (wall [s] each, each component's wall per window, the scheduler's
+    overhead per window, the threaded kernels' waits (:data:`.workers.WAITS`) over them all)."""
+    windows: list[float] = []
+    per: dict[str, list[float]] = {n: [] for n in sim.plan.step_order}
+    overhead: list[float] = []
+    waits: dict[str, list] = {}
+    workers.WAITS = waits  # the kernels' chunks timed: where the other cores wait for the caller's
+    try:
+        for i in range(steps):
+            t0 = time.perf_counter()
+            rec = sim.step_window()
+            wall = time.perf_counter() - t0
+            windows.append(wall)
+            for n in per:
+                per[n].append(rec.wall.get(n, 0.0))
+            overhead.append(wall - sum(rec.wall.values()))
+            if progress:
+                print(f"\r  window {i + 1}/{steps}: {wall:.3f} s", end="", file=sys.stderr)
+    finally:
+        workers.WAITS = None
+    if progress:
+        print(file=sys.stderr)
+    return windows, per, overhead, waits
 
 
 def median_seconds(fn, repeats: int) -> float:
