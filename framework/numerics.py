@@ -145,6 +145,18 @@ def MAX(parts):
     return _combine(parts, max)
 
 
+def rows_with_bits(*arrays: np.ndarray) -> np.ndarray:
+    """Ascending indices of the rows (the first axis) where any of ``arrays`` holds a value with a bit set
+    (−0 too): the cells that an accumulator restored from a state lists as touched, so that clearing
+    them gives the fresh +0 of the run that was not restored."""
+    rows = arrays[0].shape[0]
+    hit = np.zeros(rows, bool)
+    for a in arrays:
+        a = np.ascontiguousarray(a)
+        hit |= a.view(f"u{a.itemsize}").reshape(rows, -1).any(axis=1)
+    return np.flatnonzero(hit)
+
+
 def as_input(array, dtype) -> np.ndarray:
     """``array`` as kernels take an input: C-contiguous, of ``dtype``, read-only (a view, so the caller's
     array keeps its flags). The scheduler hands components read-only arrays, and to numba a read-only

@@ -109,3 +109,15 @@ def test_a_prefetch_reaches_the_machine_code_and_changes_no_value():
     assert np.array_equal(hinted, plain) and np.array_equal(plain, field.reshape(-1)[:50])
     assert np.array_equal(field, before)
     assert "prefetcht0" in kernel.inspect_asm(kernel.signatures[0])
+
+
+def test_rows_with_bits_finds_every_row_with_a_bit_set_negative_zero_too():
+    """The cells a restored accumulator lists (the stream's curtain sums, the spray's window): a row
+    counts when any of the arrays has any bit set in it, so −0 counts and +0 does not."""
+    from kegon.framework.numerics import rows_with_bits
+
+    a, b = np.zeros((6, 3)), np.zeros(6, np.float32)
+    a[1, 2], a[4, 0], b[3] = -0.0, 2.5, 1e-45
+    assert rows_with_bits(a).tolist() == [1, 4]
+    assert rows_with_bits(a, b).tolist() == [1, 3, 4]
+    assert rows_with_bits(np.zeros((5, 2))).size == 0

@@ -30,7 +30,7 @@ from kegon.framework.core import (
     SimulationError,
     readonly,
 )
-from kegon.framework.numerics import as_input
+from kegon.framework.numerics import as_input, rows_with_bits
 
 from . import kernels, ports, sources
 from .drag import LAWS
@@ -295,8 +295,9 @@ class DragParticleSpray(Component):
         self.shed[spent] = 1
         for name in ("generated", "generated_mass", "removed", "removed_mass", "dair"):
             setattr(self, name, np.array(state[name], copy=True))
-        self.window_cells = (self.dair != 0.0).any(axis=1).astype(np.int8)
-        listed = np.flatnonzero(self.window_cells)
+        listed = rows_with_bits(self.dair)  # the window's cells so far (−0 too), as the run had listed them
+        self.window_cells = np.zeros(len(self.dair), np.int8)
+        self.window_cells[listed] = 1
         self.window_list[: listed.size], self.n_window = listed, listed.size
         self.removed_cap, self.removed_cap_mass = int(state["removed_cap"]), float(state["removed_cap_mass"])
         self.splashed, self.window_time = float(state["splashed"]), float(state["window_time"])

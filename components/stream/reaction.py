@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from kegon.framework.numerics import rows_with_bits
+
 from . import kernels
 
 
@@ -25,12 +27,11 @@ class WindowReaction:
 
     def _list(self) -> None:
         """Flag and list every cell with a bit set in its sums (−0 too): what :meth:`reset` clears."""
-        cells = self.rate.size
-        nonzero = self.momentum.reshape(cells, 3).view(np.uint64).any(axis=1)
-        nonzero |= self.rate.reshape(cells).view(np.uint64) != 0
-        listed = np.flatnonzero(nonzero)
-        self.touched = nonzero.astype(np.int8)
-        self.cells = np.zeros(cells, np.int64)
+        momentum, rate = self._flat()
+        listed = rows_with_bits(momentum, rate)
+        self.touched = np.zeros(rate.size, np.int8)
+        self.touched[listed] = 1
+        self.cells = np.zeros(rate.size, np.int64)
         self.cells[: len(listed)] = listed
         self.count = len(listed)
 
