@@ -17,8 +17,8 @@ C_GRAD = 45.0 / (math.pi * RE**6)  # eqs 9, 10
 
 
 def neighbour_lists(pos):
-    """Sort (3, n) positions by cells of r_e as the component does (neighbours.CellSearch) and build the
-    candidate lists; returns the sort order, the sorted float32 positions and the search."""
+    """Sort (3, n) positions by cells of r_e as the component does (neighbours.CellSearch) and count the
+    blocks; returns the sort order, the sorted float32 positions and the search."""
     n = pos.shape[1]
     p32 = np.ascontiguousarray(pos, dtype=np.float32)
     search = neighbours.CellSearch(RE, p32.min(axis=1).astype(np.float64) - 0.5 * RE)
@@ -26,7 +26,7 @@ def neighbour_lists(pos):
     assert kept == n
     order = search.order[:n].copy()
     sorted_pos = np.ascontiguousarray(p32[:, order])
-    search.find_candidates(sorted_pos, n)
+    search.find_blocks()
     return order, sorted_pos, search
 
 
@@ -239,22 +239,31 @@ def test_cell_list_sums_equal_brute_force_float64(threads, monkeypatch):
 
 
 @pytest.mark.jit_off
-def test_every_neighbour_is_a_candidate_of_its_cell():
-    """A random cloud with a dense clump: for every particle, each other particle within r_e is among
-    its cell's candidates (brute force in float64), and the candidates hold each particle at most once."""
+def test_every_neighbour_is_in_its_cells_block():
+    """A random cloud with a dense clump: for every particle, each other particle within r_e is in its
+    cell's block (brute force in float64), the block's 9 runs hold each particle at most once, in
+    ascending order, their total is the block count, and the widest block is the largest count."""
     rng = np.random.default_rng(7)
     pos = np.concatenate([rng.uniform(0.0, 4.0 * RE, (3, 300)), rng.normal(2.0 * RE, 0.2 * RE, (3, 100))], axis=1)
     _order, sorted_pos, search = neighbour_lists(pos)
     x = sorted_pos.astype(np.float64)
     near = np.sqrt(((x[:, :, None] - x[:, None, :]) ** 2).sum(axis=0)) < RE
-    cells, n_occ, cell_start, cand_start, cand_count = search.lists()[:5]
-    cand = search.cand
+    cells, n_occ, cell_start, dims, counts, widest = search.lists()
+    runs = np.zeros((9, 2), np.int64)
+    buf = np.full((3, widest), -1.0, np.float32)
+    index = np.tile(np.arange(pos.shape[1], dtype=np.float32), (3, 1))  # exact in float32 below 2^24
     for q in range(n_occ):
         c = cells[q]
-        own = cand[cand_start[q] : cand_start[q] + cand_count[q]]
-        assert len(np.unique(own)) == len(own)
+        m = neighbours.block_runs(c, cell_start, dims, runs)
+        neighbours.copy_positions(index, runs, buf)
+        own = buf[0, :m].astype(np.int64)
+        assert m == counts[q] and np.all(np.diff(own) > 0)
         for i in range(cell_start[c], cell_start[c + 1]):
             assert set(np.flatnonzero(near[i])) <= set(own.tolist()), i
+    assert widest == counts[:n_occ].max()
+    assert search.pairs_total() == sum(
+        (cell_start[c + 1] - cell_start[c]) * counts[q] for q, c in enumerate(cells[:n_occ])
+    )
 
 
 @pytest.mark.jit_off

@@ -190,7 +190,7 @@ class StreamBase(Component):
             self._sort_by_cell()  # particles by cell, removed ones dropped
         s, n = self.store, self.store.n
         with timer("search"):
-            self.search.find_candidates(s.pos, n)  # each cell's candidate neighbours, for both passes
+            self.search.find_blocks()  # each occupied cell and its block of neighbours, for both passes
         with timer("density"):  # eq 11 (+ the wall's share of the kernel)
             self._density(work=n)
         with timer("classify"):  # A3, eqs 1–3: main, free surface, isolated

@@ -2,9 +2,9 @@
 
 Particle arrays are float32 structure-of-arrays with room for more particles: positions, velocities and
 accelerations are (3, capacity), one contiguous row per component, and a kernel handles the first ``n``
-particles (the live ones). Every physical constant arrives as an argument. The neighbour sums are
-gathers over the candidate lists of :mod:`.neighbours` (each particle accumulates its own sum in a fixed
-order), so their results do not depend on the thread count. Kernels whose loops may run on threads are
+particles (the live ones). Every physical constant arrives as an argument. The neighbour sums run
+over each cell's block of :mod:`.neighbours` (each particle accumulates its own sum in a fixed order),
+so their results do not depend on the thread count. Kernels whose loops may run on threads are
 :func:`kegon.framework.numerics.threaded` kernels over the rows [r0, r1) of their outer index (particles,
 or occupied cells for the pair passes), called with the size of their work first.
 
@@ -36,7 +36,7 @@ from kegon.framework.numerics import (
     threaded,
 )
 
-from .neighbours import pair_cuts
+from .neighbours import block_runs, copy_particles, copy_positions, pair_cuts
 
 PAIR_FLAGS = {"fastmath": set(FAST), "error_model": "numpy"}  # numba takes a set, not numerics' frozenset
 
@@ -220,20 +220,18 @@ def reorder(r0, r1, order, n, pos, vel, ids, wall_d, wall_n, pos_to, vel_to, ids
 )
 def density(r0, r1, pos, lists, mass, re, c_density, rho0, wall_d, rho, n_neighbours):
     """eq 11: ρ_i = Σ_j m W_d(x_i − x_j) (self included), plus the wall's share ρ0 Ψ(d_i); n_neighbours
-    counts j ≠ i within r_e. ``lists`` are the candidate lists of :class:`.neighbours.CellSearch`; the
-    rows are its occupied cells."""
-    cells, _, cell_start, cand_start, cand_count, cand, widest = lists
+    counts j ≠ i within r_e. ``lists``: :meth:`.neighbours.CellSearch.lists`; the rows are its occupied
+    cells, each particle's sum runs over its cell's block."""
+    cells, _, cell_start, dims, _, widest = lists
     re2 = np.float32(re * re)
     zero = np.float32(0.0)
-    buf = np.empty((3, widest), np.float32)  # the chunk's copy of a cell's candidates (stays in L1)
+    buf = np.empty((3, widest), np.float32)  # the chunk's copy of a cell's block (stays in L1)
+    runs = np.empty((9, 2), np.int64)
     for q in range(r0, r1):
-        c, m, o = cells[q], cand_count[q], cand_start[q]
+        c = cells[q]
+        m = block_runs(c, cell_start, dims, runs)
+        copy_positions(pos, runs, buf)
         bx, by, bz = buf[0], buf[1], buf[2]
-        for k in range(m):
-            j = np.uint64(cand[o + k])  # unsigned: indexed without numba's wraparound test
-            bx[k] = pos[0, j]
-            by[k] = pos[1, j]
-            bz[k] = pos[2, j]
         for i in range(np.uint64(cell_start[c]), np.uint64(cell_start[c + 1])):
             xi, yi, zi = pos[0, i], pos[1, i], pos[2, i]
             s = zero
@@ -284,24 +282,21 @@ def sph_acceleration(r0, r1, pos, vel, inv_rho, pressure, lists, mass, re, c_gra
     eq 15: f = g (the air resistance of eq 16 is added by :func:`air_drag`);
     the wall (signed distance d, normal n) pushes with (p_i/ρ_i) Φ(d) n.
     Branch-free: q = max(r_e − r, 0) vanishes outside the support, and the self term vanishes
-    because r_ii = 0. The rows are the occupied cells of ``lists``."""
-    cells, _, cell_start, cand_start, cand_count, cand, widest = lists
+    because r_ii = 0. The rows are the occupied cells of ``lists``, each particle's sums run over its
+    cell's block (as in :func:`density`)."""
+    cells, _, cell_start, dims, _, widest = lists
     ref = np.float32(re)
     zero = np.float32(0.0)
     half = np.float32(0.5)
     one = np.float32(1.0)
     tiny = np.float32(1e-12) * ref * ref
     scale_v = nu * mass * c_grad
-    buf = np.empty((8, widest), np.float32)  # the chunk's copy of a cell's candidates (stays in L1)
+    buf = np.empty((8, widest), np.float32)  # the chunk's copy of a cell's block (stays in L1)
+    runs = np.empty((9, 2), np.int64)
     for q in range(r0, r1):
-        c, m, o = cells[q], cand_count[q], cand_start[q]
-        for k in range(m):
-            j = np.uint64(cand[o + k])  # unsigned: indexed without numba's wraparound test
-            for a in range(3):
-                buf[a, k] = pos[a, j]
-                buf[3 + a, k] = vel[a, j]
-            buf[6, k] = inv_rho[j]
-            buf[7, k] = pressure[j]
+        c = cells[q]
+        m = block_runs(c, cell_start, dims, runs)
+        copy_particles(pos, vel, inv_rho, pressure, runs, buf)
         bx, by, bz, bu, bv, bw, binv, bp = buf[0], buf[1], buf[2], buf[3], buf[4], buf[5], buf[6], buf[7]
         for i in range(np.uint64(cell_start[c]), np.uint64(cell_start[c + 1])):
             xi, yi, zi = pos[0, i], pos[1, i], pos[2, i]

@@ -14,14 +14,12 @@ Design choices
   resolves, while halving the memory traffic of the neighbour loops (the cost of every step). The
   state is structure-of-arrays with room for more parcels (:mod:`.store`): position, velocity,
   acceleration (3 × 12 B), density 4 B, id 8 B, class 1 B, neighbour count 4 B, drag (16 B); the step's
-  work arrays (wall terms, sort buffers, 1/ρ and p/ρ) and the neighbour search's cell arrays and
-  candidate lists (about 100 B per parcel) are kept and grown, so a step allocates nothing of the size
-  of the particle set.
+  work arrays (wall terms, sort buffers, 1/ρ and p) and the neighbour search's cell arrays (about
+  20 B per parcel) are kept and grown, so a step allocates nothing of the size of the particle set.
 - Neighbours (:mod:`.neighbours`): particles sorted by cells of r_e (a counting sort that starts from
-  the previous order and moves no data while no parcel changes cell), each occupied cell's candidate
-  neighbours found once per step, and both pair passes (eq 11, then eqs 12–13) loop each parcel over
-  its cell's candidates copied into a contiguous buffer: vectorised float32 gathers in a fixed order,
-  the same bits for any thread count.
+  the previous order and moves no data while no parcel changes cell), and both pair passes (eq 11,
+  then eqs 12–13) loop each parcel over its cell's block (the 27 cells around it, 9 contiguous runs
+  copied into a buffer): vectorised float32 sums in a fixed order, the same bits for any thread count.
 - Eq 12 as written: Σ_j m p_i/ρ_j ∇W_ij ≈ p_i ∇1 = 0, so the averaged-pressure sum estimates ∇p/2 and
   the discrete momentum equation carries sound at sqrt(k/2). SPHStream therefore sets eq 14's gas
   constant k = 2c² from the parameter ``sound_speed`` c: c is then the real signal speed (used in the

@@ -1,6 +1,6 @@
-"""The stream's neighbour search: particles sorted by cell, and for each occupied cell the particles that
-may lie within r_e of one of its own (its *candidates*), found once per step and read by both pair
-passes (density, then forces).
+"""The stream's neighbour search: particles sorted by cell, and for each occupied cell its *block*, the
+particles of the 27 cells around it (every particle that may lie within r_e of one of its own), read by
+both pair passes (density, then forces).
 
 Cells are cubes of side r_e on a lattice anchored at a fixed origin (the domain's corner), so that cell
 faces stay put from step to step. A step's cell grid spans the lattice cells its particles occupy:
@@ -11,15 +11,17 @@ identity except for the particles that changed cell; when it is the identity (an
 the particle data are not moved at all.
 
 Sorted by key, the 27 cells around a cell are 9 runs of up to 3 consecutive cells, each contiguous in
-memory (:func:`block_run` is the one walk of that neighbourhood). A cell's candidates are the particles
-of those runs that lie within r_e (+1e-5 r_e) of the cell's box: every neighbour of every particle of
-the cell, about 3/4 of the 27 cells' particles. They are stored per occupied cell q, in walk order, at
-``cand[cand_start[q]:cand_start[q] + cand_count[q]]``; ``cand_start`` leaves room for the whole block.
+memory (:func:`block_run` is the one walk of that neighbourhood), in ascending order. The search only
+counts each occupied cell's block (:func:`block_counts`: the pair passes' work and the widest block);
+the pair passes copy a cell's block run by run into a scratch buffer (up to 8 float32 rows of
+``widest``, allocated once per chunk of cells: it stays in the L1 cache) and loop each particle of the
+cell over it: a long, branch-free float32 loop that vectorises. Every particle gathers its own sum in a
+fixed order, so the results do not depend on the thread count.
 
-The pair passes copy a cell's candidates into a scratch buffer (up to 8 float32 rows of ``widest``,
-the largest candidate count, allocated once per chunk of cells: it stays in the L1 cache) and loop each
-particle of the cell over it: a long, branch-free float32 loop that vectorises. Every particle gathers
-its own sum in a fixed order, so the results do not depend on the thread count.
+Until 22 Dec 2026 the search also kept, per cell, only the block's particles within r_e of the cell's
+box (about 4/5 of them, a vectorised test and a compaction) and the passes gathered those by index:
+the pair loops ran over 20-25 % fewer particles, but the list cost more than it saved (README,
+eleventh part).
 """
 
 from __future__ import annotations
@@ -30,8 +32,8 @@ from numba import njit
 from kegon.framework.core import SimulationError
 from kegon.framework.numerics import JIT, MAX, threaded
 
-# A particle's work in a pair pass beyond its loop over the candidates, counted in pairs: the chunks of
-# :func:`pair_cuts` balance cells x (candidates + PER_PARTICLE). At paper scale the upper half of the
+# A particle's work in a pair pass beyond its loop over the block, counted in pairs: the chunks of
+# :func:`pair_cuts` balance cells x (block + PER_PARTICLE). At paper scale the upper half of the
 # occupied cells holds 62 % of the pairs but took 56 % of the time; 64 balanced the two chunks of the
 # density pass within the noise (6.5 and 6.3 ms; equal cells: 5.6 and 7.0 ms).
 PER_PARTICLE = 64
@@ -125,9 +127,9 @@ def occupied_cells(cell_start, n_cells, cells):
 
 
 @threaded(rows=lambda cells, n_occ, *_: n_occ, reduce=MAX)
-def candidate_counts(r0, r1, cells, n_occ, cell_start, dims, counts):
-    """``counts[q]``: room for occupied cell q's candidates, the particle count of its 27 cells;
-    returns the largest (the widest block)."""
+def block_counts(r0, r1, cells, n_occ, cell_start, dims, counts):
+    """``counts[q]``: the particles of occupied cell q's block (its 27 cells); returns the largest (the
+    widest block)."""
     nx, ny, nz = dims[0], dims[1], dims[2]
     widest = 0
     for q in range(r0, r1):
@@ -141,6 +143,51 @@ def candidate_counts(r0, r1, cells, n_occ, cell_start, dims, counts):
     return widest
 
 
+@njit(**JIT)
+def block_runs(key, cell_start, dims, runs):
+    """The 9 runs [start, end) of cell ``key``'s block into ``runs`` (9, 2) int64, in walk (ascending)
+    order; returns the block's particle count."""
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    i, j, k = cell_of(key, nx, ny)
+    total = 0
+    for r in range(9):
+        a, b = block_run(i, j, k, r, cell_start, nx, ny, nz)
+        runs[r, 0] = a
+        runs[r, 1] = b
+        total += b - a
+    return total
+
+
+@njit(**JIT)
+def copy_positions(pos, runs, buf):
+    """buf[0:3, :m] = the positions of the particles of a cell's block (its 9 runs, in order): the
+    density pass's buffer. All rows per particle, one loop a run."""
+    m = np.uint64(0)
+    for r in range(9):
+        a, b = np.uint64(runs[r, 0]), np.uint64(runs[r, 1])  # unsigned: no wraparound test (numerics)
+        for t in range(a, b):
+            buf[0, m] = pos[0, t]
+            buf[1, m] = pos[1, t]
+            buf[2, m] = pos[2, t]
+            m += np.uint64(1)
+
+
+@njit(**JIT)
+def copy_particles(pos, vel, inv_rho, pressure, runs, buf):
+    """buf[0:8, :m] = position, velocity, 1/ρ and p of the particles of a cell's block (as
+    :func:`copy_positions`): the force pass's buffer."""
+    m = np.uint64(0)
+    for r in range(9):
+        a, b = np.uint64(runs[r, 0]), np.uint64(runs[r, 1])
+        for t in range(a, b):
+            for c in range(3):
+                buf[c, m] = pos[c, t]
+                buf[3 + c, m] = vel[c, t]
+            buf[6, m] = inv_rho[t]
+            buf[7, m] = pressure[t]
+            m += np.uint64(1)
+
+
 def work_cuts(prefix, n: int, parts: int) -> np.ndarray:
     """parts + 1 bounds cutting rows 0..n, whose work up to row q is prefix[q] (prefix[0] = 0), into
     runs of about equal work: the first row at which each share of the total is reached."""
@@ -150,73 +197,28 @@ def work_cuts(prefix, n: int, parts: int) -> np.ndarray:
 
 
 @njit(**JIT)
-def _pair_work(cells, n_occ, cell_start, cand_count):
+def _pair_work(cells, n_occ, cell_start, counts):
     """The pair passes' work up to each occupied cell (n_occ + 1,): see :func:`pair_cuts`."""
     prefix = np.empty(n_occ + 1, np.int64)
     prefix[0] = 0
     for q in range(n_occ):
         c = cells[q]
-        prefix[q + 1] = prefix[q] + (cell_start[c + 1] - cell_start[c]) * (cand_count[q] + PER_PARTICLE)
+        prefix[q + 1] = prefix[q] + (cell_start[c + 1] - cell_start[c]) * (counts[q] + PER_PARTICLE)
     return prefix
 
 
 def pair_cuts(threads: int, lists: tuple) -> np.ndarray:
     """The chunks of a pair pass over the occupied cells of ``lists`` (:meth:`CellSearch.lists`), of
-    about equal work: a cell's particles times its candidates plus ``PER_PARTICLE``."""
-    cells, n_occ, cell_start, _, cand_count = lists[:5]
-    return work_cuts(_pair_work(cells, n_occ, cell_start, cand_count), n_occ, threads)
-
-
-def _room_cuts(threads, pos, cells, n_occ, cell_start, dims, box_lo, size, widest, cand_start, *_):
-    """find_candidates' chunks: equal room (the particles of the cells' blocks, ``cand_start``)."""
-    return work_cuts(cand_start, n_occ, threads)
-
-
-@threaded(rows=lambda pos, cells, n_occ, *_: n_occ, split=_room_cuts)
-def find_candidates(r0, r1, pos, cells, n_occ, cell_start, dims, box_lo, size, widest, cand_start, cand_count, cand):
-    """Each occupied cell's candidates (module docstring): the particles of its 27 cells closer than
-    size·(1 + 1e-5) to its box [box_lo + (i, j, k) size, + size), in walk order.
-
-    Two loops per cell: the distance test of the whole block into a flag per particle (a loop without
-    a carried dependency, which vectorises), then the compaction of the flagged indices (scalar, but a
-    load, a store and an add). The test and the compaction in one loop took 1.6x as long."""
-    nx, ny, nz = dims[0], dims[1], dims[2]
-    reach = size * (1.0 + 1e-5)
-    reach2 = reach * reach
-    px, py, pz = pos[0], pos[1], pos[2]
-    keep = np.empty(widest, np.int32)  # the chunk's flags and indices of one block (in L1)
-    index = np.empty(widest, np.int32)
-    for q in range(r0, r1):
-        key = cells[q]
-        i, j, k = cell_of(key, nx, ny)
-        x0 = box_lo[0] + i * size
-        y0 = box_lo[1] + j * size
-        z0 = box_lo[2] + k * size
-        x1, y1, z1 = x0 + size, y0 + size, z0 + size
-        length = 0
-        for r in range(9):
-            a, b = block_run(i, j, k, r, cell_start, nx, ny, nz)
-            rx, ry, rz = px[a:b], py[a:b], pz[a:b]
-            flag, at = keep[length : length + b - a], index[length : length + b - a]
-            for t in range(b - a):
-                gx = max(x0 - rx[t], rx[t] - x1, 0.0)
-                gy = max(y0 - ry[t], ry[t] - y1, 0.0)
-                gz = max(z0 - rz[t], rz[t] - z1, 0.0)
-                flag[t] = 1 if gx * gx + gy * gy + gz * gz < reach2 else 0
-                at[t] = a + t
-            length += b - a
-        m = cand_start[q]
-        for t in range(length):
-            cand[m] = index[t]
-            m += keep[t]
-        cand_count[q] = m - cand_start[q]
+    about equal work: a cell's particles times its block plus ``PER_PARTICLE``."""
+    cells, n_occ, cell_start, _, counts = lists[:5]
+    return work_cuts(_pair_work(cells, n_occ, cell_start, counts), n_occ, threads)
 
 
 class CellSearch:
-    """The cell grid, the sort and the candidate lists of one stream (module docstring).
+    """The cell grid, the sort and the blocks of one stream (module docstring).
 
     ``sort`` computes the order of a step (into ``order``), the caller moves its particle data if needed
-    and ``find_candidates`` then builds the lists for the sorted particles; ``lists()`` is what the pair
+    and ``find_blocks`` then counts the blocks of the sorted particles; ``lists()`` is what the pair
     kernels take. Arrays are kept and grown, never reallocated per step.
     """
 
@@ -228,17 +230,14 @@ class CellSearch:
         self.c_lo = np.zeros(3, np.int64)
         self.c_hi = np.zeros(3, np.int64)
         self.dims = np.ones(3, np.int64)
-        self.box_lo = self.origin.copy()
         self.n_cells = 0
         self.n_occ = 0
         self.keys = np.zeros(0, np.int32)
         self.order = np.zeros(0, np.int32)
         self.cells = np.zeros(0, np.int32)
         self.cell_start = np.zeros(3, np.int32)
-        self.cand_start = np.zeros(1, np.int64)
-        self.cand_count = np.zeros(0, np.int32)
-        self.cand = np.zeros(0, np.int32)
-        self.widest = 0  # the largest candidate count of an occupied cell (the pair passes' buffers)
+        self.counts = np.zeros(0, np.int64)  # each occupied cell's block: its particle count
+        self.widest = 0  # the largest block of an occupied cell (the pair passes' buffers)
 
     def reserve(self, capacity: int) -> None:
         """Room for ``capacity`` particles in the per-particle arrays."""
@@ -246,8 +245,7 @@ class CellSearch:
             self.keys = np.zeros(capacity, np.int32)
             self.order = np.zeros(capacity, np.int32)
             self.cells = np.zeros(capacity, np.int32)
-            self.cand_start = np.zeros(capacity + 1, np.int64)
-            self.cand_count = np.zeros(capacity, np.int32)
+            self.counts = np.zeros(capacity, np.int64)
 
     def sort(self, pos, n: int, fate, name: str = "stream") -> tuple[int, bool]:
         """The step's grid and the sorted order of the first n particles, the removed ones (fate ≠ 0)
@@ -264,56 +262,40 @@ class CellSearch:
                 "enlarge spacing or shrink the domain"
             )
         self.n_cells = n_cells
-        self.box_lo[:] = self.origin + self.c_lo * self.size
         if self.cell_start.shape[0] < n_cells + 3:
             self.cell_start = np.zeros(n_cells + 3 + n_cells // 4, np.int32)
         cell_keys(n, pos, n, fate, self.origin, self.inv_cell, self.c_lo, self.dims, self.keys)
         kept, moved = counting_sort(self.keys, n, n_cells, self.order, self.cell_start)
         return kept, moved
 
-    def find_candidates(self, pos, n: int) -> None:
-        """The candidate lists of the n particles (sorted by :meth:`sort`, data moved)."""
+    def find_blocks(self) -> None:
+        """The occupied cells of the sorted particles and their blocks' sizes (after :meth:`sort`)."""
         self.n_occ = occupied_cells(self.cell_start, self.n_cells, self.cells)
-        self.widest = self._candidate_room(self.n_occ)
-        room = int(self.cand_start[self.n_occ])
-        if self.cand.shape[0] < room:
-            self.cand = np.zeros(room + room // 4, np.int32)
-        self._find_candidates(n, pos, self.n_occ)
+        self.widest = self._count_blocks(self.n_occ)
 
-    def _candidate_room(self, n_occ: int) -> int:
-        """cand_start (n_occ + 1): where each occupied cell's candidates begin (room for its 27 cells'
-        particles, summed); returns the widest block."""
-        counts = self.cand_start[1 : n_occ + 1]
-        widest = candidate_counts(n_occ, self.cells, n_occ, self.cell_start, self.dims, counts) if n_occ else 0
-        self.cand_start[0] = 0
-        np.cumsum(counts, out=counts)
-        return int(widest)
-
-    def _find_candidates(self, work, pos, n_occ):
-        args = (self.cell_start, self.dims, self.box_lo, self.size, self.widest)
-        find_candidates(work, pos, self.cells, n_occ, *args, self.cand_start, self.cand_count, self.cand)
+    def _count_blocks(self, n_occ: int) -> int:
+        return int(block_counts(n_occ, self.cells, n_occ, self.cell_start, self.dims, self.counts)) if n_occ else 0
 
     def compile(self, pos) -> None:
-        """Every kernel of :meth:`sort` and :meth:`find_candidates` on no particles, with this search's
+        """Every kernel of :meth:`sort` and :meth:`find_blocks` on no particles, with this search's
         arrays: the argument types of a step."""
         self.reserve(1)
         cell_range(pos, 0, self.keys.astype(np.int8), self.origin, self.inv_cell, self.c_lo, self.c_hi)
         cell_keys(0, pos, 0, self.keys.astype(np.int8), self.origin, self.inv_cell, self.c_lo, self.dims, self.keys)
         counting_sort(self.keys, 0, 0, self.order, self.cell_start)
         occupied_cells(self.cell_start, 0, self.cells)
-        candidate_counts(0, self.cells, 0, self.cell_start, self.dims, self.cand_start[1:1])
-        self._find_candidates(0, pos, 0)
+        block_counts(0, self.cells, 0, self.cell_start, self.dims, self.counts)
         pair_cuts(2, self.lists())  # the threads' chunks (called only where the work is threaded)
 
     def lists(self) -> tuple:
-        """(cells, n_occ, cell_start, cand_start, cand_count, cand, widest): the pair kernels' view."""
-        return (self.cells, self.n_occ, self.cell_start, self.cand_start, self.cand_count, self.cand, self.widest)
+        """(cells, n_occ, cell_start, dims, counts, widest): the pair kernels' view."""
+        return (self.cells, self.n_occ, self.cell_start, self.dims, self.counts, self.widest)
 
-    def candidates_total(self) -> int:
-        """Σ over particles of their cell's candidate count: the pair evaluations of one pass."""
+    def pairs_total(self) -> int:
+        """Σ over particles of their cell's block: the pair evaluations of one pass."""
         q = self.n_occ
         sizes = self.cell_start[self.cells[:q] + 1] - self.cell_start[self.cells[:q]]
-        return int(np.dot(sizes.astype(np.int64), self.cand_count[:q].astype(np.int64)))
+        return int(np.dot(sizes.astype(np.int64), self.counts[:q]))
 
 
-THREADED = (cell_keys, candidate_counts, find_candidates)  # with kernels.THREADED: all that may thread
+THREADED = (cell_keys, block_counts)  # with kernels.THREADED: all that may thread
