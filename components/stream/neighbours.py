@@ -35,7 +35,8 @@ from kegon.framework.numerics import JIT, MAX, threaded
 # A particle's work in a pair pass beyond its loop over the block, counted in pairs: the chunks of
 # :func:`pair_cuts` balance cells x (block + PER_PARTICLE). At paper scale the upper half of the
 # occupied cells holds 62 % of the pairs but took 56 % of the time; 64 balanced the two chunks of the
-# density pass within the noise (6.5 and 6.3 ms; equal cells: 5.6 and 7.0 ms).
+# density pass within the noise (6.5 and 6.3 ms; equal cells: 5.6 and 7.0 ms). Over the blocks (22 Dec
+# 2026, each chunk alone on one thread): density 10.5 and 10.5 ms, forces 27.3 and 25.6 ms.
 PER_PARTICLE = 64
 
 
@@ -270,11 +271,9 @@ class CellSearch:
 
     def find_blocks(self) -> None:
         """The occupied cells of the sorted particles and their blocks' sizes (after :meth:`sort`)."""
-        self.n_occ = occupied_cells(self.cell_start, self.n_cells, self.cells)
-        self.widest = self._count_blocks(self.n_occ)
-
-    def _count_blocks(self, n_occ: int) -> int:
-        return int(block_counts(n_occ, self.cells, n_occ, self.cell_start, self.dims, self.counts)) if n_occ else 0
+        self.n_occ = n_occ = occupied_cells(self.cell_start, self.n_cells, self.cells)
+        widest = block_counts(n_occ, self.cells, n_occ, self.cell_start, self.dims, self.counts) if n_occ else 0
+        self.widest = int(widest)
 
     def compile(self, pos) -> None:
         """Every kernel of :meth:`sort` and :meth:`find_blocks` on no particles, with this search's
