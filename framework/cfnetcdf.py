@@ -280,8 +280,10 @@ def port_dtype(var) -> np.dtype:
 FIELD_CACHE = 1 << 20
 
 
-def bounded_cache(var, size: int = FIELD_CACHE) -> None:
-    """Limit the HDF5 chunk cache of ``var`` to ``size`` bytes (one chunk, or less)."""
+def bounded_cache(var) -> None:
+    """Limit the HDF5 chunk cache of ``var``: one chunk for a variable along ``particle`` (the next
+    frame appends to it), FIELD_CACHE bytes for the others."""
+    size = chunk_bytes(var) if "particle" in var.dimensions else FIELD_CACHE
     var.set_var_chunk_cache(size=int(size), nelems=7, preemption=1.0)
 
 

@@ -5,11 +5,14 @@ count, another compiler) changes the bits of a coupled run, and the flow amplifi
 differences: after 15 s they are no longer round-off. Such a change is judged by what the same
 computation does when only its noise changes. ``REF`` is the run before the change, ``RUN`` the run
 after it (same scenario, same seed), each ``NOISE`` a run of the code before the change with only
-the noise changed: another seed (the physical noise of the spray's random draws), or a continuous
-parameter moved by one float32 ulp (round-off, the smallest noise there is: e.g. ``--set
-components.stream.params.sound_speed=30.000002`` and ``--set
-components.atmosphere.params.surface_temperature=-5.0000005``; not a parameter that shifts a discrete
-event, such as the entry velocity, which moves the parcels' emission and is as large as a seed).
+the noise changed: another seed (the physical noise of the spray's random draws), or an input moved
+by one float32 ulp (round-off). The ulp must enter the computation the change touches: at paper scale
+``--set components.stream.params.sound_speed=30.000002`` and ``--set
+components.atmosphere.params.surface_temperature=-5.0000005`` are the tight floor, while the entry
+velocity's ulp shifts the parcels' emission there and is as large as a seed; in the default scene the
+sound speed does not act (its SPH pressure is 0) and the temperature's ulp stays below the stream's
+float32 resolution, so for a change to the stream the entry velocity's ulp
+(``components.stream.params.entry_velocity=2.0000002``) is the floor there (0.01-0.2 of a seed).
 
 Every recorded output with a time axis (``fields.nc``: the grid fields and the scalars) is compared
 at the frames both runs have. Its *difference* from REF is max over the frames of ‖A − REF‖₂,
@@ -89,10 +92,11 @@ def outputs(run_dir: str | Path, components: list[str] | None = None) -> tuple[n
 
 
 def _common_frames(t_a: np.ndarray, t_b: np.ndarray, a: str, b: str) -> tuple[np.ndarray, np.ndarray]:
-    common = np.intersect1d(np.round(t_a, 9), np.round(t_b, 9))
+    t_a, t_b = np.round(t_a, 9), np.round(t_b, 9)
+    common = np.intersect1d(t_a, t_b)
     if common.size == 0:
         raise ScenarioError(f"{a} and {b} have no frame time in common")
-    return np.searchsorted(np.round(t_a, 9), common), np.searchsorted(np.round(t_b, 9), common)
+    return np.searchsorted(t_a, common), np.searchsorted(t_b, common)
 
 
 def difference(a: np.ndarray, ref: np.ndarray) -> float:

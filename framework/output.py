@@ -117,9 +117,7 @@ class NetCDFWriter(Observer):
             for ds in (d for d in (self.fields, self.parts) if d is not None):
                 for _, grp in cfnc.walk(ds):
                     for var in grp.variables.values():
-                        cfnc.bounded_cache(
-                            var, cfnc.chunk_bytes(var) if "particle" in var.dimensions else cfnc.FIELD_CACHE
-                        )
+                        cfnc.bounded_cache(var)
             if self.parts is not None:
                 for path, grp in cfnc.walk(self.parts):
                     if "particle_count" in grp.variables:
@@ -199,7 +197,7 @@ class NetCDFWriter(Observer):
         var = grp.createVariable(
             port.name, cfnc.file_dtype(value.dtype), ("particle", *dims), chunksizes=(PARTICLE_CHUNK, *value.shape[1:])
         )
-        cfnc.bounded_cache(var, cfnc.chunk_bytes(var))
+        cfnc.bounded_cache(var)
         cfnc.set_attrs(var, port, coords)
         return var
 

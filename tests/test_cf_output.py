@@ -147,8 +147,8 @@ def test_every_recorded_variable_has_a_bounded_chunk_cache(tmp_path, monkeypatch
 
     bounded = {}
 
-    def spy(var, size=cfnetcdf.FIELD_CACHE):
-        original(var, size)
+    def spy(var):
+        original(var)
         bounded.setdefault((var.group().path, var.name), []).append(var.get_var_chunk_cache()[0])
 
     original = cfnetcdf.bounded_cache
