@@ -235,6 +235,28 @@ def _prefetch_python(array, offset):  # the JIT off: a hint has nothing to do
 prefetch = _prefetch_python if config.DISABLE_JIT else _prefetch_compiled  # type: ignore[attr-defined]
 
 
+@intrinsic
+def _float_bits_compiled(typingctx, x):
+    """The 64 bits of a float64 as a uint64 (a bitcast: no instruction of its own)."""
+    if not isinstance(x, types.Float) or x.bitwidth != 64:
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.IntType(64))
+
+    return types.uint64(x), codegen
+
+
+def _float_bits_python(x):
+    return np.float64(x).view(np.uint64)
+
+
+# float_bits(x): the bits of a float64 (sign, 11 exponent bits, 52 mantissa bits) as an unsigned integer;
+# for x > 0 they grow with x, linearly within each octave: a table of a function of x can be indexed by
+# the top bits and interpolated by the low ones, without a logarithm (the spray's drag law)
+float_bits = _float_bits_python if config.DISABLE_JIT else _float_bits_compiled  # type: ignore[attr-defined]
+
+
 @njit(inline="always", **JIT)
 def prefetch_row(array, row):
     """Prefetch the start of ``array[row]`` (a row of a C-ordered array, e.g. a cell's items)."""

@@ -805,12 +805,13 @@ def test_compile_loads_every_kernel_a_step_calls():
 
 @pytest.mark.jit_off
 def test_the_tabulated_drag_law_is_the_morrison_formula():
-    """The kernels interpolate φ = C_r Re / 24 in a table, uniform in ln Re: within 1e-5 of the formula
-    from Re = 1e-3 to 1e4 (a 5 mm drop at 30 m/s), 2e-5 up to 1e6 (around the drag crisis, where no
-    droplet goes), and Stokes (φ = 1 to 1e-5) below."""
+    """The kernels interpolate φ = C_r Re / 24 linearly in Re between table points 256 an octave (indexed
+    by Re's bits): within 1e-6 of the formula from Re = 1e-3 to 1e4 (a 5 mm drop at 30 m/s), 2e-5 up to
+    1e6 (around the drag crisis, where no droplet goes), Stokes (φ = 1 to 1e-5) below, held above; at
+    the points themselves the formula's own values; a NaN reads inside the table."""
     from numba import njit
 
-    from kegon.components.spray.drag import drag_factor, morrison_factor
+    from kegon.components.spray.drag import RE_MAX, TABLE, drag_factor, morrison_factor
 
     @njit
     def table(re):
@@ -819,8 +820,13 @@ def test_the_tabulated_drag_law_is_the_morrison_formula():
             out[i] = drag_factor(re[i], 0, 0.47)
         return out
 
-    for hi, tol in ((1e4, 1e-5), (1e6, 2e-5)):
+    for hi, tol in ((1e4, 1e-6), (1e6, 2e-5)):
         re = np.exp(np.random.default_rng(0).uniform(np.log(1e-3), np.log(hi), 20_000))
         np.testing.assert_allclose(table(re), morrison_factor(re), rtol=tol)
     small = np.geomspace(1e-9, 1e-3, 50)
     np.testing.assert_allclose(table(small), morrison_factor(small), rtol=1e-5)
+    assert table(np.array([0.0]))[0] == 1.0
+    np.testing.assert_array_equal(table(np.array([1e7, 1e12, np.inf])), table(np.array([RE_MAX] * 3)))
+    points = np.array([2.0**-9, 1.0, 3.0, 2.0**10 * 1.5])  # table points: few mantissa bits
+    np.testing.assert_allclose(table(points), morrison_factor(points), rtol=1e-15)
+    assert TABLE.min() <= table(np.array([np.nan]))[0] <= TABLE.max()

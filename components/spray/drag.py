@@ -17,12 +17,10 @@ Re ~ 10^4, which makes a 10 µm droplet fall 150 times too fast).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
-from kegon.framework.numerics import JIT
+from kegon.framework.numerics import JIT, float_bits
 
 MORRISON = 0
 CONSTANT = 1
@@ -38,27 +36,42 @@ def morrison_factor(re):
     return 1.0 + re * tail / 24.0
 
 
-# φ tabulated at Re = 1e-3 .. 1e6, uniform in ln Re (8192 points, 64 KiB: linear interpolation is within
-# 1e-5 of the formula up to Re = 1e4, 2e-5 beyond: tests); below 1e-3, φ = 1 to 6e-6 (Stokes); above 1e6
-# (no droplet gets there) held.
-RE_MIN, RE_MAX, TABLE_SIZE = 1e-3, 1e6, 8192
-_LN_MIN = math.log(RE_MIN)
-_PER_LN = (TABLE_SIZE - 1) / (math.log(RE_MAX) - _LN_MIN)
-TABLE = morrison_factor(np.exp(np.linspace(_LN_MIN, math.log(RE_MAX), TABLE_SIZE)))
+# φ tabulated at the float64 numbers Re_k whose bits are k << 44 (their sign, exponent and top 8 mantissa
+# bits: 256 points an octave), from the one at or below RE_MIN to the first above RE_MAX (7,652 values,
+# 60 KiB). Between two of them φ is linear in Re, whose low 44 bits are the fraction: the index and the
+# weight come from Re's bits (``float_bits``), without a logarithm (a call: the rate kernel's loop did not
+# vectorise with it; 22 Dec 2026). Within 4e-7 of the formula up to Re = 1e4, 2e-5 beyond (tests);
+# below RE_MIN, φ = 1 to 6e-6 (Stokes); above RE_MAX (no droplet gets there) held.
+RE_MIN, RE_MAX, TABLE_BITS = 1e-3, 1e6, 8
+_SHIFT = 52 - TABLE_BITS
+_FIRST = int(np.float64(RE_MIN).view(np.uint64)) >> _SHIFT
+_SIZE = (int(np.float64(RE_MAX).view(np.uint64)) >> _SHIFT) + 2 - _FIRST
+_FRACTION = 1.0 / (1 << _SHIFT)  # the weight of one unit of the low bits
+TABLE = morrison_factor((np.arange(_FIRST, _FIRST + _SIZE, dtype=np.uint64) << np.uint64(_SHIFT)).view(np.float64))
 
 
 @njit(inline="always", **JIT)
 def drag_factor(re, law, cd):
-    """φ = C_r Re / 24: the drag over Stokes' drag at the same relative speed (1 as Re -> 0)."""
+    """φ = C_r Re / 24: the drag over Stokes' drag at the same relative speed (1 as Re -> 0). Branches
+    that select (no early return), so that a loop of it compiles to one straight path; a NaN Re reads
+    the table's end (no index out of range)."""
     if law == CONSTANT:
         return cd * re / 24.0
-    if re <= RE_MIN:
-        return 1.0
-    u = (math.log(re) - _LN_MIN) * _PER_LN  # > 0 here
-    k = min(int(u), TABLE_SIZE - 2)
-    t = u - k
-    k0, k1 = np.uint64(k), np.uint64(k + 1)  # unsigned: indexed without numba's wraparound test
-    return TABLE[k0] + t * (TABLE[k1] - TABLE[k0])
+    r = re if re < RE_MAX else RE_MAX
+    r = r if r > RE_MIN else RE_MIN
+    bits = float_bits(r)
+    k = (bits >> np.uint64(_SHIFT)) - np.uint64(_FIRST)  # unsigned: indexed without numba's wraparound test
+    t = (bits & np.uint64((1 << _SHIFT) - 1)) * _FRACTION
+    phi = TABLE[k] + t * (TABLE[k + np.uint64(1)] - TABLE[k])
+    return 1.0 if re <= RE_MIN else phi
+
+
+@njit(**JIT)
+def drag_factors(re, m, law, cd):
+    """re[:m] <- φ(re[:m]) in place: the table reads of a block of droplets in a loop of their own (a load
+    at a computed index does not vectorise; the rate kernel's other loops then do)."""
+    for q in range(m):
+        re[q] = drag_factor(re[q], law, cd)
 
 
 @njit(inline="always", **JIT)
