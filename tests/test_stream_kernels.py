@@ -267,6 +267,29 @@ def test_every_neighbour_is_in_its_cells_block():
 
 
 @pytest.mark.jit_off
+@pytest.mark.parametrize("m", [0, 1, 7, 8, 13])
+def test_the_force_buffer_is_padded_with_particles_whose_terms_are_exact_zeros(m):
+    """pad_to_lanes fills the force buffer up to whole vectors of LANES with particles far away and 1/ρ =
+    p = 0; eq 12's and eq 13's terms of a particle near the block against them (as the force loop
+    computes them, in float32) are exactly 0, and nothing past the padding is written."""
+    lanes = neighbours.LANES
+    buf = np.full((8, m + lanes + 1), 7.0, np.float32)
+    whole = neighbours.pad_to_lanes(buf, m)
+    assert whole % lanes == 0 and m <= whole < m + lanes
+    pad = buf[:, m:whole]
+    assert np.all(pad[:3] == neighbours.FAR) and np.all(pad[3:] == 0.0)
+    assert np.all(buf[:, :m] == 7.0) and np.all(buf[:, whole:] == 7.0)
+    re, xi, p_i = np.float32(RE), np.float32(3.0), np.float32(2.5e4)
+    dx = xi - pad[0]
+    r2 = 3 * dx * dx + np.float32(1e-12) * re * re
+    assert np.all(np.isfinite(r2))
+    r = r2 / np.sqrt(r2)
+    q = np.maximum(re - r, np.float32(0.0))
+    assert np.all(-(p_i + pad[7]) * pad[6] * q * q / np.sqrt(r2) * dx == 0.0)
+    assert np.all(q * pad[6] * (pad[3] - np.float32(1.0)) == 0.0)
+
+
+@pytest.mark.jit_off
 def test_the_sort_moves_nothing_while_no_particle_changes_cell():
     """The counting sort starts from the previous order: sorted particles that keep their cells are not
     moved; a particle that crosses a cell face is; removing the last particles moves nothing."""

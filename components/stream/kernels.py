@@ -36,7 +36,7 @@ from kegon.framework.numerics import (
     threaded,
 )
 
-from .neighbours import block_runs, copy_particles, copy_positions, pair_cuts
+from .neighbours import LANES, block_runs, copy_particles, copy_positions, pad_to_lanes, pair_cuts
 
 PAIR_FLAGS = {"fastmath": set(FAST), "error_model": "numpy"}  # numba takes a set, not numerics' frozenset
 
@@ -291,12 +291,13 @@ def sph_acceleration(r0, r1, pos, vel, inv_rho, pressure, lists, mass, re, c_gra
     one = np.float32(1.0)
     tiny = np.float32(1e-12) * ref * ref
     scale_v = nu * mass * c_grad
-    buf = np.empty((8, widest), np.float32)  # the chunk's copy of a cell's block (stays in L1)
+    buf = np.empty((8, widest + LANES), np.float32)  # the chunk's copy of a cell's block (stays in L1)
     runs = np.empty((9, 2), np.int64)
     for q in range(r0, r1):
         c = cells[q]
         m = block_runs(c, cell_start, dims, runs)
         copy_particles(pos, vel, inv_rho, pressure, runs, buf)
+        m = pad_to_lanes(buf, m)  # whole vectors
         bx, by, bz, bu, bv, bw, binv, bp = buf[0], buf[1], buf[2], buf[3], buf[4], buf[5], buf[6], buf[7]
         for i in range(np.uint64(cell_start[c]), np.uint64(cell_start[c + 1])):
             xi, yi, zi = pos[0, i], pos[1, i], pos[2, i]

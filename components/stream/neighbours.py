@@ -173,6 +173,10 @@ def copy_positions(pos, runs, buf):
             m += np.uint64(1)
 
 
+LANES = 8  # float32 lanes of the pair loops' vectors (AVX2)
+FAR = np.float32(1e15)  # a padding particle's coordinates: r² 3e30 is finite in float32, its terms zero
+
+
 @njit(**JIT)
 def copy_particles(pos, vel, inv_rho, pressure, runs, buf):
     """buf[0:8, :m] = position, velocity, 1/ρ and p of the particles of a cell's block (as
@@ -187,6 +191,23 @@ def copy_particles(pos, vel, inv_rho, pressure, runs, buf):
             buf[6, m] = inv_rho[t]
             buf[7, m] = pressure[t]
             m += np.uint64(1)
+
+
+@njit(inline="always", **JIT)
+def pad_to_lanes(buf, m):
+    """buf[:, m:] up to a whole number of LANES filled by particles far away whose other rows (velocity,
+    1/ρ, p) are 0, so that their terms are exact zeros; returns the padded length (``buf`` has room
+    for widest + LANES). The force loop then runs in vectors to its end: its scalar remainder (a square
+    root and a division a candidate) took 8-12 % of the pass at 98-200 candidates a particle (the density
+    pass's remainder is cheap: padded, it ran 1-3 % faster; not done). Inlined: as a call, the force
+    pass ran 5-7 % slower (22 Dec 2026)."""
+    whole = (m + LANES - 1) // LANES * LANES
+    for k in range(m, whole):
+        for c in range(3):
+            buf[c, k] = FAR
+        for c in range(3, buf.shape[0]):
+            buf[c, k] = 0.0
+    return whole
 
 
 def work_cuts(prefix, n: int, parts: int) -> np.ndarray:
