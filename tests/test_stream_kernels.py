@@ -240,26 +240,35 @@ def test_cell_list_sums_equal_brute_force_float64(threads, monkeypatch):
 
 @pytest.mark.jit_off
 def test_every_neighbour_is_in_its_cells_block():
-    """A random cloud with a dense clump: for every particle, each other particle within r_e is in its
-    cell's block (brute force in float64), the block's 9 runs hold each particle at most once, in
-    ascending order, their total is the block count, and the widest block is the largest count."""
+    """A random cloud with a dense clump, cut into lines of cells (as the pair passes do): for every
+    particle, each other particle within r_e is in its cell's range of the line's buffer (brute force in
+    float64); the range holds each particle of the cell's 27-cell block once (the block count) and
+    padding to whole vectors; the widest block is the largest count."""
     rng = np.random.default_rng(7)
     pos = np.concatenate([rng.uniform(0.0, 4.0 * RE, (3, 300)), rng.normal(2.0 * RE, 0.2 * RE, (3, 100))], axis=1)
     _order, sorted_pos, search = neighbour_lists(pos)
     x = sorted_pos.astype(np.float64)
     near = np.sqrt(((x[:, :, None] - x[:, None, :]) ** 2).sum(axis=0)) < RE
     cells, n_occ, cell_start, dims, counts, widest = search.lists()
-    runs = np.zeros((9, 2), np.int64)
-    buf = np.full((3, widest), -1.0, np.float32)
+    runs = np.zeros((9 * neighbours.MAX_LAYERS, 2), np.int64)
+    layer_start = np.zeros(neighbours.MAX_LAYERS + 1, np.int64)
+    buf = np.full((3, neighbours.MAX_LAYERS * (widest + neighbours.LANES)), -1.0, np.float32)
     index = np.tile(np.arange(pos.shape[1], dtype=np.float32), (3, 1))  # exact in float32 below 2^24
-    for q in range(n_occ):
-        c = cells[q]
-        m = neighbours.block_runs(c, cell_start, dims, runs)
-        neighbours.copy_positions(index, runs, buf)
-        own = buf[0, :m].astype(np.int64)
-        assert m == counts[q] and np.all(np.diff(own) > 0)
-        for i in range(cell_start[c], cell_start[c + 1]):
-            assert set(np.flatnonzero(near[i])) <= set(own.tolist()), i
+    q, lines = 0, 0
+    while q < n_occ:
+        end = neighbours.line_end(cells, q, n_occ, dims[0])
+        i_lo, layers = neighbours.line_runs(cells[q], cells[end - 1], cell_start, dims, runs)
+        neighbours.copy_positions(index, runs, layers, buf, layer_start)
+        for r, c in enumerate(cells[q:end], q):
+            a, b = neighbours.layer_range(c, i_lo, dims[0], layer_start)
+            assert (b - a) % neighbours.LANES == 0
+            block = buf[0, a:b]
+            own = block[block != neighbours.FAR].astype(np.int64)
+            assert len(own) == counts[r] and len(set(own.tolist())) == len(own)
+            for i in range(cell_start[c], cell_start[c + 1]):
+                assert set(np.flatnonzero(near[i])) <= set(own.tolist()), i
+        q, lines = end, lines + 1
+    assert 1 < lines < n_occ  # some lines hold several cells
     assert widest == counts[:n_occ].max()
     assert search.pairs_total() == sum(
         (cell_start[c + 1] - cell_start[c]) * counts[q] for q, c in enumerate(cells[:n_occ])

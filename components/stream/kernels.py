@@ -36,7 +36,7 @@ from kegon.framework.numerics import (
     threaded,
 )
 
-from .neighbours import LANES, block_runs, copy_particles, copy_positions, pad_to_lanes, pair_cuts
+from .neighbours import LANES, MAX_LAYERS, copy_particles, copy_positions, layer_range, line_end, line_runs, pair_cuts
 
 PAIR_FLAGS = {"fastmath": set(FAST), "error_model": "numpy"}  # numba takes a set, not numerics' frozenset
 
@@ -225,26 +225,31 @@ def density(r0, r1, pos, lists, mass, re, c_density, rho0, wall_d, rho, n_neighb
     cells, _, cell_start, dims, _, widest = lists
     re2 = np.float32(re * re)
     zero = np.float32(0.0)
-    buf = np.empty((3, widest), np.float32)  # the chunk's copy of a cell's block (stays in L1)
-    runs = np.empty((9, 2), np.int64)
-    for q in range(r0, r1):
-        c = cells[q]
-        m = block_runs(c, cell_start, dims, runs)
-        copy_positions(pos, runs, buf)
-        bx, by, bz = buf[0], buf[1], buf[2]
-        for i in range(np.uint64(cell_start[c]), np.uint64(cell_start[c + 1])):
-            xi, yi, zi = pos[0, i], pos[1, i], pos[2, i]
-            s = zero
-            count = 0
-            for k in range(m):
-                dx = xi - bx[k]
-                dy = yi - by[k]
-                dz = zi - bz[k]
-                w = max(re2 - (dx * dx + dy * dy + dz * dz), zero)
-                s += w * w * w
-                count += 1 if w > zero else 0
-            rho[i] = mass * c_density * s + rho0 * wall_density_fraction(wall_d[i], re)
-            n_neighbours[i] = count - 1
+    buf = np.empty((3, MAX_LAYERS * (widest + LANES)), np.float32)  # the chunk's copy of a line's layers
+    runs, layer_start = np.empty((9 * MAX_LAYERS, 2), np.int64), np.empty(MAX_LAYERS + 1, np.int64)
+    q = r0
+    while q < r1:
+        end = line_end(cells, q, r1, dims[0])
+        i_lo, layers = line_runs(cells[q], cells[end - 1], cell_start, dims, runs)
+        copy_positions(pos, runs, layers, buf, layer_start)
+        for c in cells[q:end]:
+            a, b = layer_range(c, i_lo, dims[0], layer_start)
+            bx, by, bz = buf[0, a:b], buf[1, a:b], buf[2, a:b]
+            m = (b - a) & ~(LANES - 1)  # whole vectors (padded)
+            for i in range(np.uint64(cell_start[c]), np.uint64(cell_start[c + 1])):
+                xi, yi, zi = pos[0, i], pos[1, i], pos[2, i]
+                s = zero
+                count = 0
+                for k in range(m):
+                    dx = xi - bx[k]
+                    dy = yi - by[k]
+                    dz = zi - bz[k]
+                    w = max(re2 - (dx * dx + dy * dy + dz * dz), zero)
+                    s += w * w * w
+                    count += 1 if w > zero else 0
+                rho[i] = mass * c_density * s + rho0 * wall_density_fraction(wall_d[i], re)
+                n_neighbours[i] = count - 1
+        q = end
 
 
 @njit(**JIT)
@@ -286,52 +291,50 @@ def sph_acceleration(r0, r1, pos, vel, inv_rho, pressure, lists, mass, re, c_gra
     cell's block (as in :func:`density`)."""
     cells, _, cell_start, dims, _, widest = lists
     ref = np.float32(re)
-    zero = np.float32(0.0)
-    half = np.float32(0.5)
-    one = np.float32(1.0)
+    zero, half, one = np.float32(0.0), np.float32(0.5), np.float32(1.0)
     tiny = np.float32(1e-12) * ref * ref
     scale_v = nu * mass * c_grad
-    buf = np.empty((8, widest + LANES), np.float32)  # the chunk's copy of a cell's block (stays in L1)
-    runs = np.empty((9, 2), np.int64)
-    for q in range(r0, r1):
-        c = cells[q]
-        m = block_runs(c, cell_start, dims, runs)
-        copy_particles(pos, vel, inv_rho, pressure, runs, buf)
-        m = pad_to_lanes(buf, m)  # whole vectors
-        bx, by, bz, bu, bv, bw, binv, bp = buf[0], buf[1], buf[2], buf[3], buf[4], buf[5], buf[6], buf[7]
-        for i in range(np.uint64(cell_start[c]), np.uint64(cell_start[c + 1])):
-            xi, yi, zi = pos[0, i], pos[1, i], pos[2, i]
-            ux, uy, uz = vel[0, i], vel[1, i], vel[2, i]
-            p_i = pressure[i]  # p itself: from p/ρ · ρ, LLVM's reassociation put a divide in the loop below
-            gpx = zero
-            gpy = zero
-            gpz = zero
-            lvx = zero
-            lvy = zero
-            lvz = zero
-            for k in range(m):
-                dx = xi - bx[k]
-                dy = yi - by[k]
-                dz = zi - bz[k]
-                r2 = dx * dx + dy * dy + dz * dz + tiny
-                inv_r = one / math.sqrt(r2)  # one reciprocal square root (r = r² / r): no division
-                r = r2 * inv_r
-                q_ = max(ref - r, zero)
-                # eq 12 with eq 9 (∇W_p = −c q² r_ij / r): the averaged pressure (p_i + p_j)/(2 ρ_j)
-                f = -(p_i + bp[k]) * binv[k] * half * q_ * q_ * inv_r
-                gpx += f * dx
-                gpy += f * dy
-                gpz += f * dz
-                # eq 13 with eq 10 (∇²W_v = c q): (u_j − u_i)/ρ_j
-                g = q_ * binv[k]
-                lvx += g * (bu[k] - ux)
-                lvy += g * (bv[k] - uy)
-                lvz += g * (bw[k] - uz)
-            scale_p = -mass * c_grad * inv_rho[i]
-            wall = p_i * inv_rho[i] * wall_pressure_integral(wall_d[i], re)
-            acc[0, i] = scale_p * gpx + scale_v * lvx + gravity[0] + wall * wall_n[0, i]
-            acc[1, i] = scale_p * gpy + scale_v * lvy + gravity[1] + wall * wall_n[1, i]
-            acc[2, i] = scale_p * gpz + scale_v * lvz + gravity[2] + wall * wall_n[2, i]
+    buf = np.empty((8, MAX_LAYERS * (widest + LANES)), np.float32)  # the chunk's copy of a line's layers
+    runs, layer_start = np.empty((9 * MAX_LAYERS, 2), np.int64), np.empty(MAX_LAYERS + 1, np.int64)
+    q = r0
+    while q < r1:
+        end = line_end(cells, q, r1, dims[0])
+        i_lo, layers = line_runs(cells[q], cells[end - 1], cell_start, dims, runs)
+        copy_particles(pos, vel, inv_rho, pressure, runs, layers, buf, layer_start)
+        for c in cells[q:end]:
+            a, b = layer_range(c, i_lo, dims[0], layer_start)
+            bx, by, bz, bu, bv, bw = buf[0, a:b], buf[1, a:b], buf[2, a:b], buf[3, a:b], buf[4, a:b], buf[5, a:b]
+            binv, bp = buf[6, a:b], buf[7, a:b]
+            m = (b - a) & ~(LANES - 1)  # whole vectors (padded)
+            for i in range(np.uint64(cell_start[c]), np.uint64(cell_start[c + 1])):
+                xi, yi, zi = pos[0, i], pos[1, i], pos[2, i]
+                ux, uy, uz = vel[0, i], vel[1, i], vel[2, i]
+                p_i = pressure[i]  # p itself: from p/ρ · ρ, LLVM's reassociation put a divide in the loop below
+                gpx = gpy = gpz = lvx = lvy = lvz = zero  # ∇p and ∇²u sums
+                for k in range(m):
+                    dx = xi - bx[k]
+                    dy = yi - by[k]
+                    dz = zi - bz[k]
+                    r2 = dx * dx + dy * dy + dz * dz + tiny
+                    inv_r = one / math.sqrt(r2)  # one reciprocal square root (r = r² / r): no division
+                    r = r2 * inv_r
+                    q_ = max(ref - r, zero)
+                    # eq 12 with eq 9 (∇W_p = −c q² r_ij / r): the averaged pressure (p_i + p_j)/(2 ρ_j)
+                    f = -(p_i + bp[k]) * binv[k] * half * q_ * q_ * inv_r
+                    gpx += f * dx
+                    gpy += f * dy
+                    gpz += f * dz
+                    # eq 13 with eq 10 (∇²W_v = c q): (u_j − u_i)/ρ_j
+                    g = q_ * binv[k]
+                    lvx += g * (bu[k] - ux)
+                    lvy += g * (bv[k] - uy)
+                    lvz += g * (bw[k] - uz)
+                scale_p = -mass * c_grad * inv_rho[i]
+                wall = p_i * inv_rho[i] * wall_pressure_integral(wall_d[i], re)
+                acc[0, i] = scale_p * gpx + scale_v * lvx + gravity[0] + wall * wall_n[0, i]
+                acc[1, i] = scale_p * gpy + scale_v * lvy + gravity[1] + wall * wall_n[1, i]
+                acc[2, i] = scale_p * gpz + scale_v * lvz + gravity[2] + wall * wall_n[2, i]
+        q = end
 
 
 @njit(**JIT)

@@ -12,11 +12,18 @@ the particle data are not moved at all.
 
 Sorted by key, the 27 cells around a cell are 9 runs of up to 3 consecutive cells, each contiguous in
 memory (:func:`block_run` is the one walk of that neighbourhood), in ascending order. The search only
-counts each occupied cell's block (:func:`block_counts`: the pair passes' work and the widest block);
-the pair passes copy a cell's block run by run into a scratch buffer (up to 8 float32 rows of
-``widest``, allocated once per chunk of cells: it stays in the L1 cache) and loop each particle of the
-cell over it: a long, branch-free float32 loop that vectorises. Every particle gathers its own sum in a
-fixed order, so the results do not depend on the thread count.
+counts each occupied cell's block (:func:`block_counts`: the pair passes' work and the widest block).
+The pair passes take the occupied cells a *line* at a time: consecutive cells of one x-row, each within
+two cells of the one before (:func:`line_end`). A line's blocks are made of its x-layers (layer i: the
+9 cells (i, j ± 1, k ± 1)); the passes copy each layer once (:func:`line_runs`, :func:`copy_positions`,
+:func:`copy_particles`), each padded to whole vectors by far particles whose terms are exact zeros
+(:func:`pad_to_lanes`), into a scratch buffer of float32 rows (allocated once per chunk of cells), and a
+cell's block is then three consecutive layers there (:func:`layer_range`): each particle of the cell
+loops over it in one long, branch-free float32 loop that vectorises, with no scalar remainder. Every
+particle gathers its own sum in a fixed order (the layers, each in walk order), whatever the lines and
+the chunks, so the results do not depend on the thread count. At paper scale a cell holds 4.2
+particles and its block 86: copied cell by cell, each particle was copied 20 times a pass, and the
+copy took about half of each pass; by lines (3.3 cells, 5.4 layers), 8.7 times (22 Dec 2026).
 
 Until 22 Dec 2026 the search also kept, per cell, only the block's particles within r_e of the cell's
 box (about 4/5 of them, a vectorised test and a compaction) and the passes gathered those by index:
@@ -144,46 +151,85 @@ def block_counts(r0, r1, cells, n_occ, cell_start, dims, counts):
     return widest
 
 
+LANES = 8  # float32 lanes of the pair loops' vectors (AVX2)
+FAR = np.float32(1e15)  # a padding particle's coordinates: r² 3e30 is finite in float32, its terms zero
+MAX_LAYERS = 32  # x-layers a line of cells copies at once (the buffers: MAX_LAYERS x (widest + LANES))
+
+
 @njit(**JIT)
-def block_runs(key, cell_start, dims, runs):
-    """The 9 runs [start, end) of cell ``key``'s block into ``runs`` (9, 2) int64, in walk (ascending)
-    order; returns the block's particle count."""
+def line_end(cells, q, r1, nx):
+    """The end (exclusive) of the line of occupied cells that starts at ``cells[q]``: the cells after it
+    among cells[q:r1] in the same x-row, each within 2 cells of the one before (so that their blocks
+    share x-layers), spanning with their neighbours at most MAX_LAYERS layers."""
+    row, first = cells[q] // nx, cells[q] % nx
+    last = first
+    end = q + 1
+    while end < r1 and cells[end] // nx == row:
+        i = cells[end] % nx
+        if i - last > 2 or i - first + 3 > MAX_LAYERS:
+            break
+        last = i
+        end += 1
+    return end
+
+
+@njit(**JIT)
+def line_runs(first_key, last_key, cell_start, dims, runs):
+    """The x-layers of a line of cells (``first_key`` .. ``last_key``, one x-row): layer l is the 9 cells
+    (i_lo + l, j + dy, k + dz), dy, dz in -1..1 (row ``9 l + r`` of ``runs`` (MAX_LAYERS * 9, 2) is the
+    [start, end) of its cell r in sorted order, empty off the grid), for the layers i - 1 .. i + 1 of
+    the line's cells within the grid. Returns (i_lo, number of layers)."""
     nx, ny, nz = dims[0], dims[1], dims[2]
-    i, j, k = cell_of(key, nx, ny)
-    total = 0
-    for r in range(9):
-        a, b = block_run(i, j, k, r, cell_start, nx, ny, nz)
-        runs[r, 0] = a
-        runs[r, 1] = b
-        total += b - a
-    return total
+    i_lo, i_hi = max(first_key % nx - 1, 0), min(last_key % nx + 1, nx - 1)
+    j, k = (first_key // nx) % ny, first_key // (nx * ny)
+    for i in range(i_lo, i_hi + 1):
+        for r in range(9):
+            cy, cz = j + r % 3 - 1, k + r // 3 - 1
+            row = 9 * (i - i_lo) + r
+            runs[row, 0] = runs[row, 1] = 0
+            if 0 <= cy < ny and 0 <= cz < nz:
+                c = i + nx * (cy + ny * cz)
+                runs[row, 0], runs[row, 1] = cell_start[c], cell_start[c + 1]
+    return i_lo, i_hi - i_lo + 1
+
+
+@njit(inline="always", **JIT)
+def layer_range(key, i_lo, nx, layer_start):
+    """[start, end) in a line's buffer of cell ``key``'s block: its layers i - 1 .. i + 1 (clamped to the
+    grid), as :func:`copy_positions` and :func:`copy_particles` laid them out."""
+    i = key % nx
+    return layer_start[max(i - 1, 0) - i_lo], layer_start[min(i + 1, nx - 1) - i_lo + 1]
 
 
 @njit(**JIT)
-def copy_positions(pos, runs, buf):
-    """buf[0:3, :m] = the positions of the particles of a cell's block (its 9 runs, in order): the
-    density pass's buffer. All rows per particle, one loop a run."""
+def copy_positions(pos, runs, layers, buf, layer_start):
+    """buf[0:3] = the positions of a line's layers (:func:`line_runs`), one after the other, each padded
+    to whole vectors (:func:`pad_to_lanes`); layer_start[l] is where layer l starts, layer_start[layers]
+    the end: the density pass's buffer."""
     m = np.uint64(0)
-    for r in range(9):
-        a, b = np.uint64(runs[r, 0]), np.uint64(runs[r, 1])  # unsigned: no wraparound test (numerics)
+    for row in range(9 * layers):
+        if row % 9 == 0:
+            m = np.uint64(pad_to_lanes(buf, np.int64(m)))
+            layer_start[row // 9] = m
+        a, b = np.uint64(runs[row, 0]), np.uint64(runs[row, 1])  # unsigned: no wraparound test (numerics)
         for t in range(a, b):
             buf[0, m] = pos[0, t]
             buf[1, m] = pos[1, t]
             buf[2, m] = pos[2, t]
             m += np.uint64(1)
-
-
-LANES = 8  # float32 lanes of the pair loops' vectors (AVX2)
-FAR = np.float32(1e15)  # a padding particle's coordinates: r² 3e30 is finite in float32, its terms zero
+    layer_start[layers] = pad_to_lanes(buf, np.int64(m))
 
 
 @njit(**JIT)
-def copy_particles(pos, vel, inv_rho, pressure, runs, buf):
-    """buf[0:8, :m] = position, velocity, 1/ρ and p of the particles of a cell's block (as
-    :func:`copy_positions`): the force pass's buffer."""
+def copy_particles(pos, vel, inv_rho, pressure, runs, layers, buf, layer_start):
+    """buf[0:8] = position, velocity, 1/ρ and p of a line's layers (as :func:`copy_positions`): the force
+    pass's buffer."""
     m = np.uint64(0)
-    for r in range(9):
-        a, b = np.uint64(runs[r, 0]), np.uint64(runs[r, 1])
+    for row in range(9 * layers):
+        if row % 9 == 0:
+            m = np.uint64(pad_to_lanes(buf, np.int64(m)))
+            layer_start[row // 9] = m
+        a, b = np.uint64(runs[row, 0]), np.uint64(runs[row, 1])
         for t in range(a, b):
             for c in range(3):
                 buf[c, m] = pos[c, t]
@@ -191,16 +237,16 @@ def copy_particles(pos, vel, inv_rho, pressure, runs, buf):
             buf[6, m] = inv_rho[t]
             buf[7, m] = pressure[t]
             m += np.uint64(1)
+    layer_start[layers] = pad_to_lanes(buf, np.int64(m))
 
 
 @njit(inline="always", **JIT)
 def pad_to_lanes(buf, m):
     """buf[:, m:] up to a whole number of LANES filled by particles far away whose other rows (velocity,
-    1/ρ, p) are 0, so that their terms are exact zeros; returns the padded length (``buf`` has room
-    for widest + LANES). The force loop then runs in vectors to its end: its scalar remainder (a square
-    root and a division a candidate) took 8-12 % of the pass at 98-200 candidates a particle (the density
-    pass's remainder is cheap: padded, it ran 1-3 % faster; not done). Inlined: as a call, the force
-    pass ran 5-7 % slower (22 Dec 2026)."""
+    1/ρ, p) are 0, so that their terms are exact zeros; returns the padded length. Each layer of a line
+    is padded, so that a block (three layers) is whole vectors and the pair loops have no scalar
+    remainder: in the force pass it (a square root and a division a candidate) took 8-12 % of the time
+    at 98-200 candidates a particle. Inlined: as a call, the force pass ran 5-7 % slower (22 Dec 2026)."""
     whole = (m + LANES - 1) // LANES * LANES
     for k in range(m, whole):
         for c in range(3):
