@@ -227,20 +227,20 @@ def density(r0, r1, pos, lists, mass, re, c_density, rho0, wall_d, rho, n_neighb
     zero = np.float32(0.0)
     buf = np.empty((3, MAX_LAYERS * (widest + LANES)), np.float32)  # the chunk's copy of a line's layers
     runs, layer_start = np.empty((9 * MAX_LAYERS, 2), np.int64), np.empty(MAX_LAYERS + 1, np.int64)
+    bx, by, bz = buf[0], buf[1], buf[2]
     q = r0
     while q < r1:
         end = line_end(cells, q, r1, dims[0])
         i_lo, layers = line_runs(cells[q], cells[end - 1], cell_start, dims, runs)
         copy_positions(pos, runs, layers, buf, layer_start)
-        for c in cells[q:end]:
-            a, b = layer_range(c, i_lo, dims[0], layer_start)
-            bx, by, bz = buf[0, a:b], buf[1, a:b], buf[2, a:b]
-            m = (b - a) & ~(LANES - 1)  # whole vectors (padded)
+        for line_q in range(q, end):
+            c = cells[line_q]
+            a, b = layer_range(c, i_lo, dims[0], layer_start)  # unsigned, whole vectors (padded)
             for i in range(np.uint64(cell_start[c]), np.uint64(cell_start[c + 1])):
                 xi, yi, zi = pos[0, i], pos[1, i], pos[2, i]
                 s = zero
                 count = 0
-                for k in range(m):
+                for k in range(a, b):
                     dx = xi - bx[k]
                     dy = yi - by[k]
                     dz = zi - bz[k]
@@ -296,22 +296,21 @@ def sph_acceleration(r0, r1, pos, vel, inv_rho, pressure, lists, mass, re, c_gra
     scale_v = nu * mass * c_grad
     buf = np.empty((8, MAX_LAYERS * (widest + LANES)), np.float32)  # the chunk's copy of a line's layers
     runs, layer_start = np.empty((9 * MAX_LAYERS, 2), np.int64), np.empty(MAX_LAYERS + 1, np.int64)
+    bx, by, bz, bu, bv, bw, binv, bp = buf[0], buf[1], buf[2], buf[3], buf[4], buf[5], buf[6], buf[7]
     q = r0
     while q < r1:
         end = line_end(cells, q, r1, dims[0])
         i_lo, layers = line_runs(cells[q], cells[end - 1], cell_start, dims, runs)
         copy_particles(pos, vel, inv_rho, pressure, runs, layers, buf, layer_start)
-        for c in cells[q:end]:
-            a, b = layer_range(c, i_lo, dims[0], layer_start)
-            bx, by, bz, bu, bv, bw = buf[0, a:b], buf[1, a:b], buf[2, a:b], buf[3, a:b], buf[4, a:b], buf[5, a:b]
-            binv, bp = buf[6, a:b], buf[7, a:b]
-            m = (b - a) & ~(LANES - 1)  # whole vectors (padded)
+        for line_q in range(q, end):
+            c = cells[line_q]
+            a, b = layer_range(c, i_lo, dims[0], layer_start)  # unsigned, whole vectors (padded)
             for i in range(np.uint64(cell_start[c]), np.uint64(cell_start[c + 1])):
                 xi, yi, zi = pos[0, i], pos[1, i], pos[2, i]
                 ux, uy, uz = vel[0, i], vel[1, i], vel[2, i]
                 p_i = pressure[i]  # p itself: from p/ρ · ρ, LLVM's reassociation put a divide in the loop below
                 gpx = gpy = gpz = lvx = lvy = lvz = zero  # ∇p and ∇²u sums
-                for k in range(m):
+                for k in range(a, b):
                     dx = xi - bx[k]
                     dy = yi - by[k]
                     dz = zi - bz[k]

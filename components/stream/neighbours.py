@@ -195,10 +195,12 @@ def line_runs(first_key, last_key, cell_start, dims, runs):
 
 @njit(inline="always", **JIT)
 def layer_range(key, i_lo, nx, layer_start):
-    """[start, end) in a line's buffer of cell ``key``'s block: its layers i - 1 .. i + 1 (clamped to the
-    grid), as :func:`copy_positions` and :func:`copy_particles` laid them out."""
+    """[start, end) in a line's buffer of cell ``key``'s block, unsigned (a loop over it indexes without
+    numba's wraparound test): its layers i - 1 .. i + 1 (clamped to the grid), as :func:`copy_positions`
+    and :func:`copy_particles` laid them out."""
     i = key % nx
-    return layer_start[max(i - 1, 0) - i_lo], layer_start[min(i + 1, nx - 1) - i_lo + 1]
+    a, b = layer_start[max(i - 1, 0) - i_lo], layer_start[min(i + 1, nx - 1) - i_lo + 1]
+    return np.uint64(a), np.uint64(a) + np.uint64((b - a) & ~(LANES - 1))  # b - a is whole vectors: say so
 
 
 @njit(**JIT)
@@ -240,13 +242,13 @@ def copy_particles(pos, vel, inv_rho, pressure, runs, layers, buf, layer_start):
     layer_start[layers] = pad_to_lanes(buf, np.int64(m))
 
 
-@njit(inline="always", **JIT)
+@njit(**JIT)
 def pad_to_lanes(buf, m):
     """buf[:, m:] up to a whole number of LANES filled by particles far away whose other rows (velocity,
     1/ρ, p) are 0, so that their terms are exact zeros; returns the padded length. Each layer of a line
     is padded, so that a block (three layers) is whole vectors and the pair loops have no scalar
     remainder: in the force pass it (a square root and a division a candidate) took 8-12 % of the time
-    at 98-200 candidates a particle. Inlined: as a call, the force pass ran 5-7 % slower (22 Dec 2026)."""
+    at 98-200 candidates a particle (22 Dec 2026)."""
     whole = (m + LANES - 1) // LANES * LANES
     for k in range(m, whole):
         for c in range(3):
