@@ -11,7 +11,8 @@ identity except for the particles that changed cell; when it is the identity (an
 the particle data are not moved at all.
 
 Sorted by key, the 27 cells around a cell are 9 runs of up to 3 consecutive cells, each contiguous in
-memory (:func:`block_run` is the one walk of that neighbourhood), in ascending order. The search only
+memory (:func:`block_run` walks them for the counts, :func:`line_runs` for the passes' copies: a test
+checks that the two agree), in ascending order. The search only
 counts each occupied cell's block (:func:`block_counts`: the pair passes' work and the widest block).
 The pair passes take the occupied cells a *line* at a time: consecutive cells of one x-row, each within
 two cells of the one before (:func:`line_end`). A line's blocks are made of its x-layers (layer i: the
