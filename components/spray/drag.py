@@ -52,9 +52,9 @@ TABLE = morrison_factor((np.arange(_FIRST, _FIRST + _SIZE, dtype=np.uint64) << n
 
 @njit(inline="always", **JIT)
 def drag_factor(re, law, cd):
-    """φ = C_r Re / 24: the drag over Stokes' drag at the same relative speed (1 as Re -> 0). Branches
-    that select (no early return), so that a loop of it compiles to one straight path; a NaN Re reads
-    the table's end (no index out of range)."""
+    """φ = C_r Re / 24: the drag over Stokes' drag at the same relative speed (1 as Re -> 0). Past the
+    choice of law (the same for a whole loop), branches that select, so that a loop of it compiles to
+    one straight path; a NaN Re reads the table's end (no index out of range)."""
     if law == CONSTANT:
         return cd * re / 24.0
     r = re if re < RE_MAX else RE_MAX

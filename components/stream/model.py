@@ -18,8 +18,9 @@ Design choices
   20 B per parcel) are kept and grown, so a step allocates nothing of the size of the particle set.
 - Neighbours (:mod:`.neighbours`): particles sorted by cells of r_e (a counting sort that starts from
   the previous order and moves no data while no parcel changes cell), and both pair passes (eq 11,
-  then eqs 12–13) loop each parcel over its cell's block (the 27 cells around it, 9 contiguous runs
-  copied into a buffer): vectorised float32 sums in a fixed order, the same bits for any thread count.
+  then eqs 12–13) loop each parcel over its cell's block (the 27 cells around it), copied a line of
+  cells at a time into a buffer of x-layers padded to whole vectors: vectorised float32 sums in a fixed
+  order, the same bits for any thread count.
 - Eq 12 as written: Σ_j m p_i/ρ_j ∇W_ij ≈ p_i ∇1 = 0, so the averaged-pressure sum estimates ∇p/2 and
   the discrete momentum equation carries sound at sqrt(k/2). SPHStream therefore sets eq 14's gas
   constant k = 2c² from the parameter ``sound_speed`` c: c is then the real signal speed (used in the

@@ -226,7 +226,8 @@ def copy_positions(pos, runs, layers, buf, layer_start):
 @njit(**JIT)
 def copy_particles(pos, vel, inv_rho, pressure, runs, layers, buf, layer_start):
     """buf[0:8] = position, velocity, 1/ρ and p of a line's layers (as :func:`copy_positions`): the force
-    pass's buffer."""
+    pass's buffer. The same walk as copy_positions, written out for its eight rows: one copy over a
+    tuple of row arrays indexed at run time made the force pass 1.3 times as slow (22 Dec 2026)."""
     m = np.uint64(0)
     for row in range(9 * layers):
         if row % 9 == 0:
